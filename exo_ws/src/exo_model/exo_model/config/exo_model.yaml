@@ -1,0 +1,58 @@
+# exo_model parameters: the single source of the model's facts, read by the exo_model library
+# (exo_model.params.load) and by the model node (--ros-args --params-file <this file>).
+# Units: lengths m, masses kg, inertias kg m^2; angles in deg where the key says _deg (converted to
+# rad by the code). Sign conventions (the paper's): hip flexion +, knee flexion -, 0 = upright.
+/**:
+  ros__parameters:
+    subject:                       # the paper's reference subject (Sec. II)
+      height_m: 1.70
+      mass_kg: 70.0
+      anthropometry_file: segment_parameters_winter2009.csv   # in exo_model/data, see PROVENANCE.md
+
+    exo:
+      # Link lengths of the exoskeleton (Sec. II). Their sum, 0.901 m, equals the subject's hip
+      # height 0.530 H (Winter Fig. 4.1), and foot_ankle equals the ankle height 0.039 H: the
+      # human-machine rods of the models use these lengths.
+      link_lengths_m:
+        foot_ankle: 0.066          # l1: sole to ankle joint
+        ankle_knee: 0.372          # l2: shank
+        knee_hip: 0.463            # l3: thigh
+      # Aluminium-alloy parts (2820 kg/m^3, Sec. III.C). The paper gives no masses; these defaults
+      # are estimates of a machined frame of this size: a link as a uniform rod along its segment,
+      # a module as a point mass. They add to the human segment they are strapped to.
+      part_masses_kg:
+        thigh_link: 0.9            # uniform over knee_hip
+        shank_link: 0.6            # uniform over ankle_knee
+        foot_plate: 0.4            # at the foot's centre of mass
+        knee_module: 1.1           # motor-reduction module at A (knee_linkage.l_AB_m above the knee)
+        hip_module: 1.1            # per hip, stator on the waist: lumped on the torso at the hip
+        backpack_waist: 4.0        # backpack + waist mechanism, on the torso
+      backpack_com_from_hip_m: 0.25
+
+    # Table 1 of the paper. Assist range: where the modules drive the joint while walking at
+    # 0.8 m/s; motion range: mechanical limits (the knee's -90 deg is the hard stop).
+    joint_ranges_deg:
+      hip_assist: [-21.0, 30.0]
+      hip_motion: [-30.0, 100.0]
+      knee_assist: [-68.0, 0.0]
+      knee_motion: [-90.0, 0.0]
+      ankle_motion: [-20.0, 20.0]
+
+    # Five-link gear knee (knee_linkage.py has the frame). Chosen by tools/design_knee_linkage.py to
+    # reproduce the paper's map: knee 0 -> -68 deg gives module 0 -> -45 deg, crank AF -38 -> -83 deg;
+    # monotonic with transmission angles in [40, 140] deg over 0 -> -90 deg; every hinge lies within
+    # 60 mm of the thigh axis. l_DE is signed: negative = E lies posterior of the calf axis.
+    knee_linkage:
+      l_AB_m: 0.200                # module shaft A to knee gear centre B, along the thigh
+      l_BC_m: 0.035                # centre distance of the equal gears (R1 = R2 = 17.5 mm)
+      l_CD_m: 0.015                # along the calf from C to D
+      l_DE_m: -0.025               # perpendicular to the calf from D to E (signed)
+      l_AF_m: 0.0575               # crank AF
+      zeta1_deg: -38.0             # crank angle with the knee straight (mounting angle)
+
+    gait:
+      data_file: fukuchi2018_WBDS01_T03_0p85ms   # _right.csv / _left.csv in exo_model/data
+      cadence_file: h2a_subject01_cadence.csv
+      speed_m_s: 0.8
+      harmonics: 12                # Fourier harmonics kept of each joint curve
+      stance_grf_threshold_N_per_kg: 0.2   # vertical GRF above this = foot on the ground

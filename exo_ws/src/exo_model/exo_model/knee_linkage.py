@@ -1,0 +1,226 @@
+"""Geared five-link polycentric knee of the paper (Eq. 11-15, Fig. 5), exact kinematics and statics.
+
+Frame and conventions (all lengths m, angles rad):
+- Planar frame fixed to the thigh, origin at A (the output shaft of the knee motor-reduction module,
+  mid-thigh). x points from A to B (down the thigh towards the knee), y points anterior, so a
+  positive angle turns from "down the thigh" towards the front.
+- B: centre of gear R1, fixed to the thigh. C: centre of gear R2, fixed to the calf, R1 = R2, so
+  l_BC = 2 R and the line BC turns by theta_k / 2 when the calf turns by theta_k (Eq. 13).
+- Knee angle theta_k: calf orientation relative to the thigh, 0 = straight, flexion NEGATIVE (the
+  calf swings posterior, towards -y).
+- E: point of the calf (rigid with R2): C + l_CE (cos(theta_k + zeta2), sin(theta_k + zeta2)), with
+  l_CE = hypot(l_CD, l_DE), zeta2 = atan(l_DE / l_CD) (Eq. 11-12).
+- Crank AF is fixed to the module output. Its absolute angle is the "crank angle"
+  alpha_k + zeta1, where alpha_k is the module output angle ("motor angle", 0 with the knee
+  straight) and zeta1 the mounting angle. F = l_AF (cos(crank), sin(crank)).
+- Coupler EF has constant length l_EF (Eq. 14-15): the loop closure is
+  f(theta_k, alpha_k) = |E(theta_k) - F(alpha_k)|^2 - l_EF^2 = 0.
+
+"Motor side" is the module output shaft (rod AF). Torques: knee_torque acts on the calf relative
+to the thigh, positive in the +theta_k sense (extension); motor torque acts on AF, positive in the
++alpha_k sense. The authoritative torque map is virtual work with the exact Jacobian of the loop
+closure (``motor_torque``/``knee_torque``); ``paper_statics_motor_torque`` keeps the paper's
+Eq. 38-41 for comparison only (see its docstring for where and why it differs).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import params as _params
+
+
+@dataclass(frozen=True)
+class KneeLinkage:
+    """Geometry of the knee mechanism; see the module docstring for the frame. Lengths in m."""
+
+    l_AB: float
+    l_BC: float
+    l_CD: float
+    l_DE: float
+    l_AF: float
+    l_EF: float
+    zeta1: float  # rad, crank angle when alpha_k = 0 (knee straight)
+    branch: int = 1  # assembly mode of the A-F-E dyad: sign of cross(F - A, E - F)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def default(cls) -> "KneeLinkage":
+        """The geometry of ``config/exo_model.yaml`` (``knee_linkage``)."""
+        return cls.from_parameters(_params.load())
+
+    @classmethod
+    def from_parameters(cls, p: dict) -> "KneeLinkage":
+        k = p["knee_linkage"]
+        return cls.from_lengths(k["l_AB_m"], k["l_BC_m"], k["l_CD_m"], k["l_DE_m"],
+                                k["l_AF_m"], np.deg2rad(k["zeta1_deg"]))
+
+    @classmethod
+    def from_lengths(cls, l_AB, l_BC, l_CD, l_DE, l_AF, zeta1) -> "KneeLinkage":
+        """Close the loop with the knee straight and the crank at zeta1: that fixes l_EF and the
+        assembly branch, so the map starts at motor angle 0 exactly."""
+        probe = cls(l_AB, l_BC, l_CD, l_DE, l_AF, 1.0, zeta1, 1)
+        E = probe.point_E(0.0)
+        F = l_AF * np.array([np.cos(zeta1), np.sin(zeta1)])
+        l_EF = float(np.hypot(*(E - F)))
+        branch = 1 if _cross(F, E - F) >= 0 else -1
+        return cls(float(l_AB), float(l_BC), float(l_CD), float(l_DE), float(l_AF), l_EF,
+                   float(zeta1), branch)
+
+    # ------------------------------------------------------------------ points
+    @property
+    def l_CE(self) -> float:
+        return float(np.hypot(self.l_CD, self.l_DE))
+
+    @property
+    def zeta2(self) -> float:
+        return float(np.arctan2(self.l_DE, self.l_CD))
+
+    def point_B(self) -> np.ndarray:
+        return np.array([self.l_AB, 0.0])
+
+    def point_C(self, knee_angle):
+        h = 0.5 * np.asarray(knee_angle, dtype=float)
+        return np.stack([self.l_AB + self.l_BC * np.cos(h), self.l_BC * np.sin(h)], axis=-1)
+
+    def point_E(self, knee_angle):
+        t = np.asarray(knee_angle, dtype=float)
+        a = t + self.zeta2
+        return self.point_C(t) + self.l_CE * np.stack([np.cos(a), np.sin(a)], axis=-1)
+
+    def point_F(self, crank_angle):
+        c = np.asarray(crank_angle, dtype=float)
+        return self.l_AF * np.stack([np.cos(c), np.sin(c)], axis=-1)
+
+    def _dE(self, knee_angle):
+        """dE/dtheta_k."""
+        t = np.asarray(knee_angle, dtype=float)
+        h, a = 0.5 * t, t + self.zeta2
+        return np.stack([-0.5 * self.l_BC * np.sin(h) - self.l_CE * np.sin(a),
+                         0.5 * self.l_BC * np.cos(h) + self.l_CE * np.cos(a)], axis=-1)
+
+    # ------------------------------------------------------------------ position maps
+    def crank_angle(self, knee_angle):
+        """Absolute angle of rod AF, alpha_k + zeta1 (rad), for a knee angle (rad).
+
+        Closed form: F lies on the circle |F| = l_AF and at l_EF from E. Raises ValueError where
+        the loop cannot close (knee angle outside what the geometry can reach)."""
+        E = self.point_E(knee_angle)
+        r = np.hypot(E[..., 0], E[..., 1])
+        cos_arg = (r**2 + self.l_AF**2 - self.l_EF**2) / (2.0 * r * self.l_AF)
+        if np.any(np.abs(cos_arg) > 1.0 + 1e-12):
+            raise ValueError("knee angle out of the linkage's reach (the loop cannot close); "
+                             "check the angle is in rad and within the motion range 0..-90 deg")
+        # Choose the solution with cross(F, E - F) of the assembly branch sign.
+        phi = np.arctan2(E[..., 1], E[..., 0])
+        return phi - self.branch * np.arccos(np.clip(cos_arg, -1.0, 1.0))
+
+    def motor_angle(self, knee_angle):
+        """Module output angle alpha_k (rad): 0 with the knee straight, negative in flexion."""
+        return self.crank_angle(knee_angle) - self.zeta1
+
+    def ratio(self, knee_angle):
+        """d theta_k / d alpha_k (dimensionless) from the implicit-function theorem on f = 0:
+        ratio = -f_alpha / f_theta, the exact Jacobian of the loop closure."""
+        t = np.asarray(knee_angle, dtype=float)
+        c = self.crank_angle(t)
+        d = self.point_E(t) - self.point_F(c)
+        f_theta = 2.0 * np.sum(d * self._dE(t), axis=-1)
+        dF = self.l_AF * np.stack([-np.sin(c), np.cos(c)], axis=-1)
+        f_alpha = -2.0 * np.sum(d * dF, axis=-1)
+        return -f_alpha / f_theta
+
+    def knee_angle(self, motor_angle, tol: float = 1e-12, max_iter: int = 30):
+        """Inverse map alpha_k -> theta_k (rad), vectorised Newton iteration on the closed-form
+        forward map (start from a dense table over the motion range, quadratic convergence)."""
+        a = np.asarray(motor_angle, dtype=float)
+        grid = np.linspace(0.0, np.deg2rad(-100.0), 401)
+        table = self.motor_angle(grid)
+        order = np.argsort(table)
+        t = np.interp(a, table[order], grid[order])
+        for _ in range(max_iter):
+            step = (self.motor_angle(t) - a) * self.ratio(t)
+            t = t - step
+            if np.all(np.abs(step) < tol):
+                break
+        return t
+
+    # ------------------------------------------------------------------ torque and speed maps
+    def motor_torque(self, knee_angle, knee_torque):
+        """Module output torque (N m) that holds/produces ``knee_torque`` (N m) at the knee.
+        Virtual work on the ideal (massless, frictionless) linkage: tau_m d alpha = tau_k d theta,
+        so tau_m = tau_k * (d theta_k / d alpha_k)."""
+        return np.asarray(knee_torque, dtype=float) * self.ratio(knee_angle)
+
+    def knee_torque(self, knee_angle, motor_torque):
+        """Knee torque (N m) produced by a module output torque (N m); inverse of motor_torque."""
+        return np.asarray(motor_torque, dtype=float) / self.ratio(knee_angle)
+
+    def motor_speed(self, knee_angle, knee_speed):
+        """Module output speed (rad/s) for a knee speed (rad/s): alpha_dot = theta_dot / ratio."""
+        return np.asarray(knee_speed, dtype=float) / self.ratio(knee_angle)
+
+    def knee_speed(self, knee_angle, motor_speed):
+        """Knee speed (rad/s) for a module output speed (rad/s)."""
+        return np.asarray(motor_speed, dtype=float) * self.ratio(knee_angle)
+
+    # ------------------------------------------------------------------ mechanism quality
+    def instant_center(self, knee_angle):
+        """Instantaneous centre of rotation of the calf relative to the thigh (m, linkage frame).
+
+        R2 rolls on R1 without slip, so the calf's velocity is zero at the gear contact point,
+        the midpoint of BC for equal gears: B + (l_BC/2)(cos theta_k/2, sin theta_k/2)."""
+        h = 0.5 * np.asarray(knee_angle, dtype=float)
+        return np.stack([self.l_AB + 0.5 * self.l_BC * np.cos(h), 0.5 * self.l_BC * np.sin(h)],
+                        axis=-1)
+
+    def transmission_angle(self, knee_angle):
+        """Output transmission angle (rad): angle between coupler EF and the lever from the calf's
+        instant centre to E. 90 deg transmits best; 0 or 180 deg is a dead point."""
+        t = np.asarray(knee_angle, dtype=float)
+        E = self.point_E(t)
+        return _angle_between(self.point_F(self.crank_angle(t)) - E, E - self.instant_center(t))
+
+    def crank_coupler_angle(self, knee_angle):
+        """Angle AFE between crank and coupler (rad), the paper's beta2; 0/180 deg = crank toggle."""
+        t = np.asarray(knee_angle, dtype=float)
+        F = self.point_F(self.crank_angle(t))
+        return _angle_between(-F, self.point_E(t) - F)
+
+    # ------------------------------------------------------------------ the paper's statics
+    def paper_statics_motor_torque(self, knee_angle, knee_torque):
+        """Eq. 38-41 as printed: tau_ak = l_AF tau_k / (l_CD cos(beta2 - pi/2) cos(pi - beta3 - beta4)),
+        with beta2 = angle AFE, beta3 = angle FEC, beta4 = atan(l_CD / l_DE), taken from the exact
+        geometry (which is what the auxiliary gamma/a/b/c construction computes).
+
+        NOT authoritative. It models the calf as turning about the gear centre C, while the calf
+        actually turns about the gear contact point (``instant_center``), and its moment arm
+        l_CD cos(pi - beta3 - beta4) drops the l_DE part of the lever. It equals virtual work only
+        in the single-pivot limit (l_BC -> 0, l_DE -> 0) with crank and coupler perpendicular
+        (beta2 = 90 deg, where Eq. 39's sin(beta2) and the correct 1/sin(beta2) coincide); the tests
+        check exactly that and measure the difference for the default geometry."""
+        t = np.asarray(knee_angle, dtype=float)
+        E, C = self.point_E(t), self.point_C(t)
+        F = self.point_F(self.crank_angle(t))
+        beta2 = self.crank_coupler_angle(t)
+        beta3 = _angle_between(F - E, C - E)
+        beta4 = np.arctan2(self.l_CD, self.l_DE)
+        denom = self.l_CD * np.cos(beta2 - np.pi / 2) * np.cos(np.pi - beta3 - beta4)
+        return self.l_AF * np.asarray(knee_torque, dtype=float) / denom
+
+    # ------------------------------------------------------------------ summary
+    def endpoints(self, knee_from=0.0, knee_to=np.deg2rad(-68.0)) -> dict:
+        """Motor and crank angles (deg) at the ends of a knee range (default: the assist range)."""
+        t = np.array([knee_from, knee_to])
+        return {"knee_deg": np.rad2deg(t).tolist(),
+                "motor_deg": np.rad2deg(self.motor_angle(t)).tolist(),
+                "crank_AF_deg": np.rad2deg(self.crank_angle(t)).tolist()}
+
+
+def _cross(u, v):
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def _angle_between(u, v):
+    return np.arctan2(np.abs(_cross(u, v)), np.sum(u * v, axis=-1))
