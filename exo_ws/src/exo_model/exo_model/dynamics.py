@@ -174,10 +174,9 @@ def split_upper_body(m3, x_front, x_hind):
 
 class DoubleSupportModel:
     """Both legs on the ground: two DoubleSupportChain whose torso shares follow Eq. 27 sample by
-    sample. Every entry of P and g_i is linear in the torso's mass and inertia, so the torque of a
-    chain carrying share s is tau(0) + s (tau(1) - tau(0)): exact, and vectorised over samples.
-    The split is quasi-static (the paper's assumption: the upper body moves slowly), so no term in
-    the rate of change of the share appears."""
+    sample. Every entry of P and g_i is linear in the torso's mass and inertia, so a chain carrying
+    share s of the upper body is the bare leg chain plus s times the upper body's own term:
+    exact, and vectorised over samples. The split is quasi-static, as in the paper."""
 
     def __init__(self, p: dict | None = None, g: float = G):
         self.bare = DoubleSupportChain.from_parameters(p, torso_share=0.0, g=g)
@@ -196,9 +195,14 @@ class DoubleSupportModel:
         return mq / m3, mh / m3
 
     def chain_torques(self, q, qd, qdd, share):
-        t0 = self.bare.inverse_dynamics(q, qd, qdd)
-        t1 = self.full.inverse_dynamics(q, qd, qdd)
-        return t0 + np.asarray(share, dtype=float)[..., None] * (t1 - t0)
+        """Torques (N m) of one chain: leg rods with full dynamics, plus the share of the upper
+        body as a static load (the paper: in double support the upper body "can be regarded as
+        static in uniform linear motion"), i.e. its gravity term only."""
+        q = np.asarray(q, dtype=float)
+        legs = self.bare.inverse_dynamics(q, qd, qdd)
+        zero = np.zeros_like(q)
+        torso_static = self.full.inverse_dynamics(q, zero, zero) - self.bare.inverse_dynamics(q, zero, zero)
+        return legs + np.asarray(share, dtype=float)[..., None] * torso_static
 
     def inverse_dynamics(self, q_front, qd_front, qdd_front, q_hind, qd_hind, qdd_hind):
         """(tau_front, tau_hind), each (..., 3): ankle, knee, hip torques (N m) of each leg."""

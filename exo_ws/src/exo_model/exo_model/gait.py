@@ -12,9 +12,14 @@ Source and adaptation (documented choices):
   relative to the vertical: hip - pelvis tilt, sample by sample.
 - Phase 0 = right heel strike. Each side's file is normalised to its own cycle; the left cycle is
   placed half a cycle later (symmetric gait: the two files carry no common time base).
-- Smooth periodic functions: each curve is a truncated Fourier series (``harmonics`` in the
-  parameter file, 12 by default) fitted to the 100 samples 0..99 % (the 100 % row repeats 0 %),
-  so position, velocity and acceleration are continuous everywhere, across the cycle end too.
+- Smooth periodic functions: each curve is a Fourier series (``harmonics`` in the parameter file)
+  of the 100 samples 0..99 % (the 100 % row repeats 0 %), so position, velocity and acceleration
+  are continuous everywhere, across the cycle end too. The series is low-pass filtered at
+  ``lowpass_cutoff_hz`` (zero-phase 4th-order Butterworth gain, exact on periodic data). Why 4 Hz
+  and not the 6 Hz common for marker data: in single support the 60 kg upper body rides on the end
+  of the stance chain, so its acceleration (~l theta_dd) amplifies every harmonic by k^2; a plain
+  truncation rings at the last harmonic and put +-80 N m ripple on the stance knee. At 4 Hz the
+  curves stay within ~0.5 deg RMS of the data (tests check the bound).
 - Support schedule: a foot is on the ground while its vertical GRF exceeds
   ``stance_grf_threshold_N_per_kg``; events are the threshold crossings (linear interpolation).
 - Limits: positions outside the paper's Table 1 assist ranges (hip 30..-21 deg, knee 0..-68 deg)
@@ -43,7 +48,10 @@ SUPPORT_NAMES = {DOUBLE: "double", SINGLE_RIGHT: "single_right", SINGLE_LEFT: "s
 class FourierSeries:
     """Real Fourier series of a periodic function of phase (0..1)."""
 
-    def __init__(self, samples, harmonics: int):
+    def __init__(self, samples, harmonics: int, cutoff_harmonic: float | None = None):
+        """Fit to uniform samples over one cycle. With ``cutoff_harmonic`` kc the coefficients are
+        weighted by 1 / (1 + (k/kc)^8): the gain of a zero-phase (forward-backward) 4th-order
+        Butterworth low-pass, applied exactly in the frequency domain of the periodic data."""
         y = np.asarray(samples, dtype=float)
         n = y.size
         if not 0 < harmonics < n // 2:
@@ -51,9 +59,10 @@ class FourierSeries:
         spec = np.fft.rfft(y) / n
         self.a0 = spec[0].real
         k = np.arange(1, harmonics + 1)
+        w = 1.0 if cutoff_harmonic is None else 1.0 / (1.0 + (k / cutoff_harmonic) ** 8)
         self.k = k
-        self.a = 2.0 * spec[k].real  # cos coefficients
-        self.b = -2.0 * spec[k].imag  # sin coefficients
+        self.a = 2.0 * spec[k].real * w  # cos coefficients
+        self.b = -2.0 * spec[k].imag * w  # sin coefficients
 
     def __call__(self, phase, deriv: int = 0):
         """Value (deriv=0) or d^n/dphase^n (deriv=1, 2) at phase (any shape, any real value)."""
@@ -117,6 +126,8 @@ class GaitReference:
         if not np.isfinite(speed) or speed <= 0:
             raise ValueError(f"walking speed must be a positive number of m/s, got {speed}")
         stride_time = 120.0 / cadence_at(speed, p)
+        # The low-pass cutoff in harmonics of the source trial's own stride (its cadence in the table).
+        kc = float(g["lowpass_cutoff_hz"]) * 120.0 / cadence_at(float(g["source_speed_m_s"]), p)
         series, stance_end = {}, {}
         for leg in LEGS:
             d = _read_csv(_params.data_path(f"{g['data_file']}_{leg}.csv"))
@@ -126,7 +137,7 @@ class GaitReference:
                       "knee": -d["knee_flexion_deg"],
                       "ankle": d["ankle_dorsiflexion_deg"]}
             for j, deg in curves.items():
-                series[f"{leg}_{j}"] = FourierSeries(np.deg2rad(deg[keep]), int(g["harmonics"]))
+                series[f"{leg}_{j}"] = FourierSeries(np.deg2rad(deg[keep]), int(g["harmonics"]), kc)
             stance_end[leg] = _crossing(pct / 100.0, d["grf_vertical_N_per_kg"],
                                         g["stance_grf_threshold_N_per_kg"], rising=False)
         events = {"right_heel_strike": 0.0,

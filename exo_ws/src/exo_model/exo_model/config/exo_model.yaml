@@ -54,5 +54,7 @@
       data_file: fukuchi2018_WBDS01_T03_0p85ms   # _right.csv / _left.csv in exo_model/data
       cadence_file: h2a_subject01_cadence.csv
       speed_m_s: 0.8
-      harmonics: 12                # Fourier harmonics kept of each joint curve
+      source_speed_m_s: 0.85       # speed of the data file's trial
+      harmonics: 20                # Fourier harmonics kept of each joint curve
+      lowpass_cutoff_hz: 4.0       # zero-phase Butterworth (4th order) cutoff, see gait.py
       stance_grf_threshold_N_per_kg: 0.2   # vertical GRF above this = foot on the ground

@@ -1,0 +1,136 @@
+"""Motor-module torque and speed requirements over one gait cycle (paper Sec. III.C, Figs. 11-14).
+
+Joint side: hip and knee torques of both legs from the Lagrange models, switching by the support
+schedule of the gait reference: single support -> SingleSupportModel with the stance leg as rods
+1-2; double support -> DoubleSupportModel (two 3-rod chains, upper body split by Eq. 27).
+"Motor side" is the module's output shaft: rod AF for the knee (angle, speed and torque through the
+knee linkage, virtual work), the joint itself for the hip. Power = torque x speed (W, + = the
+module delivers energy). Torques: N m, + in the + angle sense (hip flexion, knee extension).
+
+The torque at a joint is what the joint must produce to follow the reference (muscles plus
+module): the module requirement at full assistance (assist ratio 1).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import params as _params
+from .dynamics import DoubleSupportModel, SingleSupportModel
+from .gait import DOUBLE, JOINT_NAMES, SINGLE_LEFT, SINGLE_RIGHT, GaitReference
+from .knee_linkage import KneeLinkage
+
+MODULES = ("hip", "knee")
+_COL = {n: i for i, n in enumerate(JOINT_NAMES)}
+
+
+def _leg(arr, leg):
+    """(hip, knee, ankle) columns of one leg."""
+    return [arr[..., _COL[f"{leg}_{j}"]] for j in ("hip", "knee", "ankle")]
+
+
+def single_support_q(stance, swing):
+    """q of SingleSupportModel (..., 6) from (hip, knee, ankle) of the stance and swing legs, with
+    the torso upright: the stance shank angle is then -(hip + knee), and q6 = -dorsiflexion."""
+    s_hip, s_knee, _ = stance
+    w_hip, w_knee, w_ankle = swing
+    return np.stack([-(s_hip + s_knee), s_knee, s_hip, w_hip, w_knee, -w_ankle], axis=-1)
+
+
+def chain_q(leg):
+    """q of a DoubleSupportChain (..., 3) from (hip, knee, ankle) of that leg, torso upright."""
+    hip, knee, _ = leg
+    return np.stack([-(hip + knee), knee, hip], axis=-1)
+
+
+@dataclass
+class Cycle:
+    """One gait cycle sampled uniformly in time. Arrays (N,) or (N, 6) with JOINT_NAMES columns."""
+
+    t: np.ndarray
+    phase: np.ndarray
+    support: np.ndarray
+    angle: np.ndarray  # rad
+    speed: np.ndarray  # rad/s
+    torque: np.ndarray  # N m (joint side; ankles included for completeness)
+    motor_angle: np.ndarray  # rad, module output (hip columns = joint, knee columns = alpha_k)
+    motor_speed: np.ndarray
+    motor_torque: np.ndarray
+
+    def column(self, name: str) -> int:
+        return _COL[name]
+
+
+def joint_torques(ref: GaitReference, t, p: dict | None = None, models=None):
+    """Joint torques (N m, (N, 6) JOINT_NAMES) at times t following the reference."""
+    p = p or _params.load()
+    ss, ds = models or (SingleSupportModel.from_parameters(p), DoubleSupportModel(p))
+    pos, vel, acc = ref.evaluate(t)
+    phase = ref.phase(t)
+    support = ref.support(phase)
+    tau = np.zeros_like(pos)
+    for state, stance, swing in ((SINGLE_RIGHT, "right", "left"), (SINGLE_LEFT, "left", "right")):
+        m = support == state
+        q, qd, qdd = (single_support_q(_leg(a[m], stance), _leg(a[m], swing)) for a in (pos, vel, acc))
+        tq = ss.inverse_dynamics(q, qd, qdd)
+        for k, name in enumerate((f"{stance}_ankle", f"{stance}_knee", f"{stance}_hip",
+                                  f"{swing}_hip", f"{swing}_knee")):
+            tau[m, _COL[name]] = tq[:, k]
+        tau[m, _COL[f"{swing}_ankle"]] = -tq[:, 5]  # q6 = -dorsiflexion
+    m = support == DOUBLE
+    hind_right = ref.hind_leg_is_right(phase[m])
+    for front, hind, sel in (("left", "right", hind_right), ("right", "left", ~hind_right)):
+        idx = np.flatnonzero(m)[sel]
+        qf, qdf, qddf = (chain_q(_leg(a[idx], front)) for a in (pos, vel, acc))
+        qh, qdh, qddh = (chain_q(_leg(a[idx], hind)) for a in (pos, vel, acc))
+        tf, th = ds.inverse_dynamics(qf, qdf, qddf, qh, qdh, qddh)
+        for leg, tq in ((front, tf), (hind, th)):
+            for k, j in enumerate(("ankle", "knee", "hip")):
+                tau[idx, _COL[f"{leg}_{j}"]] = tq[:, k]
+    return tau, pos, vel, support
+
+
+def compute_cycle(ref: GaitReference | None = None, p: dict | None = None, n: int = 1000,
+                  linkage: KneeLinkage | None = None) -> Cycle:
+    p = p or _params.load()
+    ref = ref or GaitReference.from_parameters(p)
+    linkage = linkage or KneeLinkage.from_parameters(p)
+    t = np.arange(n) / n * ref.stride_time
+    tau, pos, vel, support = joint_torques(ref, t, p)
+    m_ang, m_spd, m_tau = pos.copy(), vel.copy(), tau.copy()
+    for leg in ("left", "right"):
+        k = _COL[f"{leg}_knee"]
+        m_ang[:, k] = linkage.motor_angle(pos[:, k])
+        m_spd[:, k] = linkage.motor_speed(pos[:, k], vel[:, k])
+        m_tau[:, k] = linkage.motor_torque(pos[:, k], tau[:, k])
+    return Cycle(t, ref.phase(t), support, pos, vel, tau, m_ang, m_spd, m_tau)
+
+
+def _stats(angle, speed, torque) -> dict:
+    power = torque * speed
+    return {"peak_torque_Nm": float(np.abs(torque).max()),
+            "rms_torque_Nm": float(np.sqrt(np.mean(torque**2))),
+            "peak_speed_rad_s": float(np.abs(speed).max()),
+            "peak_speed_rpm": float(np.abs(speed).max() * 60.0 / (2.0 * np.pi)),
+            "peak_power_W": float(np.abs(power).max()),
+            "range_deg": [float(np.rad2deg(angle.min())), float(np.rad2deg(angle.max()))]}
+
+
+def summarize(cycle: Cycle) -> dict:
+    """Per module type (both legs pooled): joint- and motor-side peak/RMS torque, peak speed, power."""
+    out = {"modules": {}, "joints": {}}
+    for mod in MODULES:
+        cols = [_COL[f"{leg}_{mod}"] for leg in ("left", "right")]
+        out["joints"][mod] = _stats(cycle.angle[:, cols], cycle.speed[:, cols], cycle.torque[:, cols])
+        out["modules"][mod] = _stats(cycle.motor_angle[:, cols], cycle.motor_speed[:, cols],
+                                     cycle.motor_torque[:, cols])
+    return out
+
+
+def torque_speed_envelope(speed, torque, bins: int = 12):
+    """Largest |torque| needed at each |speed| (N m vs rad/s): the module's required operating
+    envelope, as (speed bin upper edges, max |torque| at or above that speed)."""
+    s, tq = np.abs(np.ravel(speed)), np.abs(np.ravel(torque))
+    edges = np.linspace(0.0, s.max(), bins + 1)[1:]
+    return edges, np.array([tq[s >= e - edges[0]].max() for e in edges])
