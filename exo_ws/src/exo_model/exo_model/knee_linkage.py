@@ -31,6 +31,10 @@ import numpy as np
 from . import params as _params
 
 
+#: Knee angles (rad) the maps accept: the 0..-90 deg motion range with a margin for overshoot.
+KNEE_DOMAIN = (np.deg2rad(-105.0), np.deg2rad(10.0))
+
+
 @dataclass(frozen=True)
 class KneeLinkage:
     """Geometry of the knee mechanism; see the module docstring for the frame. Lengths in m."""
@@ -106,12 +110,17 @@ class KneeLinkage:
 
         Closed form: F lies on the circle |F| = l_AF and at l_EF from E. Raises ValueError where
         the loop cannot close (knee angle outside what the geometry can reach)."""
-        E = self.point_E(knee_angle)
+        t = np.asarray(knee_angle, dtype=float)
+        if not np.all(np.isfinite(t)) or np.any(t < KNEE_DOMAIN[0]) or np.any(t > KNEE_DOMAIN[1]):
+            raise ValueError(f"knee angle outside [{KNEE_DOMAIN[0]:.2f}, {KNEE_DOMAIN[1]:.2f}] rad "
+                             "(or not finite): knee angles are in rad, flexion negative, and the "
+                             "mechanism's motion range is 0..-90 deg")
+        E = self.point_E(t)
         r = np.hypot(E[..., 0], E[..., 1])
         cos_arg = (r**2 + self.l_AF**2 - self.l_EF**2) / (2.0 * r * self.l_AF)
         if np.any(np.abs(cos_arg) > 1.0 + 1e-12):
             raise ValueError("knee angle out of the linkage's reach (the loop cannot close); "
-                             "check the angle is in rad and within the motion range 0..-90 deg")
+                             "check the geometry in the parameter file")
         # Choose the solution with cross(F, E - F) of the assembly branch sign.
         phi = np.arctan2(E[..., 1], E[..., 0])
         return phi - self.branch * np.arccos(np.clip(cos_arg, -1.0, 1.0))
@@ -135,7 +144,7 @@ class KneeLinkage:
         """Inverse map alpha_k -> theta_k (rad), vectorised Newton iteration on the closed-form
         forward map (start from a dense table over the motion range, quadratic convergence)."""
         a = np.asarray(motor_angle, dtype=float)
-        grid = np.linspace(0.0, np.deg2rad(-100.0), 401)
+        grid = np.linspace(KNEE_DOMAIN[1], KNEE_DOMAIN[0], 461)
         table = self.motor_angle(grid)
         order = np.argsort(table)
         t = np.interp(a, table[order], grid[order])
