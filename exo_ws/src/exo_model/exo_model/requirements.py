@@ -25,7 +25,7 @@ MODULES = ("hip", "knee")
 _COL = {n: i for i, n in enumerate(JOINT_NAMES)}
 
 
-def _leg(arr, leg):
+def leg_columns(arr, leg):
     """(hip, knee, ankle) columns of one leg."""
     return [arr[..., _COL[f"{leg}_{j}"]] for j in ("hip", "knee", "ankle")]
 
@@ -72,7 +72,7 @@ def joint_torques(ref: GaitReference, t, p: dict | None = None, models=None):
     tau = np.zeros_like(pos)
     for state, stance, swing in ((SINGLE_RIGHT, "right", "left"), (SINGLE_LEFT, "left", "right")):
         m = support == state
-        q, qd, qdd = (single_support_q(_leg(a[m], stance), _leg(a[m], swing)) for a in (pos, vel, acc))
+        q, qd, qdd = (single_support_q(leg_columns(a[m], stance), leg_columns(a[m], swing)) for a in (pos, vel, acc))
         tq = ss.inverse_dynamics(q, qd, qdd)
         for k, name in enumerate((f"{stance}_ankle", f"{stance}_knee", f"{stance}_hip",
                                   f"{swing}_hip", f"{swing}_knee")):
@@ -82,8 +82,8 @@ def joint_torques(ref: GaitReference, t, p: dict | None = None, models=None):
     hind_right = ref.hind_leg_is_right(phase[m])
     for front, hind, sel in (("left", "right", hind_right), ("right", "left", ~hind_right)):
         idx = np.flatnonzero(m)[sel]
-        qf, qdf, qddf = (chain_q(_leg(a[idx], front)) for a in (pos, vel, acc))
-        qh, qdh, qddh = (chain_q(_leg(a[idx], hind)) for a in (pos, vel, acc))
+        qf, qdf, qddf = (chain_q(leg_columns(a[idx], front)) for a in (pos, vel, acc))
+        qh, qdh, qddh = (chain_q(leg_columns(a[idx], hind)) for a in (pos, vel, acc))
         tf, th = ds.inverse_dynamics(qf, qdf, qddf, qh, qdh, qddh)
         for leg, tq in ((front, tf), (hind, th)):
             for k, j in enumerate(("ankle", "knee", "hip")):
