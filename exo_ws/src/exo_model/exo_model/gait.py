@@ -22,9 +22,10 @@ Source and adaptation (documented choices):
   curves stay within ~0.5 deg RMS of the data (tests check the bound).
 - Support schedule: a foot is on the ground while its vertical GRF exceeds
   ``stance_grf_threshold_N_per_kg``; events are the threshold crossings (linear interpolation).
-- Limits: positions outside the paper's Table 1 assist ranges (hip 30..-21 deg, knee 0..-68 deg)
-  are clipped, with velocity and acceleration set to zero there, and every clip is reported in
-  ``clip_report`` (fraction of the cycle, largest excess) -- never silently.
+- Limits: positions are kept inside the paper's Table 1 assist ranges (hip 30..-21 deg, knee
+  0..-68 deg) by a smooth saturation (``smooth_clip``, width ``clip_smoothing_deg``) so velocity and
+  acceleration stay continuous, and every clip is reported in ``clip_report`` (fraction of the
+  cycle beyond the limit, largest excess, largest change made) -- never silently.
 """
 from __future__ import annotations
 
@@ -43,6 +44,23 @@ LEFT_PHASE_OFFSET = 0.5
 
 DOUBLE, SINGLE_RIGHT, SINGLE_LEFT = 0, 1, 2
 SUPPORT_NAMES = {DOUBLE: "double", SINGLE_RIGHT: "single_right", SINGLE_LEFT: "single_left"}
+
+
+def smooth_clip(x, dx, ddx, lo, hi, width):
+    """Keep x within [lo, hi] by a C-infinity soft saturation of the given width (rad), so the
+    clipped reference keeps continuous velocity and acceleration (a hard clip would step them):
+    y = lo + w softplus((x - lo)/w) on the low side, hi - w softplus((hi - y)/w) on the high side.
+    Within a few widths of a limit y = x to exp(-distance/width). Returns (y, dy/dt, d2y/dt2) by
+    the chain rule from x and its derivatives (any consistent time unit)."""
+    def sat(x, dx, ddx, sign, edge):
+        u = sign * (x - edge) / width          # > 0 inside the range
+        y = edge + sign * width * np.logaddexp(0.0, u)
+        s1 = 0.5 * (1.0 + np.tanh(0.5 * u))    # d softplus / du = sigmoid(u)
+        s2 = s1 * (1.0 - s1) / width           # |d sigmoid(u) / dx|
+        return y, s1 * dx, s1 * ddx + sign * s2 * dx**2
+
+    x, dx, ddx = sat(x, dx, ddx, 1.0, lo)
+    return sat(x, dx, ddx, -1.0, hi)
 
 
 class FourierSeries:
@@ -116,6 +134,7 @@ class GaitReference:
     series: dict  # JOINT_NAMES -> FourierSeries in rad (paper signs), phase of that leg
     events: dict  # phases (0..1 of the right cycle) of the four support events
     limits: dict  # joint -> (low, high) rad, the Table 1 assist range
+    clip_width: float = np.deg2rad(0.5)  # rad, smoothing width of the limit (smooth_clip)
     clip_report: dict = field(default_factory=dict)
 
     @classmethod
@@ -146,7 +165,7 @@ class GaitReference:
                   "right_toe_off": stance_end["right"]}
         r = p["joint_ranges_deg"]
         limits = {"hip": tuple(np.deg2rad(r["hip_assist"])), "knee": tuple(np.deg2rad(r["knee_assist"]))}
-        ref = cls(speed, stride_time, series, events, limits)
+        ref = cls(speed, stride_time, series, events, limits, np.deg2rad(g["clip_smoothing_deg"]))
         ref.clip_report = ref._clip_report()
         return ref
 
@@ -182,10 +201,7 @@ class GaitReference:
             lp = ph - (LEFT_PHASE_OFFSET if leg == "left" else 0.0)
             vals = [self.series[name](lp, k) for k in range(3)]
             if clip and joint in self.limits:
-                lo, hi = self.limits[joint]
-                inside = (vals[0] >= lo) & (vals[0] <= hi)
-                vals = [np.clip(vals[0], lo, hi), np.where(inside, vals[1], 0.0),
-                        np.where(inside, vals[2], 0.0)]
+                vals = list(smooth_clip(*vals, *self.limits[joint], self.clip_width))
             for o, v in zip(out, vals):
                 o.append(v)
         return tuple(np.stack(o, axis=-1) for o in out)
@@ -205,6 +221,8 @@ class GaitReference:
                 continue
             lo, hi = self.limits[joint]
             excess = np.maximum(raw[:, i] - hi, 0.0) + np.maximum(lo - raw[:, i], 0.0)
+            clipped = self.evaluate_phase(ph, clip=True)[0][:, i]
             rep[name] = {"clipped_fraction": float(np.mean(excess > 0)),
-                         "max_excess_deg": float(np.rad2deg(excess.max()))}
+                         "max_excess_deg": float(np.rad2deg(excess.max())),
+                         "max_change_deg": float(np.rad2deg(np.abs(clipped - raw[:, i]).max()))}
         return rep

@@ -65,18 +65,27 @@ def test_support_schedule_follows_the_ground_reaction_forces(ref, gait_csv):
     assert ref.events["right_toe_off"] == pytest.approx(0.62, abs=0.02)
 
 
-def test_clipping_is_applied_and_reported(tmp_path):
+def test_clipping_is_smooth_applied_and_reported(tmp_path):
     p = yaml.safe_load(open(params.config_path()))
     p["/**"]["ros__parameters"]["joint_ranges_deg"]["hip_assist"] = [-10.0, 15.0]
     f = tmp_path / "narrow.yaml"
     f.write_text(yaml.safe_dump(p))
     ref = GaitReference.from_parameters(params.load(f))
-    pos, vel, _ = ref.evaluate(np.linspace(0, ref.stride_time, 500))
-    hip = pos[:, COL["right_hip"]]
-    assert np.rad2deg(hip).max() == pytest.approx(15.0) and np.rad2deg(hip).min() == pytest.approx(-10.0)
-    at_limit = np.isclose(np.rad2deg(hip), 15.0)
-    assert np.all(vel[at_limit, COL["right_hip"]] == 0.0)
+    t = np.linspace(0, ref.stride_time, 2001)
+    pos, vel, acc = ref.evaluate(t)
+    raw = ref.evaluate(t, clip=False)[0]
+    hip, raw_hip = np.rad2deg(pos[:, COL["right_hip"]]), np.rad2deg(raw[:, COL["right_hip"]])
+    assert hip.max() <= 15.0 and hip.min() >= -10.0
+    assert hip.max() > 14.5 and hip.min() < -9.5
+    far = (raw_hip < 12.0) & (raw_hip > -7.0)  # 6 smoothing widths from either limit
+    assert hip[far] == pytest.approx(raw_hip[far], abs=0.01)
+    # velocity and acceleration stay the derivatives of the clipped position (no steps)
+    h = 1e-5
+    fd = (ref.evaluate(t + h)[0] - ref.evaluate(t - h)[0]) / (2 * h)
+    assert vel == pytest.approx(fd, abs=1e-4)
+    fdd = (ref.evaluate(t + h)[1] - ref.evaluate(t - h)[1]) / (2 * h)
+    assert acc == pytest.approx(fdd, abs=1e-2)
     rep = ref.clip_report["right_hip"]
-    assert rep["clipped_fraction"] == pytest.approx(np.mean(np.isclose(np.rad2deg(hip), 15.0)
-                                                            | np.isclose(np.rad2deg(hip), -10.0)), abs=0.01)
-    assert rep["max_excess_deg"] > 5.0
+    assert rep["clipped_fraction"] == pytest.approx(np.mean((raw_hip > 15) | (raw_hip < -10)), abs=0.01)
+    assert rep["max_excess_deg"] == pytest.approx(max(raw_hip.max() - 15, -10 - raw_hip.min()), abs=0.05)
+    assert rep["max_change_deg"] >= rep["max_excess_deg"]

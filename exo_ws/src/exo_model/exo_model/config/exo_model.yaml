@@ -58,3 +58,5 @@
       harmonics: 20                # Fourier harmonics kept of each joint curve
       lowpass_cutoff_hz: 4.0       # zero-phase Butterworth (4th order) cutoff, see gait.py
       stance_grf_threshold_N_per_kg: 0.2   # vertical GRF above this = foot on the ground
+      clip_smoothing_deg: 1.0      # width of the smooth saturation at the Table 1 assist limits; narrower
+                                   # widths stop a limb harder (0.5 deg: 50 N m hip spike), wider ones bend more of the curve
