@@ -76,8 +76,8 @@ def test_clipping_is_smooth_applied_and_reported(tmp_path):
     raw = ref.evaluate(t, clip=False)[0]
     hip, raw_hip = np.rad2deg(pos[:, COL["right_hip"]]), np.rad2deg(raw[:, COL["right_hip"]])
     assert hip.max() <= 15.0 and hip.min() >= -10.0
-    assert hip.max() > 15.0 - w and hip.min() < -10.0 + w
     w = np.rad2deg(ref.clip_width)
+    assert hip.max() > 15.0 - w and hip.min() < -10.0 + w
     far = (raw_hip < 15.0 - 6 * w) & (raw_hip > -10.0 + 6 * w)  # 6 smoothing widths from a limit
     assert hip[far] == pytest.approx(raw_hip[far], abs=0.01)
     # velocity and acceleration stay the derivatives of the clipped position (no steps)
