@@ -37,10 +37,8 @@ def build_report(speed: float, out: Path, samples: int = 1000, param_file=None) 
     linkage = KneeLinkage.from_parameters(p)
     cycle = compute_cycle(ref, p, n=samples, linkage=linkage)
     summary = summarize(cycle)
-    summary["reference_range_deg"] = {
-        mod: [float(np.rad2deg(cycle.angle[:, [cycle.column(f"{l}_{mod}") for l in ("left", "right")]].min())),
-              float(np.rad2deg(cycle.angle[:, [cycle.column(f"{l}_{mod}") for l in ("left", "right")]].max()))]
-        for mod in MODULES}
+    # the reference as followed (after the Table 1 limits), both legs pooled
+    summary["reference_range_deg"] = {mod: summary["joints"][mod]["range_deg"] for mod in MODULES}
     summary["knee_linkage"] = {"assist_range": linkage.endpoints(),
                                "motion_range": linkage.endpoints(0.0, np.deg2rad(-90.0)),
                                "l_EF_m": linkage.l_EF}

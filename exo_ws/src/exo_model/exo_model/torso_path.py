@@ -14,6 +14,7 @@ import numpy as np
 
 from . import params as _params
 from .gait import DOUBLE, SINGLE_LEFT, SINGLE_RIGHT, GaitReference
+from .segments import leg_and_torso_segments
 
 
 def _com_from_ankle(hip, knee, shank, thigh, d_torso):
@@ -27,8 +28,6 @@ def _com_from_ankle(hip, knee, shank, thigh, d_torso):
 def torso_com_path(ref: GaitReference | None = None, p: dict | None = None, strides: int = 3,
                    samples_per_stride: int = 400):
     """(t s, forward m, up m) of the torso COM over ``strides`` strides starting at right heel strike."""
-    from .segments import leg_and_torso_segments
-
     p = p or _params.load()
     ref = ref or GaitReference.from_parameters(p)
     L = p["exo"]["link_lengths_m"]
