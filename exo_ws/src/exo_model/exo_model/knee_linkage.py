@@ -222,9 +222,11 @@ class KneeLinkage:
     def endpoints(self, knee_from=0.0, knee_to=np.deg2rad(-68.0)) -> dict:
         """Motor and crank angles (deg) at the ends of a knee range (default: the assist range)."""
         t = np.array([knee_from, knee_to])
-        return {"knee_deg": np.rad2deg(t).tolist(),
-                "motor_deg": np.rad2deg(self.motor_angle(t)).tolist(),
-                "crank_AF_deg": np.rad2deg(self.crank_angle(t)).tolist()}
+        def deg(x):  # rounded to 1e-9 deg so a closure residual does not print as -0.0
+            return (np.round(np.rad2deg(x), 9) + 0.0).tolist()
+
+        return {"knee_deg": deg(t), "motor_deg": deg(self.motor_angle(t)),
+                "crank_AF_deg": deg(self.crank_angle(t))}
 
 
 def _cross(u, v):
