@@ -8,11 +8,11 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
-    package_data={package_name: ["config/*.yaml"]},
+    package_data={package_name: ["config/*.yaml", "config/*.eds"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config", glob("exo_can_driver/config/*")),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

@@ -1,2 +1,7 @@
-"""exo_can_driver: CiA 402 modules over SocketCAN and their emulator (issue 3). Not implemented
-yet: this package holds the layout only, so colcon sees the workspace's final shape."""
+"""exo_can_driver: the hip and knee motor-reduction modules as CANopen CiA 402 drives.
+
+rclpy-free core: ``config`` (the parameter file), ``units`` (SI <-> device units), ``bus_load``
+(frame accounting and budget), ``cia402`` (drive state machine), ``network`` (counting, guarded
+canopen Network), ``driver`` (host side), ``plant`` and ``emulator`` (module side, for HIL tests).
+ROS 2 shells: ``can_driver_node``, ``module_emulator_node``.
+"""

@@ -1,0 +1,89 @@
+"""CAN bus-load accounting: frame lengths, the cyclic budget, and a meter of the frames actually seen.
+
+Frame length (classical CAN, 11-bit id, n data bytes), worst case including bit stuffing
+(Davis et al., "Controller Area Network (CAN) schedulability analysis", 2007):
+    bits(n) = 8 n + 47 + floor((34 + 8 n - 1) / 4)
+47 = SOF, id, RTR, IDE, r0, DLC, CRC, delimiters, ACK, EOF and the 3-bit intermission. An 8-byte
+frame is 135 bits, so a 1 Mbit/s bus carries at most ~7,400 such frames/s (~8,900 without
+stuffing). The budget is conservative on purpose: it must hold for any payload.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import can
+
+
+def frame_bits(n_bytes: int, worst_case_stuffing: bool = True) -> int:
+    if not 0 <= n_bytes <= 8:
+        raise ValueError("a classical CAN frame carries 0..8 data bytes")
+    stuff = (34 + 8 * n_bytes - 1) // 4 if worst_case_stuffing else 0
+    return 8 * n_bytes + 47 + stuff
+
+
+@dataclass(frozen=True)
+class CyclicTraffic:
+    """Frames of one bus per second for a control rate (Hz): per SYNC cycle one SYNC (0 bytes),
+    one RPDO1 and one TPDO1 (8 bytes each) per module; every ``tpdo2_divider``-th cycle one TPDO2
+    (8 bytes) per module; heartbeats (1 byte) of the host and of every module."""
+
+    rate_hz: float
+    modules: int
+    tpdo2_divider: int = 10
+    host_heartbeat_s: float = 0.02
+    module_heartbeat_s: float = 0.05
+
+    def bits_per_second(self) -> float:
+        cyc = frame_bits(0) + self.modules * 2 * frame_bits(8)
+        slow = self.modules * frame_bits(8) / self.tpdo2_divider
+        hb = frame_bits(1) * (1 / self.host_heartbeat_s + self.modules / self.module_heartbeat_s)
+        return self.rate_hz * (cyc + slow) + hb
+
+    def frames_per_second(self) -> float:
+        return (self.rate_hz * (1 + 2 * self.modules + self.modules / self.tpdo2_divider)
+                + 1 / self.host_heartbeat_s + self.modules / self.module_heartbeat_s)
+
+    def load(self, bitrate: float) -> float:
+        """Fraction of the bus (0..1) these frames occupy."""
+        return self.bits_per_second() / bitrate
+
+
+class BusLoadMeter(can.Listener):
+    """Counts frames seen on a bus (a python-can Listener) and frames sent (``count_sent``) over a
+    sliding window; ``rates()`` gives frames/s, bits/s and load from what actually went by."""
+
+    def __init__(self, bitrate: float, window_s: float = 1.0):
+        self.bitrate = float(bitrate)
+        self.window_s = window_s
+        self._events: deque = deque()  # (monotonic time, bits)
+        self._lock = threading.Lock()
+        self.total_frames = 0
+        self.error_frames = 0
+
+    def _add(self, bits: int):
+        now = time.monotonic()
+        with self._lock:
+            self._events.append((now, bits))
+            self.total_frames += 1
+            while self._events and self._events[0][0] < now - self.window_s:
+                self._events.popleft()
+
+    def on_message_received(self, msg: can.Message) -> None:
+        if msg.is_error_frame:
+            self.error_frames += 1
+            return
+        self._add(frame_bits(min(len(msg.data), 8)))
+
+    def count_sent(self, n_bytes: int) -> None:
+        self._add(frame_bits(n_bytes))
+
+    def rates(self) -> dict:
+        now = time.monotonic()
+        with self._lock:
+            ev = [e for e in self._events if e[0] >= now - self.window_s]
+        bits = sum(b for _, b in ev)
+        return {"frames_per_s": len(ev) / self.window_s, "bits_per_s": bits / self.window_s,
+                "load": bits / self.window_s / self.bitrate}

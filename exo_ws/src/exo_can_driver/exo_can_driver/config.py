@@ -1,0 +1,88 @@
+"""The driver's and emulator's parameter file (config/can_driver.yaml), the one place that defines
+module names, node ids, bus layout, timing and scaling, read by the library and by both nodes."""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+from .units import Scaling
+
+PACKAGE = "exo_can_driver"
+
+
+def config_path(name: str = "can_driver.yaml") -> Path:
+    return Path(str(resources.files(PACKAGE) / "config" / name))
+
+
+@functools.lru_cache(maxsize=8)
+def _load(path: str) -> dict:
+    with open(path, encoding="utf-8") as fh:
+        doc = yaml.safe_load(fh)
+    try:
+        return doc["/**"]["ros__parameters"]
+    except (KeyError, TypeError):
+        raise ValueError(f"{path}: expected a ROS 2 parameter file with '/**: ros__parameters:'") from None
+
+
+@dataclass(frozen=True)
+class ModuleConfig:
+    name: str          # e.g. left_knee_motor
+    node_id: int
+    bus: int           # index into BusConfig.channels
+    joint: str         # hip | knee
+    leg: str           # left | right
+    scaling: Scaling
+    max_torque_Nm: float
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    interface: str
+    channels: tuple
+    bitrate: int
+    host_node_id: int
+    sync_period_s: float
+    host_heartbeat_s: float
+    module_heartbeat_s: float
+    heartbeat_timeout_s: float    # host heartbeat consumer timeout in each module (0x1016)
+    module_timeout_s: float       # driver's timeout on a module's heartbeat
+    feedback_timeout_s: float     # driver's timeout on a module's TPDO1
+    command_timeout_s: float      # module's timeout on the RPDO stream (0x2001)
+    tpdo2_divider: int
+    mode: str                     # CST | CSP
+    eds: Path
+    modules: tuple
+
+    def module(self, name: str) -> ModuleConfig:
+        for m in self.modules:
+            if m.name == name:
+                return m
+        raise KeyError(f"unknown module {name!r}; known: {[m.name for m in self.modules]}")
+
+
+def load(path: str | Path | None = None, **overrides) -> BusConfig:
+    """BusConfig from the parameter file; keyword overrides replace top-level entries."""
+    p = dict(_load(str(path or config_path())))
+    p.update({k: v for k, v in overrides.items() if v is not None})
+    m = p["modules"]
+    names = list(m["names"])
+    lengths = {k: len(v) for k, v in m.items() if isinstance(v, list)}
+    if any(n != len(names) for n in lengths.values()):
+        raise ValueError(f"modules.* lists must all have {len(names)} entries, got {lengths}")
+    mods = []
+    for i, name in enumerate(names):
+        leg, joint = name.split("_")[:2]
+        sc = Scaling(int(m["encoder_increments"][i]), float(m["gear_ratio"][i]), float(m["rated_torque_Nm"][i]))
+        mods.append(ModuleConfig(name, int(m["node_ids"][i]), int(m["bus"][i]), joint, leg, sc,
+                                 float(m["max_torque_Nm"][i])))
+    channels = p["channels"] if isinstance(p["channels"], (list, tuple)) else [p["channels"]]
+    eds = Path(p["eds_file"]) if Path(p["eds_file"]).is_absolute() else config_path(p["eds_file"])
+    return BusConfig(p["interface"], tuple(channels), int(p["bitrate"]), int(p["host_node_id"]),
+                     float(p["sync_period_s"]), float(p["host_heartbeat_s"]), float(p["module_heartbeat_s"]),
+                     float(p["heartbeat_timeout_s"]), float(p["module_timeout_s"]), float(p["feedback_timeout_s"]),
+                     float(p["command_timeout_s"]), int(p["tpdo2_divider"]), str(p["mode"]).upper(),
+                     eds, tuple(mods))

@@ -1,0 +1,26 @@
+# exo_can_driver parameters: read by the driver node, the module emulator node and the library
+# (exo_can_driver.config.load). SI units (s, N m) unless the key says otherwise.
+/**:
+  ros__parameters:
+    interface: socketcan          # socketcan (vcan0/can0) | virtual (python-can, in-process tests)
+    channels: [vcan0]             # one bus; [can0, can1] with modules.bus = [0, 0, 1, 1] for one bus per leg
+    bitrate: 1000000
+    host_node_id: 100             # the host's heartbeat: COB-ID 0x700 + 100
+    sync_period_s: 0.002          # control rate 500 Hz: SYNC, then one RPDO per module; 1 kHz needs 2 buses
+    host_heartbeat_s: 0.02
+    module_heartbeat_s: 0.05
+    heartbeat_timeout_s: 0.1      # a module that misses the host heartbeat this long quick-stops (0x1016)
+    module_timeout_s: 0.2         # the driver faults a module whose heartbeat is this old
+    feedback_timeout_s: 0.1       # the driver faults a module whose TPDO1 is this old (stale feedback)
+    command_timeout_s: 0.05       # a module with no RPDO for this long quick-stops (0x2001)
+    tpdo2_divider: 10             # TPDO2 (velocity, temperature, error code) every 10th SYNC
+    mode: CST                     # CST (cyclic synchronous torque) | CSP (cyclic synchronous position)
+    eds_file: exo_module.eds      # in this package's config/
+    modules:
+      names: [left_hip_motor, left_knee_motor, right_hip_motor, right_knee_motor]
+      node_ids: [1, 2, 3, 4]
+      bus: [0, 0, 0, 0]
+      encoder_increments: [16384, 16384, 16384, 16384]   # per motor revolution
+      gear_ratio: [100.0, 100.0, 100.0, 100.0]           # motor rev per output rev
+      rated_torque_Nm: [60.0, 120.0, 60.0, 120.0]        # at the output shaft (0x6076)
+      max_torque_Nm: [90.0, 180.0, 90.0, 180.0]          # torque limit (0x6072 = 1500 per mille)

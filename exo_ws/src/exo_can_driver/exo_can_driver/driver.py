@@ -1,0 +1,424 @@
+"""Host side of the module bus: CANopen master for the CiA 402 hip and knee modules (rclpy-free).
+
+Built on canopen: RemoteNode/BaseNode402 per module (SDO client, PDO codecs, NMT master with
+heartbeat monitoring, EMCY consumer, the 402 state walk), the network's SYNC producer and periodic
+sender for the host heartbeat. This module adds the cycle and the safety logic:
+
+- ``init()``: NMT reset, wait for every boot-up, configure by SDO (PDO mapping, heartbeat producer
+  and consumer times, command timeout, SYNC period, mode, torque limits; scaling checked), NMT start,
+  start the SYNC cycle and the host heartbeat.
+- The cycle (own thread, ``sync_period_s``): SYNC, then per module one RPDO1 (controlword, target
+  torque, target position); modules answer TPDO1 (statusword, position, torque) every SYNC and TPDO2
+  (velocity, temperature, error code) every ``tpdo2_divider``-th. A faulted or disabled module gets
+  zero torque.
+- ``enable()`` walks every module to OPERATION ENABLED, ``disable()`` to SWITCHED ON (no torque),
+  ``halt()`` quick-stops, ``recover()`` fault-resets and re-enables, keeping positions (no homing).
+- Faults, each with the module, the error code and a text: EMCY, statusword FAULT, module heartbeat
+  older than ``module_timeout_s``, TPDO1 older than ``feedback_timeout_s``, malformed frames,
+  bus errors.
+SI units at this API: output-shaft rad, rad/s, N m; device units only inside (units.Scaling).
+"""
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+import can
+import canopen
+import numpy as np
+from canopen.profiles.p402 import BaseNode402
+
+from . import cia402
+from .bus_load import CyclicTraffic
+from .config import BusConfig, ModuleConfig
+from .network import GuardedNetwork
+
+log = logging.getLogger(__name__)
+# BaseNode402 warns that the mode objects are not in a PDO: by design here, the mode is set by SDO
+# at boot and does not change while cycling.
+logging.getLogger("canopen.profiles.p402").setLevel(logging.ERROR)
+MODES = {"CSP": 8, "CST": 10}
+
+
+class DriverError(RuntimeError):
+    """A step of the driver failed; the message says which module, what and what to do."""
+
+
+@dataclass
+class ModuleState:
+    name: str
+    node_id: int
+    nmt: str = "UNKNOWN"
+    cia402: str = "UNKNOWN"
+    statusword: int = 0
+    position: float = math.nan      # rad, output shaft
+    velocity: float = math.nan      # rad/s
+    torque: float = math.nan        # N m
+    temperature_c: float = math.nan
+    error_code: int = 0
+    last_emcy: str = ""
+    fault: str = ""                 # "" = no driver fault
+    stamp: float = 0.0              # monotonic time of the last TPDO1
+    heartbeat_stamp: float = 0.0
+
+
+@dataclass
+class _Cmd:
+    position: float = 0.0
+    torque: float = 0.0
+    controlword: int | None = None
+
+
+@dataclass
+class _Bus:
+    network: GuardedNetwork
+    modules: list = field(default_factory=list)   # (ModuleConfig, BaseNode402)
+    heartbeat_task: object = None
+
+
+def check_rate(config: BusConfig) -> list[CyclicTraffic]:
+    """The cyclic traffic of each bus; raises ValueError if a bus would be over its bitrate."""
+    out = []
+    for b, ch in enumerate(config.channels):
+        n = sum(1 for m in config.modules if m.bus == b)
+        tr = CyclicTraffic(1.0 / config.sync_period_s, n, config.tpdo2_divider,
+                           config.host_heartbeat_s, config.module_heartbeat_s)
+        if tr.load(config.bitrate) > 1.0:
+            raise ValueError(
+                f"bus {ch}: {n} modules at {tr.rate_hz:.0f} Hz need {tr.frames_per_second():.0f} frames/s = "
+                f"{100 * tr.load(config.bitrate):.0f} % of {config.bitrate / 1e6:g} Mbit/s (worst-case "
+                "stuffing); lower the rate (sync_period_s) or put the legs on separate buses (channels, modules.bus)")
+        out.append(tr)
+    return out
+
+
+class CanDriver:
+    def __init__(self, config: BusConfig, buses=None):
+        self.cfg = config
+        self.traffic = check_rate(config)
+        self._own_buses = buses is None
+        if buses is None:
+            buses = [can.Bus(interface=config.interface, channel=ch, bitrate=config.bitrate,
+                             receive_own_messages=False) for ch in config.channels]
+        self._lock = threading.RLock()
+        self.buses: list[_Bus] = []
+        self.state: dict[str, ModuleState] = {}
+        self._cmd: dict[str, _Cmd] = {}
+        self._faults: list[dict] = []
+        self._booted: dict[str, threading.Event] = {}
+        self.bus_errors = 0
+        for b, bus in enumerate(buses):
+            net = GuardedNetwork(bus, config.bitrate, on_malformed=self._on_malformed)
+            entry = _Bus(net)
+            for m in (m for m in config.modules if m.bus == b):
+                node = BaseNode402(m.node_id, str(config.eds))
+                net.add_node(node)
+                for cob in (0x180, 0x280, 0x080):
+                    net.expected_length[cob + m.node_id] = 8
+                node.emcy.add_callback(lambda err, m=m: self._on_emcy(m, err))
+                # registered once, before any reset: canopen's wait_for_bootup() only sees a boot-up
+                # that arrives after it is called, and a fast module answers the reset before that
+                node.nmt.add_heartbeat_callback(lambda nmt_state, m=m: self._on_heartbeat(m, nmt_state))
+                self._booted[m.name] = threading.Event()
+                entry.modules.append((m, node))
+                self.state[m.name] = ModuleState(m.name, m.node_id)
+                self._cmd[m.name] = _Cmd()
+            net.connect()
+            self.buses.append(entry)
+        self._stop = threading.Event()
+        self._thread = None
+        self.cycle_starts: list[float] = []
+        self.cycles = 0
+        self.overruns = 0
+
+    # ------------------------------------------------------------------ boot
+    def _nodes(self):
+        for entry in self.buses:
+            for m, node in entry.modules:
+                yield entry, m, node
+
+    def init(self, boot_timeout: float = 2.0) -> None:
+        """NMT reset, configure by SDO, NMT start, start SYNC and the host heartbeat."""
+        self.stop_cycle()
+        for entry, m, node in self._nodes():
+            self._booted[m.name].clear()
+            self.state[m.name].stamp = 0.0
+            node.nmt.state = "RESET"
+        deadline = time.monotonic() + boot_timeout
+        for entry, m, node in self._nodes():
+            if not self._booted[m.name].wait(max(0.0, deadline - time.monotonic())):
+                raise DriverError(f"{m.name} (node {m.node_id}): no boot-up within {boot_timeout} s after NMT "
+                                  "reset; check power, wiring/termination and the node id")
+        for entry, m, node in self._nodes():
+            try:
+                self._configure(m, node)
+            except (canopen.SdoAbortedError, canopen.SdoCommunicationError) as exc:
+                raise DriverError(f"{m.name} (node {m.node_id}): SDO configuration failed: {exc}") from None
+        for entry, m, node in self._nodes():
+            node.nmt.state = "OPERATIONAL"
+            self.state[m.name].fault = ""
+        for entry in self.buses:
+            if entry.heartbeat_task is None:
+                entry.heartbeat_task = entry.network.send_periodic(
+                    0x700 + self.cfg.host_node_id, [0x05], self.cfg.host_heartbeat_s)
+        self.start_cycle()
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline and not all(s.stamp for s in self.state.values()):
+            time.sleep(0.01)
+        missing = [s.name for s in self.state.values() if not s.stamp]
+        if missing:
+            raise DriverError(f"no TPDO from {missing} after NMT start; check the PDO configuration")
+
+    def _configure(self, m: ModuleConfig, node: BaseNode402) -> None:
+        sdo = node.sdo
+        inc = sdo[0x608F][1].raw / max(1, sdo[0x608F][2].raw)
+        ratio = sdo[0x6091][1].raw / max(1, sdo[0x6091][2].raw)
+        if inc != m.scaling.encoder_increments or ratio != m.scaling.gear_ratio:
+            raise DriverError(f"{m.name}: module reports {inc:g} increments/rev and gear {ratio:g}:1, the "
+                              f"parameter file says {m.scaling.encoder_increments} and "
+                              f"{m.scaling.gear_ratio:g}:1; fix modules.encoder_increments/gear_ratio")
+        sdo[0x6076].raw = int(round(m.scaling.rated_torque_Nm * 1000))
+        sdo[0x6072].raw = int(round(1000 * m.max_torque_Nm / m.scaling.rated_torque_Nm))
+        sdo[0x6060].raw = MODES[self.cfg.mode]
+        sdo[0x1006].raw = int(round(self.cfg.sync_period_s * 1e6))
+        sdo[0x1017].raw = int(round(self.cfg.module_heartbeat_s * 1000))
+        sdo[0x1016][1].raw = (self.cfg.host_node_id << 16) | int(round(self.cfg.heartbeat_timeout_s * 1000))
+        sdo[0x2001].raw = int(round(self.cfg.command_timeout_s * 1000))
+        node.tpdo.read(from_od=True)
+        node.rpdo.read(from_od=True)
+        for pdo_map, objs, ttype in ((node.rpdo[1], (0x6040, 0x6071, 0x607A), 1),
+                                     (node.tpdo[1], (0x6041, 0x6064, 0x6077), 1),
+                                     (node.tpdo[2], (0x606C, 0x2000, 0x603F), self.cfg.tpdo2_divider)):
+            pdo_map.clear()
+            for index in objs:
+                pdo_map.add_variable(index)
+            pdo_map.trans_type = ttype
+            pdo_map.enabled = True
+        node.rpdo.save()
+        node.tpdo.save()
+        node.setup_402_state_machine(read_pdos=False)
+        node.tpdo[1].add_callback(lambda pdo, m=m: self._on_tpdo1(m, pdo))
+        node.tpdo[2].add_callback(lambda pdo, m=m: self._on_tpdo2(m, pdo))
+
+    # ------------------------------------------------------------------ cyclic
+    def start_cycle(self):
+        if self._thread is None:
+            self._stop.clear()
+            self._thread = threading.Thread(target=self._run, name="can-cycle", daemon=True)
+            self._thread.start()
+
+    def stop_cycle(self):
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join(timeout=2)
+            self._thread = None
+
+    def _run(self):
+        period = self.cfg.sync_period_s
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            self.cycle_starts.append(now)
+            if len(self.cycle_starts) > 5000:
+                del self.cycle_starts[:1000]
+            self._cycle(now)
+            self.cycles += 1
+            next_t += period
+            delay = next_t - time.monotonic()
+            if delay < 0:
+                self.overruns += 1
+                next_t = time.monotonic()  # skip the missed cycles rather than burst
+            else:
+                self._stop.wait(delay)
+
+    def _cycle(self, now: float):
+        for entry in self.buses:
+            try:
+                entry.network.sync.transmit()
+                with self._lock:
+                    for m, node in entry.modules:
+                        self._send_rpdo(m, node)
+            except can.CanError as exc:
+                self.bus_errors += 1
+                if self.bus_errors in (1, 10, 100) or self.bus_errors % 1000 == 0:
+                    self._set_fault(None, 0, f"bus error on {entry.network.bus.channel_info}: {exc}")
+        self._check_timeouts(now)
+
+    def _send_rpdo(self, m: ModuleConfig, node: BaseNode402):
+        st, cmd = self.state[m.name], self._cmd[m.name]
+        if cmd.controlword is not None:
+            node.rpdo[1][0x6040].raw = cmd.controlword
+        torque = cmd.torque if (st.cia402 == cia402.ENABLED and not st.fault) else 0.0
+        node.rpdo[1][0x6071].raw = m.scaling.torque_to_device(
+            float(np.clip(torque, -m.max_torque_Nm, m.max_torque_Nm)))
+        node.rpdo[1][0x607A].raw = m.scaling.position_to_device(cmd.position)
+        node.rpdo[1].transmit()
+
+    def _check_timeouts(self, now: float):
+        for entry, m, node in self._nodes():
+            st = self.state[m.name]
+            if st.fault or not st.stamp:
+                continue
+            hb = node.nmt.timestamp
+            if hb is not None and now - st.heartbeat_stamp > self.cfg.module_timeout_s and st.heartbeat_stamp:
+                self._set_fault(m, 0x8130, f"heartbeat of {m.name} lost ({now - st.heartbeat_stamp:.2f} s "
+                                           f"old, timeout {self.cfg.module_timeout_s} s)")
+            elif now - st.stamp > self.cfg.feedback_timeout_s:
+                self._set_fault(m, 0x8250, f"no TPDO1 from {m.name} for {now - st.stamp:.3f} s (feedback stale)")
+
+    # ------------------------------------------------------------------ reception
+    def _on_tpdo1(self, m: ModuleConfig, pdo):
+        st = self.state[m.name]
+        vals = {v.index: v.raw for v in pdo}
+        st.statusword = vals[0x6041]
+        st.cia402 = cia402.state_of(st.statusword)
+        st.position = m.scaling.position_to_si(vals[0x6064])
+        st.torque = m.scaling.torque_to_si(vals[0x6077])
+        st.stamp = time.monotonic()
+        if st.cia402 == cia402.FAULT and not st.fault:
+            self._set_fault(m, st.error_code, f"{m.name} reports FAULT (statusword 0x{st.statusword:04X})"
+                            + (f", last EMCY: {st.last_emcy}" if st.last_emcy else ""))
+
+    def _on_tpdo2(self, m: ModuleConfig, pdo):
+        st = self.state[m.name]
+        vals = {v.index: v.raw for v in pdo}
+        st.velocity = m.scaling.velocity_to_si(vals[0x606C])
+        st.temperature_c = vals[0x2000] / 10.0
+        st.error_code = vals[0x603F]
+
+    def _on_heartbeat(self, m: ModuleConfig, nmt_state: int):
+        st = self.state[m.name]
+        st.heartbeat_stamp = time.monotonic()
+        st.nmt = canopen.nmt.NMT_STATES.get(nmt_state, f"0x{nmt_state:02X}")
+        if nmt_state == 0:
+            self._booted[m.name].set()
+
+    def _on_emcy(self, m: ModuleConfig, err):
+        st = self.state[m.name]
+        if err.code == 0:
+            return  # error reset
+        st.error_code = err.code
+        st.last_emcy = f"0x{err.code:04X} {err.get_desc() or 'manufacturer specific'}"
+        self._set_fault(m, err.code, f"EMCY from {m.name}: {st.last_emcy} (register 0x{err.register:02X})")
+
+    def _on_malformed(self, can_id: int, data: bytes):
+        node_id = can_id & 0x7F
+        for m in self.cfg.modules:
+            if m.node_id == node_id:
+                if not self.state[m.name].fault:
+                    self._set_fault(m, 0, f"malformed frame from {m.name}: COB-ID 0x{can_id:03X} with "
+                                    f"{len(data)} bytes, expected 8 ({data.hex()}); frame dropped")
+                return
+
+    def _set_fault(self, m: ModuleConfig | None, code: int, text: str):
+        with self._lock:
+            if m is not None:
+                self.state[m.name].fault = text
+                self._cmd[m.name].torque = 0.0
+            self._faults.append({"module": m.name if m else "", "code": code, "text": text,
+                                 "time": time.monotonic()})
+        log.error(text)
+
+    # ------------------------------------------------------------------ commands
+    def _node(self, name: str) -> BaseNode402:
+        for entry, m, node in self._nodes():
+            if m.name == name:
+                return node
+        raise KeyError(name)
+
+    def set_command(self, name: str, position: float = 0.0, torque: float = 0.0) -> None:
+        """Motor-side command of one module: position target (rad, used in CSP) and torque (N m, CST
+        feed). Raises ValueError for an unknown name or a non-finite value; nothing is sent then."""
+        if name not in self._cmd:
+            raise ValueError(f"unknown module {name!r}; known: {sorted(self._cmd)}")
+        if not (math.isfinite(position) and math.isfinite(torque)):
+            raise ValueError(f"{name}: non-finite command (position {position}, torque {torque}) rejected")
+        with self._lock:
+            self._cmd[name].position = position
+            self._cmd[name].torque = torque
+
+    def _walk(self, names, target: str, timeout: float):
+        errors = []
+        for name in names:
+            node = self._node(name)
+            node.TIMEOUT_SWITCH_STATE_FINAL = timeout
+            try:
+                node.state = target
+                self._cmd[name].controlword = None  # the cycle now repeats what the walk left set
+            except (RuntimeError, ValueError) as exc:
+                errors.append(f"{name}: cannot reach {target} from {self.state[name].cia402}: {exc}")
+        if errors:
+            raise DriverError("; ".join(errors))
+
+    def enable(self, timeout: float = 1.0):
+        """Walk every module without a fault to OPERATION ENABLED (holding its current position)."""
+        names = [n for n, s in self.state.items() if not s.fault]
+        for n in names:
+            self._cmd[n].position = self.state[n].position
+            self._cmd[n].torque = 0.0
+        self._walk(names, cia402.ENABLED, timeout)
+
+    def disable(self, timeout: float = 1.0):
+        self._walk([n for n, s in self.state.items() if s.cia402 in (cia402.ENABLED, cia402.QUICK_STOP)],
+                   cia402.SWITCHED_ON, timeout)
+
+    def halt(self):
+        """Quick stop every enabled module (zero torque in the module)."""
+        with self._lock:
+            for name, node in ((m.name, n) for _, m, n in self._nodes()):
+                node.rpdo[1][0x6040].raw = 0x0002
+
+    def recover(self, timeout: float = 1.5):
+        """Fault reset and re-enable every faulted module; positions are kept (no homing)."""
+        faulted = [n for n, s in self.state.items() if s.fault or s.cia402 == cia402.FAULT]
+        for name in faulted:
+            st = self.state[name]
+            if st.cia402 == cia402.FAULT:
+                node = self._node(name)
+                node.rpdo[1][0x6040].raw = 0x0000
+                time.sleep(3 * self.cfg.sync_period_s)
+                node.rpdo[1][0x6040].raw = 0x0080  # rising edge of fault reset
+                deadline = time.monotonic() + timeout
+                while self.state[name].cia402 == cia402.FAULT and time.monotonic() < deadline:
+                    time.sleep(self.cfg.sync_period_s)
+            st.fault = ""
+            st.last_emcy = ""
+        if faulted:
+            self.enable(timeout)
+        return faulted
+
+    # ------------------------------------------------------------------ status
+    def faults(self) -> list[dict]:
+        with self._lock:
+            return list(self._faults)
+
+    def cycle_timing(self) -> dict:
+        t = np.diff(np.array(self.cycle_starts[-1000:]))
+        if t.size == 0:
+            return {"p50_ms": math.nan, "p99_ms": math.nan, "max_ms": math.nan, "overruns": self.overruns}
+        return {"p50_ms": float(np.percentile(t, 50) * 1e3), "p99_ms": float(np.percentile(t, 99) * 1e3),
+                "max_ms": float(t.max() * 1e3), "overruns": self.overruns}
+
+    def bus_stats(self) -> list[dict]:
+        out = []
+        for entry, tr in zip(self.buses, self.traffic):
+            r = entry.network.meter.rates()
+            r.update({"channel": str(entry.network.bus.channel_info), "budget_load": tr.load(self.cfg.bitrate),
+                      "malformed_frames": entry.network.malformed_frames,
+                      "error_frames": entry.network.meter.error_frames, "send_errors": self.bus_errors})
+            out.append(r)
+        return out
+
+    def close(self):
+        """Stop SYNC, RPDOs and the host heartbeat: the modules' own watchdogs then stop the motors."""
+        self.stop_cycle()
+        for entry in self.buses:
+            if entry.heartbeat_task is not None:
+                entry.heartbeat_task.stop()
+                entry.heartbeat_task = None
+            entry.network.notifier.stop(1.0)
+            if self._own_buses:
+                entry.network.bus.shutdown()

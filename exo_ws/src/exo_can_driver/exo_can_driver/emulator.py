@@ -1,0 +1,347 @@
+"""Emulator of the hip and knee motor-reduction modules: CANopen CiA 402 slaves on a python-can bus.
+
+Each module is a canopen LocalNode built from the same EDS as the driver's RemoteNode: the SDO
+server, PDO codecs, NMT slave with heartbeat producer and EMCY producer are canopen's; this module
+adds what a drive's firmware does: the CiA 402 state machine (cia402.py), reset/boot-up, PDOs on
+SYNC (RPDO values take effect at the next SYNC, TPDO1 every SYNC, TPDO2 every n-th), the host
+heartbeat consumer (0x1016) and the command-stream watchdog (0x2001): either timing out in
+Operation Enabled sends an EMCY and drops to FAULT with zero torque, by itself. A watchdog thread
+keeps checking (and the plant keeps moving, torque-free) when the host falls silent, SYNC included.
+
+Faults to inject (``Fault``): overcurrent (EMCY 0x2310 -> FAULT), overtemperature (temperature
+ramps past 80 degC -> EMCY 0x4310 -> FAULT), heartbeat_stop (the module stops its heartbeat),
+pdo_silence (no more TPDOs), statusword_fault (internal fault: EMCY 0x5530 -> FAULT), bad_frame
+(TPDO1 sent with 5 instead of 8 bytes on every SYNC).
+"""
+from __future__ import annotations
+
+import logging
+import struct
+import threading
+import time
+from dataclasses import dataclass, field
+
+import canopen
+
+from . import cia402
+from .network import GuardedNetwork
+from .config import BusConfig, ModuleConfig
+from .plant import LegPlant, ModuleDrive
+
+log = logging.getLogger(__name__)
+
+EMCY = {"overcurrent": (0x2310, 0x03, "overcurrent at the output stage"),
+        "overtemperature": (0x4310, 0x09, "motor over-temperature"),
+        "heartbeat_lost": (0x8130, 0x11, "host heartbeat lost"),
+        "command_timeout": (0x8250, 0x11, "RPDO (command) timeout"),
+        "statusword_fault": (0x5530, 0x01, "drive fault (internal)")}
+FAULT_KINDS = ("overcurrent", "overtemperature", "heartbeat_stop", "pdo_silence", "statusword_fault",
+               "bad_frame")
+OVERTEMP_C = 80.0
+CW_INDEX, SW_INDEX = 0x6040, 0x6041
+
+
+@dataclass
+class Fault:
+    module: str
+    kind: str
+    at_s: float  # seconds after the module entered NMT OPERATIONAL
+
+    def __post_init__(self):
+        if self.kind not in FAULT_KINDS:
+            raise ValueError(f"unknown fault {self.kind!r}; one of {FAULT_KINDS}")
+
+
+@dataclass
+class _Module:
+    cfg: ModuleConfig
+    node: canopen.LocalNode
+    plant: LegPlant
+    index: int  # 0 hip, 1 knee within its leg plant
+    state: str = cia402.NOT_READY
+    last_cw: int = 0
+    cmd_torque: float = 0.0
+    cmd_position: float = 0.0
+    pending: tuple | None = None     # (controlword, torque permille, position counts) of last RPDO
+    last_rpdo: float = 0.0
+    last_host_hb: float = 0.0
+    operational_since: float | None = None
+    temperature_c: float = 25.0
+    error_code: int = 0
+    heartbeat_on: bool = True
+    tpdo_on: bool = True
+    bad_frames: bool = False
+    faults: list = field(default_factory=list)
+    sync_count: int = 0
+
+
+class ModuleEmulator:
+    """All emulated modules of one python-can bus (``bus``), sharing one leg plant per leg."""
+
+    def __init__(self, bus, config: BusConfig, module_names=None, faults=(), seed: int = 0,
+                 bus_index: int = 0):
+        self.cfg = config
+        self.network = GuardedNetwork(bus, config.bitrate)
+        self._lock = threading.RLock()
+        names = module_names or [m.name for m in config.modules if m.bus == bus_index]
+        mods = [config.module(n) for n in names]
+        self.plants = {}
+        for leg in sorted({m.leg for m in mods}):
+            drive = {m.joint: ModuleDrive(gear_ratio=m.scaling.gear_ratio, max_torque_Nm=m.max_torque_Nm)
+                     for m in config.modules if m.leg == leg}
+            self.plants[leg] = LegPlant(drive.get("hip", ModuleDrive()), drive.get("knee", ModuleDrive()),
+                                        seed=seed + (leg == "right"))
+        self.modules = {}
+        for m in mods:
+            node = canopen.LocalNode(m.node_id, str(config.eds))
+            self.network.add_node(node)
+            mod = _Module(m, node, self.plants[m.leg], 0 if m.joint == "hip" else 1)
+            mod.faults = [f for f in faults if f.module == m.name]
+            node.add_write_callback(lambda mod=mod, **kw: self._on_write(mod, **kw))
+            node.add_read_callback(lambda mod=mod, **kw: self._on_read(mod, **kw))
+            self.modules[m.node_id] = mod
+        self.network.subscribe(0x000, self._on_nmt)
+        self.network.subscribe(0x080, self._on_sync)
+        self.network.subscribe(0x700 + config.host_node_id, self._on_host_heartbeat)
+        for mod in self.modules.values():  # RPDO1 is 8 bytes; shorter ones are dropped, not decoded
+            self.network.expected_length[0x200 + mod.cfg.node_id] = 8
+        self.network.connect()
+        self._stop = threading.Event()
+        self._watchdog = threading.Thread(target=self._watch, name="module-watchdog", daemon=True)
+        self._watchdog.start()
+        for mod in self.modules.values():  # power on: boot-up
+            self._boot(mod)
+
+    # --------------------------------------------------------------------- lifecycle
+    def close(self):
+        self._stop.set()
+        self._watchdog.join(timeout=1)
+        for mod in self.modules.values():
+            mod.node.nmt.stop_heartbeat()
+        self.network.notifier.stop(1.0)
+
+    def _boot(self, mod: _Module):
+        """Reset: object dictionary back to defaults, boot-up message, PRE-OPERATIONAL."""
+        with self._lock:
+            mod.node.nmt.stop_heartbeat()
+            mod.node.data_store.clear()
+            mod.node.rpdo.read(from_od=True)
+            mod.node.tpdo.read(from_od=True)
+            mod.state = cia402.SWITCH_ON_DISABLED
+            mod.operational_since = None
+            mod.pending = None
+            mod.error_code = 0
+            mod.heartbeat_on = True
+            mod.tpdo_on = True
+            mod.bad_frames = False
+            mod.node.nmt.send_command(0x81)   # -> INITIALISING, sends the boot-up frame
+            mod.node.nmt.send_command(0x80)   # -> PRE-OPERATIONAL, starts the heartbeat (0x1017)
+
+    def _on_nmt(self, can_id, data, timestamp):
+        if len(data) != 2:
+            return
+        cmd, node_id = struct.unpack("BB", data)
+        targets = self.modules.values() if node_id == 0 else [self.modules[node_id]] if node_id in self.modules else []
+        for mod in targets:
+            if cmd in (0x81, 0x82):
+                self._boot(mod)
+            elif cmd == 0x01:
+                with self._lock:
+                    # the host may have remapped the PDOs by SDO: use what is in the dictionary now
+                    for pdo in (mod.node.rpdo, mod.node.tpdo):
+                        for m in pdo.map.values():
+                            self.network.unsubscribe(m.cob_id)
+                    mod.node.rpdo.read()
+                    mod.node.tpdo.read()
+                    for m in mod.node.tpdo.map.values():
+                        self.network.unsubscribe(m.cob_id)  # a slave does not listen to its own TPDOs
+                    mod.node.rpdo[1].add_callback(lambda pdo, mod=mod: self._on_rpdo(mod, pdo))
+                    now = time.monotonic()
+                    mod.operational_since = now
+                    mod.last_rpdo = mod.last_host_hb = now
+
+    # --------------------------------------------------------------------- object dictionary hooks
+    def _on_read(self, mod: _Module, index, subindex, od):
+        pl = mod.plant
+        if index == SW_INDEX:
+            return cia402.statusword(mod.state)
+        if index == 0x6061:
+            return mod.node.sdo[0x6060].raw
+        if index == 0x6064:
+            return mod.cfg.scaling.position_to_device(pl.module_angles()[mod.index])
+        if index == 0x606C:
+            return mod.cfg.scaling.velocity_to_device(pl.module_speeds()[mod.index])
+        if index == 0x6077:
+            return mod.cfg.scaling.torque_to_device(pl.torque[mod.index])
+        if index == 0x2000:
+            return int(round(mod.temperature_c * 10))
+        if index == 0x603F:
+            return mod.error_code
+        return None
+
+    def _on_write(self, mod: _Module, index, subindex, od, data):
+        if index == CW_INDEX:  # controlword by SDO
+            self._apply_controlword(mod, od.decode_raw(data))
+
+    def _on_rpdo(self, mod: _Module, pdo):
+        try:
+            vals = {v.index: v.raw for v in pdo}
+        except struct.error:
+            log.warning("module %s: malformed RPDO ignored", mod.cfg.name)
+            return
+        with self._lock:
+            mod.pending = (vals.get(CW_INDEX, mod.last_cw), vals.get(0x6071, 0), vals.get(0x607A, 0))
+            mod.last_rpdo = time.monotonic()
+
+    def _on_host_heartbeat(self, can_id, data, timestamp):
+        now = time.monotonic()
+        with self._lock:
+            for mod in self.modules.values():
+                mod.last_host_hb = now
+
+    def _apply_controlword(self, mod: _Module, cw: int):
+        new = cia402.next_state(mod.state, cw, mod.last_cw)
+        if new != mod.state:
+            log.info("module %s: %s -> %s (cw 0x%04X)", mod.cfg.name, mod.state, new, cw)
+            if new == cia402.SWITCH_ON_DISABLED and mod.state == cia402.FAULT:
+                mod.error_code = 0
+            if new == cia402.ENABLED:  # hold position where it is: no jump on enable
+                mod.cmd_position = mod.plant.module_angles()[mod.index]
+                mod.cmd_torque = 0.0
+            mod.state = new
+        mod.last_cw = cw
+
+    def _fault(self, mod: _Module, kind: str):
+        code, register, text = EMCY[kind]
+        log.warning("module %s: %s (EMCY 0x%04X) -> FAULT", mod.cfg.name, text, code)
+        mod.state = cia402.FAULT
+        mod.error_code = code
+        mod.cmd_torque = 0.0
+        mod.node.emcy.send(code, register)
+
+    # --------------------------------------------------------------------- cyclic
+    def _on_sync(self, can_id, data, timestamp):
+        with self._lock:
+            dt = (self._first(0x1006) or 2000) * 1e-6
+            active = [m for m in self.modules.values() if m.node.nmt.state == "OPERATIONAL"]
+            for mod in active:
+                if mod.pending is not None:  # synchronous RPDO: applies now
+                    cw, tq, pos = mod.pending
+                    mod.pending = None
+                    self._apply_controlword(mod, cw)
+                    mod.cmd_torque = mod.cfg.scaling.torque_to_si(tq)
+                    mod.cmd_position = mod.cfg.scaling.position_to_si(pos)
+            self._advance(dt)
+            for mod in active:
+                mod.sync_count += 1
+                self._transmit(mod)
+
+    def _first(self, index):
+        for mod in self.modules.values():
+            return mod.node.sdo[index].raw
+
+    def _output_torque(self, mod: _Module) -> float:
+        if mod.state != cia402.ENABLED:
+            return 0.0  # every other state, quick stop and fault included, produces no torque
+        if mod.node.sdo[0x6060].raw == 8:  # CSP: the drive's own position loop
+            pos = mod.plant.module_angles()[mod.index]
+            vel = mod.plant.module_speeds()[mod.index]
+            kp, kd = 0.5 * mod.cfg.max_torque_Nm / 0.1, 0.05 * mod.cfg.max_torque_Nm / 1.0
+            return kp * (mod.cmd_position - pos) - kd * vel
+        return mod.cmd_torque
+
+    def _advance(self, dt: float):
+        for leg, plant in self.plants.items():
+            cmd = [0.0, 0.0]
+            for mod in self.modules.values():
+                if mod.plant is plant:
+                    cmd[mod.index] = self._output_torque(mod)
+            plant.step(dt, *cmd)
+        for mod in self.modules.values():
+            tau = mod.plant.torque[mod.index]
+            # thermal RC model: copper losses ~ tau^2, 60 s time constant
+            rise = 60.0 * (tau / mod.cfg.scaling.rated_torque_Nm) ** 2
+            mod.temperature_c += dt / 60.0 * (25.0 + rise - mod.temperature_c)
+
+    def _transmit(self, mod: _Module):
+        if not mod.tpdo_on:
+            return
+        sc = mod.cfg.scaling
+        pl = mod.plant
+        t1 = mod.node.tpdo[1]
+        values = {SW_INDEX: cia402.statusword(mod.state),
+                  0x6064: sc.position_to_device(pl.module_angles()[mod.index]),
+                  0x6077: sc.torque_to_device(pl.measured_torques()[mod.index]),
+                  0x606C: sc.velocity_to_device(pl.module_speeds()[mod.index]),
+                  0x2000: int(round(mod.temperature_c * 10)), 0x603F: mod.error_code}
+        for var in t1:
+            var.raw = values[var.index]
+        data = bytes(t1.data)
+        self.network.send_message(t1.cob_id, data[:5] if mod.bad_frames else data)
+        t2 = mod.node.tpdo[2]
+        ttype = t2.trans_type or self.cfg.tpdo2_divider
+        if t2.enabled and mod.sync_count % max(1, ttype) == 0:
+            for var in t2:
+                var.raw = values[var.index]
+            t2.transmit()
+
+    # --------------------------------------------------------------------- watchdog
+    def _watch(self):
+        while not self._stop.wait(0.005):
+            now = time.monotonic()
+            with self._lock:
+                for mod in self.modules.values():
+                    self._check_faults(mod, now)
+
+    def _check_faults(self, mod: _Module, now: float):
+        if mod.operational_since is None:
+            return
+        t = now - mod.operational_since
+        for f in list(mod.faults):
+            if t >= f.at_s:
+                mod.faults.remove(f)
+                self._inject(mod, f.kind)
+        if mod.state == cia402.ENABLED:
+            hb = mod.node.sdo[0x1016][1].raw
+            hb_ms, hb_node = hb & 0xFFFF, (hb >> 16) & 0x7F
+            if hb_ms and hb_node and now - mod.last_host_hb > hb_ms / 1000.0:
+                self._fault(mod, "heartbeat_lost")
+            elif mod.node.sdo[0x2001].raw and now - mod.last_rpdo > mod.node.sdo[0x2001].raw / 1000.0:
+                self._fault(mod, "command_timeout")
+            elif mod.temperature_c > OVERTEMP_C:
+                self._fault(mod, "overtemperature")
+
+    def _inject(self, mod: _Module, kind: str):
+        log.warning("module %s: injecting %s", mod.cfg.name, kind)
+        if kind == "overcurrent":
+            self._fault(mod, "overcurrent")
+        elif kind == "statusword_fault":
+            self._fault(mod, "statusword_fault")
+        elif kind == "overtemperature":
+            mod.temperature_c = OVERTEMP_C + 5.0
+        elif kind == "heartbeat_stop":
+            mod.node.nmt.stop_heartbeat()
+        elif kind == "pdo_silence":
+            mod.tpdo_on = False
+        elif kind == "bad_frame":
+            mod.bad_frames = True
+
+    def inject(self, module: str, kind: str):
+        """Inject a fault now (the emulator node's service)."""
+        Fault(module, kind, 0.0)
+        with self._lock:
+            for mod in self.modules.values():
+                if mod.cfg.name == module:
+                    self._inject(mod, kind)
+                    return
+        raise KeyError(f"module {module!r} is not emulated here")
+
+    def snapshot(self) -> dict:
+        """Per module: state, output torque (N m), module angle (rad), temperature (degC)."""
+        with self._lock:
+            return {m.cfg.name: {"state": m.state, "torque_Nm": float(m.plant.torque[m.index]),
+                                 "angle_rad": float(m.plant.module_angles()[m.index]),
+                                 "speed_rad_s": float(m.plant.module_speeds()[m.index]),
+                                 "temperature_c": m.temperature_c, "error_code": m.error_code,
+                                 "nmt": m.node.nmt.state} for m in self.modules.values()}
+
