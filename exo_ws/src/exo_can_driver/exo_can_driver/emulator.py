@@ -106,6 +106,7 @@ class ModuleEmulator:
         for mod in self.modules.values():  # RPDO1 is 8 bytes; shorter ones are dropped, not decoded
             self.network.expected_length[0x200 + mod.cfg.node_id] = 8
         self.network.connect()
+        self._last_sync = self._last_idle = time.monotonic()
         self._stop = threading.Event()
         self._watchdog = threading.Thread(target=self._watch, name="module-watchdog", daemon=True)
         self._watchdog.start()
@@ -222,7 +223,8 @@ class ModuleEmulator:
     # --------------------------------------------------------------------- cyclic
     def _on_sync(self, can_id, data, timestamp):
         with self._lock:
-            dt = (self._first(0x1006) or 2000) * 1e-6
+            dt = self._sync_period()
+            self._last_sync = time.monotonic()
             active = [m for m in self.modules.values() if m.node.nmt.state == "OPERATIONAL"]
             for mod in active:
                 if mod.pending is not None:  # synchronous RPDO: applies now
@@ -236,9 +238,11 @@ class ModuleEmulator:
                 mod.sync_count += 1
                 self._transmit(mod)
 
-    def _first(self, index):
+    def _sync_period(self) -> float:
+        """SYNC period (s) the host configured in 0x1006 (the plant's integration step per SYNC)."""
         for mod in self.modules.values():
-            return mod.node.sdo[index].raw
+            return (mod.node.sdo[0x1006].raw or 2000) * 1e-6
+        return 0.002
 
     def _output_torque(self, mod: _Module) -> float:
         if mod.state != cia402.ENABLED:
@@ -292,6 +296,12 @@ class ModuleEmulator:
             with self._lock:
                 for mod in self.modules.values():
                     self._check_faults(mod, now)
+                # no SYNC for 3 periods (host silent or stopped): time goes on for the plant, which
+                # then moves under gravity and whatever torque the drives still produce (none once
+                # their watchdogs have tripped)
+                if now - self._last_sync > 3 * self._sync_period():
+                    self._advance(now - max(self._last_sync, self._last_idle))
+                    self._last_idle = now
 
     def _check_faults(self, mod: _Module, now: float):
         if mod.operational_since is None:

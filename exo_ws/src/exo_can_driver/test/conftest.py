@@ -1,0 +1,32 @@
+import itertools
+import logging
+
+import can
+import pytest
+
+from exo_can_driver import config, driver, emulator
+
+_channels = itertools.count()
+STALL_TOLERANT = dict(feedback_timeout_s=0.5, module_timeout_s=0.6, heartbeat_timeout_s=0.4,
+                      command_timeout_s=0.4)
+
+
+@pytest.fixture
+def rig(request):
+    """Driver and emulated modules on a fresh python-can virtual bus (in one process: the fast unit
+    level; the vcan HIL tests in tests/ run them as separate processes over SocketCAN)."""
+    logging.getLogger("exo_can_driver").setLevel(logging.CRITICAL)
+    ch = f"exo-test-{next(_channels)}"
+    marker = request.node.get_closest_marker("faults")
+    faults = marker.args[0] if marker else ()
+    # This VM stalls whole processes for up to ~170 ms now and then (measured); the timeouts get a
+    # margin over that so a stall is not mistaken for a fault. The real-time values stay in the YAML.
+    cfg = config.load(interface="virtual", channels=[ch], **STALL_TOLERANT)
+    ebus, dbus = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
+    emu = emulator.ModuleEmulator(ebus, cfg, faults=faults)
+    drv = driver.CanDriver(cfg, buses=[dbus])
+    yield drv, emu
+    drv.close()
+    emu.close()
+    ebus.shutdown()
+    dbus.shutdown()

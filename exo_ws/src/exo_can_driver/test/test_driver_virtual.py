@@ -1,0 +1,105 @@
+"""Driver against emulated modules on python-can's virtual bus."""
+import math
+import time
+
+import pytest
+
+from exo_can_driver import cia402
+from exo_can_driver.emulator import Fault
+
+
+def wait_for(pred, timeout=2.0, step=0.01):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(step)
+    return pred()
+
+
+def enabled(drv, emu):
+    drv.init()
+    drv.enable()
+    assert all(s.cia402 == cia402.ENABLED for s in drv.state.values())
+    assert all(v["state"] == cia402.ENABLED for v in emu.snapshot().values())
+
+
+def test_boot_to_operation_enabled(rig):
+    drv, emu = rig
+    enabled(drv, emu)
+    assert all(s.nmt == "OPERATIONAL" for s in drv.state.values())
+    assert wait_for(lambda: all(not math.isnan(s.temperature_c) for s in drv.state.values()))
+
+
+def test_torque_moves_the_joint_and_bus_load_is_measured(rig):
+    drv, emu = rig
+    enabled(drv, emu)
+    drv.set_command("left_hip_motor", torque=20.0)
+    assert wait_for(lambda: drv.state["left_hip_motor"].position > 0.3, 2.0)
+    assert drv.state["left_hip_motor"].torque == pytest.approx(20.0, abs=1.0)
+    assert drv.state["right_hip_motor"].position == pytest.approx(0.0, abs=0.01)
+    time.sleep(1.0)
+    stats = drv.bus_stats()[0]
+    assert 0.3 < stats["load"] < stats["budget_load"] * 1.1
+    assert not drv.faults()
+
+
+def test_bad_commands_are_rejected_and_nothing_is_sent(rig):
+    drv, _ = rig
+    with pytest.raises(ValueError, match="non-finite"):
+        drv.set_command("left_knee_motor", torque=float("nan"))
+    with pytest.raises(ValueError, match="unknown module"):
+        drv.set_command("left_ankle_motor", torque=1.0)
+    assert drv._cmd["left_knee_motor"].torque == 0.0
+
+
+@pytest.mark.faults([Fault("right_knee_motor", "overcurrent", 0.3)])
+def test_emcy_fault_then_recover_without_rehoming(rig):
+    drv, emu = rig
+    enabled(drv, emu)
+    drv.set_command("right_knee_motor", torque=-10.0)
+    assert wait_for(lambda: drv.state["right_knee_motor"].fault, 2.0)
+    st = drv.state["right_knee_motor"]
+    assert "0x2310" in st.fault and st.error_code == 0x2310
+    assert wait_for(lambda: emu.snapshot()["right_knee_motor"]["torque_Nm"] == pytest.approx(0.0, abs=0.05))
+    before = st.position
+    drv.set_command("right_knee_motor", torque=0.0)
+    assert drv.recover() == ["right_knee_motor"]
+    assert drv.state["right_knee_motor"].cia402 == cia402.ENABLED and not drv.state["right_knee_motor"].fault
+    assert drv.state["right_knee_motor"].position == pytest.approx(before, abs=0.05)  # no homing
+
+
+@pytest.mark.parametrize("kind,code", [("heartbeat_stop", 0x8130), ("pdo_silence", 0x8250),
+                                       ("overtemperature", 0x4310), ("statusword_fault", 0x5530)])
+def test_module_faults_become_driver_faults(rig, kind, code):
+    drv, emu = rig
+    enabled(drv, emu)
+    emu.inject("left_knee_motor", kind)
+    assert wait_for(lambda: drv.state["left_knee_motor"].fault, 2.0)
+    first = [f for f in drv.faults() if f["module"] == "left_knee_motor"][0]
+    assert first["code"] == code, first
+    assert not drv.state["left_hip_motor"].fault
+
+
+def test_malformed_frames_are_dropped_and_reported(rig):
+    drv, emu = rig
+    enabled(drv, emu)
+    emu.inject("right_hip_motor", "bad_frame")
+    assert wait_for(lambda: "malformed" in drv.state["right_hip_motor"].fault)
+    assert drv.bus_stats()[0]["malformed_frames"] > 0
+    t = drv.state["left_hip_motor"].stamp
+    assert wait_for(lambda: drv.state["left_hip_motor"].stamp > t)  # reception goes on
+
+
+def test_host_silence_stops_the_motors(rig):
+    drv, emu = rig
+    enabled(drv, emu)
+    drv.set_command("left_hip_motor", torque=15.0)
+    assert wait_for(lambda: emu.snapshot()["left_hip_motor"]["torque_Nm"] > 14.0)
+    drv.close()  # no more SYNC, RPDO or host heartbeat
+    t0 = time.monotonic()
+    assert wait_for(lambda: all(v["state"] == cia402.FAULT for v in emu.snapshot().values()), 1.5)
+    assert time.monotonic() - t0 < 1.0  # within the configured host-heartbeat timeout + margin
+    assert wait_for(lambda: all(abs(v["torque_Nm"]) < 0.05 for v in emu.snapshot().values()), 0.2)
+    snap = emu.snapshot()
+    assert {v["error_code"] for v in snap.values()} <= {0x8130, 0x8250}
