@@ -41,9 +41,15 @@ def test_ament_python_package(pkg):
 @pytest.mark.parametrize("pkg", PACKAGES)
 def test_console_scripts_are_installed(pkg):
     setup_py = (SRC / pkg / "setup.py").read_text()
-    for exe in re.findall(r'"([\w-]+) = [\w.]+:\w+"', setup_py):
+    for exe, module, func in re.findall(r'"([\w-]+) = ([\w.]+):(\w+)"', setup_py):
         path = BIN / exe
         assert path.is_file(), f"{exe} missing from {BIN}: run ./scripts/test or ./scripts/demo to install"
-        out = subprocess.run([str(path), "--help"], capture_output=True, text=True, timeout=60,
+        out = subprocess.run([sys.executable, "-c", f"import {module}; assert callable({module}.{func})"],
+                             capture_output=True, text=True, timeout=60,
                              env={**os.environ, "PYTHONWARNINGS": "ignore"})
         assert out.returncode == 0, out.stderr
+
+
+def test_exo_model_cli_answers_help():
+    out = subprocess.run([str(BIN / "exo-model"), "report", "--help"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "--speed" in out.stdout

@@ -64,10 +64,42 @@ class BusConfig:
         raise KeyError(f"unknown module {name!r}; known: {[m.name for m in self.modules]}")
 
 
+def raw(path: str | Path | None = None) -> dict:
+    """The parameter file's ``ros__parameters`` mapping (a copy)."""
+    return {k: (dict(v) if isinstance(v, dict) else v) for k, v in _load(str(path or config_path())).items()}
+
+
+def flatten(p: dict, prefix: str = "") -> dict:
+    """Nested mapping -> ROS parameter names with dots (modules.names, ...)."""
+    out = {}
+    for k, v in p.items():
+        if isinstance(v, dict):
+            out.update(flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def unflatten(flat: dict) -> dict:
+    out: dict = {}
+    for k, v in flat.items():
+        d = out
+        *parents, leaf = k.split(".")
+        for part in parents:
+            d = d.setdefault(part, {})
+        d[leaf] = v
+    return out
+
+
 def load(path: str | Path | None = None, **overrides) -> BusConfig:
     """BusConfig from the parameter file; keyword overrides replace top-level entries."""
-    p = dict(_load(str(path or config_path())))
+    p = raw(path)
     p.update({k: v for k, v in overrides.items() if v is not None})
+    return from_dict(p)
+
+
+def from_dict(p: dict) -> BusConfig:
+    """BusConfig from a ``ros__parameters`` mapping (the file's, or a node's parameters)."""
     m = p["modules"]
     names = list(m["names"])
     lengths = {k: len(v) for k, v in m.items() if isinstance(v, list)}

@@ -130,6 +130,7 @@ class CanDriver:
             self.buses.append(entry)
         self._stop = threading.Event()
         self._thread = None
+        self.on_cycle = None  # called after every cycle (the node publishes the states there)
         self.cycle_starts: list[float] = []
         self.cycles = 0
         self.overruns = 0
@@ -241,11 +242,16 @@ class CanDriver:
                 with self._lock:
                     for m, node in entry.modules:
                         self._send_rpdo(m, node)
-            except can.CanError as exc:
+            except (can.CanError, OSError) as exc:
                 self.bus_errors += 1
                 if self.bus_errors in (1, 10, 100) or self.bus_errors % 1000 == 0:
                     self._set_fault(None, 0, f"bus error on {entry.network.bus.channel_info}: {exc}")
         self._check_timeouts(now)
+        if self.on_cycle is not None:
+            try:
+                self.on_cycle()
+            except Exception:  # noqa: BLE001 - a publisher error must not stop the bus cycle
+                log.exception("cycle callback failed")
 
     def _send_rpdo(self, m: ModuleConfig, node: BaseNode402):
         st, cmd = self.state[m.name], self._cmd[m.name]

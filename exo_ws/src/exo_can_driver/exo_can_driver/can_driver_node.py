@@ -1,0 +1,168 @@
+"""ROS 2 shell of the CAN driver: parameters, topics, services and timers wired to driver.CanDriver.
+
+Topics: subscribes /exo/motor_commands (sensor_msgs/JointState, motor side: names
+<leg>_<joint>_motor, position rad, velocity rad/s, effort N m); publishes /exo/motor_states (same
+names, measured, every SYNC cycle) and /diagnostics (diagnostic_msgs/DiagnosticArray, 2 Hz).
+Services (std_srvs/Trigger): ~/init, ~/enable, ~/disable, ~/halt, ~/recover.
+A command with NaN/inf, an unknown name or a stamp older than ``stale_command_s`` is rejected with
+a log line and counted in /diagnostics; nothing of it is sent.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from . import cia402
+from .driver import CanDriver, DriverError
+from .ros_params import bus_config, declare_bus_parameters
+
+
+class CanDriverNode(Node):
+    def __init__(self):
+        super().__init__("can_driver")
+        declare_bus_parameters(self, {"autostart": False, "stale_command_s": 0.1, "diagnostics_period_s": 0.5})
+        self.cfg = bus_config(self)
+        self.stale_s = self.get_parameter("stale_command_s").value
+        try:
+            self.driver = CanDriver(self.cfg)
+        except (ValueError, OSError) as exc:
+            raise SystemExit(f"can_driver: {exc}") from None
+        self.names = [m.name for m in self.cfg.modules]
+        self.rejected = 0
+        self._last_reject_log = 0.0
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        # services block while the modules boot or walk their state machine: their own group, so
+        # commands and diagnostics keep flowing meanwhile (MultiThreadedExecutor)
+        services = MutuallyExclusiveCallbackGroup()
+        self.state_pub = self.create_publisher(JointState, "/exo/motor_states", qos)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "/exo/motor_commands", self.on_command, qos)
+        for name, fn in (("init", self.driver.init), ("enable", self.driver.enable),
+                         ("disable", self.driver.disable), ("halt", self.driver.halt),
+                         ("recover", self.driver.recover)):
+            self.create_service(Trigger, f"~/{name}", self._service(name, fn), callback_group=services)
+        self.create_timer(self.get_parameter("diagnostics_period_s").value, self.publish_diagnostics)
+        self.driver.on_cycle = self.publish_states
+        if self.get_parameter("autostart").value:
+            self.driver.init()
+            self.driver.enable()
+        self.get_logger().info(f"CAN driver on {self.cfg.interface}:{','.join(self.cfg.channels)}, "
+                               f"{len(self.names)} modules, {1 / self.cfg.sync_period_s:.0f} Hz, {self.cfg.mode}")
+
+    def _service(self, name, fn):
+        def handler(request, response):
+            try:
+                out = fn()
+                response.success, response.message = True, f"{name}: ok" + (f" ({out})" if out else "")
+            except (DriverError, RuntimeError, ValueError) as exc:
+                response.success, response.message = False, f"{name} failed: {exc}"
+                self.get_logger().error(response.message)
+            return response
+        return handler
+
+    def _reject(self, why: str):
+        self.rejected += 1
+        now = time.monotonic()
+        if now - self._last_reject_log > 1.0:
+            self._last_reject_log = now
+            self.get_logger().warn(f"motor command rejected, nothing sent: {why} ({self.rejected} so far)")
+
+    def on_command(self, msg: JointState):
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        age = self.get_clock().now().nanoseconds * 1e-9 - stamp
+        if stamp == 0 or age > self.stale_s:
+            return self._reject(f"stamp {age:.3f} s old (limit {self.stale_s} s)")
+        unknown = [n for n in msg.name if n not in self.names]
+        if unknown:
+            return self._reject(f"unknown names {unknown}; expected {self.names}")
+        n = len(msg.name)
+        pos = list(msg.position) if len(msg.position) == n else [0.0] * n
+        eff = list(msg.effort) if len(msg.effort) == n else None
+        if eff is None:
+            return self._reject(f"effort must have {n} entries, got {len(msg.effort)}")
+        if not all(math.isfinite(v) for v in pos + eff + list(msg.velocity)):
+            return self._reject("NaN or inf in position/velocity/effort")
+        for name, p, e in zip(msg.name, pos, eff):
+            self.driver.set_command(name, position=p, torque=e)
+
+    def publish_states(self):
+        msg = JointState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        for name in self.names:
+            st = self.driver.state[name]
+            msg.name.append(name)
+            msg.position.append(st.position)
+            msg.velocity.append(st.velocity)
+            msg.effort.append(st.torque)
+        self.state_pub.publish(msg)
+
+    def publish_diagnostics(self):
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        now = time.monotonic()
+        for name in self.names:
+            st = self.driver.state[name]
+            d = DiagnosticStatus(name=f"exo_can_driver: {name}", hardware_id=f"node {st.node_id}")
+            if st.fault:
+                d.level, d.message = DiagnosticStatus.ERROR, st.fault
+            elif st.cia402 != cia402.ENABLED:
+                d.level, d.message = DiagnosticStatus.WARN, st.cia402
+            else:
+                d.level, d.message = DiagnosticStatus.OK, st.cia402
+            d.values = [KeyValue(key=k, value=str(v)) for k, v in (
+                ("nmt", st.nmt), ("cia402", st.cia402), ("statusword", f"0x{st.statusword:04X}"),
+                ("error_code", f"0x{st.error_code:04X}"), ("last_emcy", st.last_emcy), ("fault", st.fault),
+                ("heartbeat_age_s", f"{now - st.heartbeat_stamp:.3f}" if st.heartbeat_stamp else "never"),
+                ("temperature_c", f"{st.temperature_c:.1f}"), ("position_rad", f"{st.position:.5f}"),
+                ("torque_Nm", f"{st.torque:.3f}"))]
+            arr.status.append(d)
+        timing = self.driver.cycle_timing()
+        for i, b in enumerate(self.driver.bus_stats()):
+            d = DiagnosticStatus(name=f"exo_can_driver: bus {self.cfg.channels[i]}", hardware_id=b["channel"])
+            bad = b["malformed_frames"] or b["error_frames"] or b["send_errors"]
+            d.level = DiagnosticStatus.WARN if bad or b["load"] > 0.7 else DiagnosticStatus.OK
+            d.message = f"load {100 * b['load']:.1f} % (budget {100 * b['budget_load']:.1f} %)"
+            d.values = [KeyValue(key=k, value=str(v)) for k, v in (
+                ("frames_per_s", f"{b['frames_per_s']:.0f}"), ("load", f"{b['load']:.4f}"),
+                ("budget_load", f"{b['budget_load']:.4f}"), ("malformed_frames", b["malformed_frames"]),
+                ("error_frames", b["error_frames"]), ("send_errors", b["send_errors"]),
+                ("cycle_p50_ms", f"{timing['p50_ms']:.3f}"), ("cycle_p99_ms", f"{timing['p99_ms']:.3f}"),
+                ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
+                ("commands_rejected", self.rejected))]
+            arr.status.append(d)
+        self.diag_pub.publish(arr)
+
+    def destroy_node(self):
+        self.driver.close()
+        super().destroy_node()
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = CanDriverNode()
+        executor = MultiThreadedExecutor(num_threads=3)  # services may block while the walk runs
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
