@@ -5,7 +5,8 @@ Topics: subscribes /exo/motor_commands (sensor_msgs/JointState, motor side: name
 names, measured, every SYNC cycle) and /diagnostics (diagnostic_msgs/DiagnosticArray, 2 Hz).
 Services (std_srvs/Trigger): ~/init, ~/enable, ~/disable, ~/halt, ~/recover.
 A command with NaN/inf, an unknown name or a stamp older than ``stale_command_s`` is rejected with
-a log line and counted in /diagnostics; nothing of it is sent.
+a log line and counted in /diagnostics; nothing of it is sent. With no valid command for
+``stale_command_s`` the torques are set to zero (the motors never keep the last torque).
 """
 from __future__ import annotations
 
@@ -15,8 +16,7 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -41,17 +41,19 @@ class CanDriverNode(Node):
         self.rejected = 0
         self._last_reject_log = 0.0
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        # services block while the modules boot or walk their state machine: their own group, so
-        # commands and diagnostics keep flowing meanwhile (MultiThreadedExecutor)
-        services = MutuallyExclusiveCallbackGroup()
         self.state_pub = self.create_publisher(JointState, "/exo/motor_states", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "/exo/motor_commands", self.on_command, qos)
         for name, fn in (("init", self.driver.init), ("enable", self.driver.enable),
                          ("disable", self.driver.disable), ("halt", self.driver.halt),
                          ("recover", self.driver.recover)):
-            self.create_service(Trigger, f"~/{name}", self._service(name, fn), callback_group=services)
+            self.create_service(Trigger, f"~/{name}", self._service(name, fn))
         self.create_timer(self.get_parameter("diagnostics_period_s").value, self.publish_diagnostics)
+        # the controller going silent must not leave the last torque applied: zero it after
+        # stale_command_s without a valid command
+        self.last_command = None
+        self.commands_silent = False
+        self.create_timer(0.02, self.check_command_stream)
         self.driver.on_cycle = self.publish_states
         if self.get_parameter("autostart").value:
             self.driver.init()
@@ -94,8 +96,22 @@ class CanDriverNode(Node):
             return self._reject("NaN or inf in position/velocity/effort")
         for name, p, e in zip(msg.name, pos, eff):
             self.driver.set_command(name, position=p, torque=e)
+        self.last_command = time.monotonic()
+        self.commands_silent = False
+
+    def check_command_stream(self):
+        if self.last_command is None or self.commands_silent:
+            return
+        age = time.monotonic() - self.last_command
+        if age > self.stale_s:
+            self.commands_silent = True
+            for name in self.names:
+                self.driver.set_command(name, position=self.driver.state[name].position, torque=0.0)
+            self.get_logger().warn(f"no valid motor command for {age:.2f} s: torques set to zero")
 
     def publish_states(self):
+        if not self.context.ok():  # shutting down: the cycle thread outlives the context briefly
+            return
         msg = JointState()
         msg.header.stamp = self.get_clock().now().to_msg()
         for name in self.names:
@@ -138,7 +154,7 @@ class CanDriverNode(Node):
                 ("error_frames", b["error_frames"]), ("send_errors", b["send_errors"]),
                 ("cycle_p50_ms", f"{timing['p50_ms']:.3f}"), ("cycle_p99_ms", f"{timing['p99_ms']:.3f}"),
                 ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
-                ("commands_rejected", self.rejected))]
+                ("commands_rejected", self.rejected), ("commands_silent", self.commands_silent))]
             arr.status.append(d)
         self.diag_pub.publish(arr)
 
@@ -152,9 +168,10 @@ def main(args=None):
     node = None
     try:
         node = CanDriverNode()
-        executor = MultiThreadedExecutor(num_threads=3)  # services may block while the walk runs
-        executor.add_node(node)
-        executor.spin()
+        # single-threaded: rclpy's MultiThreadedExecutor alone burnt ~45 % of a CPU idling (measured in
+        # the UML guest). A service that boots or walks the modules blocks the executor for its
+        # duration (< 2 s); SYNC, RPDOs and feedback run on the driver's own threads meanwhile.
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

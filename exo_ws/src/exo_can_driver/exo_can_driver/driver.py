@@ -109,6 +109,7 @@ class CanDriver:
         self._cmd: dict[str, _Cmd] = {}
         self._faults: list[dict] = []
         self._booted: dict[str, threading.Event] = {}
+        self._rpdo_vars: dict[str, tuple] = {}
         self.bus_errors = 0
         for b, bus in enumerate(buses):
             net = GuardedNetwork(bus, config.bitrate, on_malformed=self._on_malformed)
@@ -201,6 +202,7 @@ class CanDriver:
         node.rpdo.save()
         node.tpdo.save()
         node.setup_402_state_machine(read_pdos=False)
+        self._rpdo_vars[m.name] = tuple(node.rpdo[1][i] for i in (0x6040, 0x6071, 0x607A))
         node.tpdo[1].add_callback(lambda pdo, m=m: self._on_tpdo1(m, pdo))
         node.tpdo[2].add_callback(lambda pdo, m=m: self._on_tpdo2(m, pdo))
 
@@ -255,13 +257,14 @@ class CanDriver:
 
     def _send_rpdo(self, m: ModuleConfig, node: BaseNode402):
         st, cmd = self.state[m.name], self._cmd[m.name]
+        rpdo = node.rpdo[1]
+        cw_var, torque_var, position_var = self._rpdo_vars[m.name]
         if cmd.controlword is not None:
-            node.rpdo[1][0x6040].raw = cmd.controlword
+            cw_var.raw = cmd.controlword
         torque = cmd.torque if (st.cia402 == cia402.ENABLED and not st.fault) else 0.0
-        node.rpdo[1][0x6071].raw = m.scaling.torque_to_device(
-            float(np.clip(torque, -m.max_torque_Nm, m.max_torque_Nm)))
-        node.rpdo[1][0x607A].raw = m.scaling.position_to_device(cmd.position)
-        node.rpdo[1].transmit()
+        torque_var.raw = m.scaling.torque_to_device(min(max(torque, -m.max_torque_Nm), m.max_torque_Nm))
+        position_var.raw = m.scaling.position_to_device(cmd.position)
+        rpdo.transmit()
 
     def _check_timeouts(self, now: float):
         for entry, m, node in self._nodes():

@@ -73,6 +73,11 @@ class _Module:
     bad_frames: bool = False
     faults: list = field(default_factory=list)
     sync_count: int = 0
+    # configuration the host writes by SDO, cached (read on every SYNC and watchdog tick)
+    mode: int = 10
+    host_hb_timeout_s: float = 0.0
+    command_timeout_s: float = 0.0
+    sync_period_s: float = 0.002
 
 
 class ModuleEmulator:
@@ -135,6 +140,11 @@ class ModuleEmulator:
             mod.heartbeat_on = True
             mod.tpdo_on = True
             mod.bad_frames = False
+            od = mod.node.object_dictionary
+            mod.mode = od[0x6060].default
+            mod.command_timeout_s = od[0x2001].default / 1000.0
+            mod.sync_period_s = od[0x1006].default * 1e-6
+            mod.host_hb_timeout_s = 0.0
             mod.node.nmt.send_command(0x81)   # -> INITIALISING, sends the boot-up frame
             mod.node.nmt.send_command(0x80)   # -> PRE-OPERATIONAL, starts the heartbeat (0x1017)
 
@@ -167,7 +177,7 @@ class ModuleEmulator:
         if index == SW_INDEX:
             return cia402.statusword(mod.state)
         if index == 0x6061:
-            return mod.node.sdo[0x6060].raw
+            return mod.mode
         if index == 0x6064:
             return mod.cfg.scaling.position_to_device(pl.module_angles()[mod.index])
         if index == 0x606C:
@@ -181,8 +191,18 @@ class ModuleEmulator:
         return None
 
     def _on_write(self, mod: _Module, index, subindex, od, data):
+        value = od.decode_raw(data)
         if index == CW_INDEX:  # controlword by SDO
-            self._apply_controlword(mod, od.decode_raw(data))
+            self._apply_controlword(mod, value)
+        elif index == 0x6060:
+            mod.mode = value
+        elif index == 0x1016 and subindex == 1:
+            node = (value >> 16) & 0x7F
+            mod.host_hb_timeout_s = (value & 0xFFFF) / 1000.0 if node == self.cfg.host_node_id else 0.0
+        elif index == 0x2001:
+            mod.command_timeout_s = value / 1000.0
+        elif index == 0x1006:
+            mod.sync_period_s = (value or 2000) * 1e-6
 
     def _on_rpdo(self, mod: _Module, pdo):
         try:
@@ -241,13 +261,13 @@ class ModuleEmulator:
     def _sync_period(self) -> float:
         """SYNC period (s) the host configured in 0x1006 (the plant's integration step per SYNC)."""
         for mod in self.modules.values():
-            return (mod.node.sdo[0x1006].raw or 2000) * 1e-6
+            return mod.sync_period_s
         return 0.002
 
     def _output_torque(self, mod: _Module) -> float:
         if mod.state != cia402.ENABLED:
             return 0.0  # every other state, quick stop and fault included, produces no torque
-        if mod.node.sdo[0x6060].raw == 8:  # CSP: the drive's own position loop
+        if mod.mode == 8:  # CSP: the drive's own position loop
             pos = mod.plant.module_angles()[mod.index]
             vel = mod.plant.module_speeds()[mod.index]
             kp, kd = 0.5 * mod.cfg.max_torque_Nm / 0.1, 0.05 * mod.cfg.max_torque_Nm / 1.0
@@ -291,7 +311,7 @@ class ModuleEmulator:
 
     # --------------------------------------------------------------------- watchdog
     def _watch(self):
-        while not self._stop.wait(0.005):
+        while not self._stop.wait(0.01):
             now = time.monotonic()
             with self._lock:
                 for mod in self.modules.values():
@@ -312,11 +332,9 @@ class ModuleEmulator:
                 mod.faults.remove(f)
                 self._inject(mod, f.kind)
         if mod.state == cia402.ENABLED:
-            hb = mod.node.sdo[0x1016][1].raw
-            hb_ms, hb_node = hb & 0xFFFF, (hb >> 16) & 0x7F
-            if hb_ms and hb_node and now - mod.last_host_hb > hb_ms / 1000.0:
+            if mod.host_hb_timeout_s and now - mod.last_host_hb > mod.host_hb_timeout_s:
                 self._fault(mod, "heartbeat_lost")
-            elif mod.node.sdo[0x2001].raw and now - mod.last_rpdo > mod.node.sdo[0x2001].raw / 1000.0:
+            elif mod.command_timeout_s and now - mod.last_rpdo > mod.command_timeout_s:
                 self._fault(mod, "command_timeout")
             elif mod.temperature_c > OVERTEMP_C:
                 self._fault(mod, "overtemperature")

@@ -115,7 +115,7 @@ class LegPlant:
                 out[i] = self.STOP_K * (hi - q[i]) - self.STOP_D * max(qd[i], 0.0)
         return out
 
-    def step(self, dt: float, hip_cmd: float, knee_cmd: float, substep: float = 0.0005):
+    def step(self, dt: float, hip_cmd: float, knee_cmd: float, substep: float = 0.001):
         """Advance by dt (s) with module torque commands (N m, output shaft), semi-implicit Euler."""
         cmd = np.array([np.clip(hip_cmd, -self.hip.max_torque_Nm, self.hip.max_torque_Nm),
                         np.clip(knee_cmd, -self.knee.max_torque_Nm, self.knee.max_torque_Nm)])

@@ -1,0 +1,128 @@
+"""Helpers of the HIL tests: start the driver and emulator nodes as processes over vcan0, isolated
+in their own ROS domain, and talk to them from the test through a ROS node."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+BIN = Path(sys.executable).parent
+# This machine stalls processes for up to ~170 ms now and then; the HIL graph runs every process on
+# one CPU inside UML. Timeouts with margin over that (the YAML keeps the real-time values).
+TOLERANT = ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
+            "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.5"]
+
+
+def vcan_available(channel: str = "vcan0") -> bool:
+    return Path(f"/sys/class/net/{channel}").exists()
+
+
+class Graph:
+    """Emulator + driver processes and a test node in ROS domain ``domain``."""
+
+    def __init__(self, domain: int, emulator_args=(), driver_args=(), log_dir: Path | None = None):
+        self.env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                    "PYTHONUNBUFFERED": "1"}
+        self.log_dir = log_dir or Path("/tmp")
+        self.procs = {}
+        self.start("module_emulator", list(emulator_args) + TOLERANT[:-2])
+        self.start("can_driver_node", list(driver_args) + TOLERANT)
+        os.environ.update({k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+        rclpy.init()
+        self.node = rclpy.create_node("hil_test")
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.states: list[JointState] = []
+        self.diag: dict[str, object] = {}
+        self.node.create_subscription(JointState, "/exo/motor_states", self.states.append, qos)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+        self.cmd_pub = self.node.create_publisher(JointState, "/exo/motor_commands", qos)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._spin = threading.Thread(target=self._run, daemon=True)
+        self._spin.start()
+
+    def start(self, exe: str, args):
+        log = open(self.log_dir / f"{exe}.log", "w")
+        self.procs[exe] = (subprocess.Popen([str(BIN / exe), "--ros-args", *args], env=self.env,
+                                            stdout=log, stderr=subprocess.STDOUT), log)
+
+    def _run(self):
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            self.diag[st.name] = st
+
+    def diag_value(self, name: str, key: str):
+        st = self.diag.get(name)
+        if st is None:
+            return None
+        return {kv.key: kv.value for kv in st.values}.get(key)
+
+    def call(self, service: str, timeout: float = 20.0) -> Trigger.Response:
+        cli = self.node.create_client(Trigger, f"/can_driver/{service}")
+        if not cli.wait_for_service(timeout_sec=timeout):
+            raise AssertionError(f"/can_driver/{service} not available; see {self.log_dir}/can_driver_node.log")
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:  # the first call right after discovery can be lost: retry
+            fut = cli.call_async(Trigger.Request())
+            t_try = time.monotonic() + 5.0
+            while not fut.done() and time.monotonic() < t_try:
+                time.sleep(0.01)
+            if fut.done():
+                return fut.result()
+        raise AssertionError(f"/can_driver/{service}: no answer in {timeout} s")
+
+    def command(self, torques: dict, stamp_age: float = 0.0, names=None):
+        msg = JointState()
+        t = self.node.get_clock().now().nanoseconds * 1e-9 - stamp_age
+        msg.header.stamp.sec, msg.header.stamp.nanosec = int(t), int((t % 1) * 1e9)
+        msg.name = list(names or torques)
+        msg.position = [0.0] * len(msg.name)
+        msg.effort = [float(torques[n]) for n in msg.name] if names is None else list(torques.values())
+        self.cmd_pub.publish(msg)
+
+    def latest(self, name: str, field: str = "position"):
+        if not self.states:
+            return None
+        m = self.states[-1]
+        return getattr(m, field)[list(m.name).index(name)]
+
+    def wait(self, pred, timeout: float = 5.0, step: float = 0.02):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if pred():
+                return True
+            time.sleep(step)
+        return pred()
+
+    def kill(self, exe: str, sig=signal.SIGKILL):
+        self.procs[exe][0].send_signal(sig)
+        self.procs[exe][0].wait(timeout=10)
+
+    def close(self):
+        self._stop.set()
+        self._spin.join(timeout=2)
+        self.node.destroy_node()
+        rclpy.shutdown()
+        for exe, (p, log) in self.procs.items():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+            log.close()

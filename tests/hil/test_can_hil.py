@@ -1,0 +1,127 @@
+"""Hardware-in-the-loop: the CAN driver node and the module emulator as separate processes over a
+real SocketCAN vcan0 interface (natively where the kernel has vcan, else in UML: scripts/test-hil)."""
+import math
+import time
+
+import pytest
+
+ALL = ("left_hip_motor", "left_knee_motor", "right_hip_motor", "right_knee_motor")
+ZERO = {n: 0.0 for n in ALL}
+
+
+def boot(g):
+    r = g.call("init")
+    assert r.success, r.message
+    r = g.call("enable")
+    assert r.success, r.message
+    assert g.wait(lambda: len(g.states) > 10)
+
+
+def drv(name):
+    return f"exo_can_driver: {name}"
+
+
+def emu(name):
+    return f"module_emulator: {name}"
+
+
+def test_boot_to_operation_enabled(graph_factory):
+    g = graph_factory()
+    boot(g)
+    assert g.wait(lambda: all(g.diag.get(drv(n)) is not None and g.diag[drv(n)].message == "OPERATION ENABLED"
+                              for n in ALL))
+    assert g.wait(lambda: all(g.diag.get(emu(n)) is not None and g.diag[emu(n)].message == "OPERATION ENABLED"
+                              for n in ALL))
+    assert all(g.diag_value(drv(n), "nmt") == "OPERATIONAL" for n in ALL)
+    assert float(g.diag_value("exo_can_driver: bus vcan0", "frames_per_s")) > 500
+
+
+def test_closed_loop_torque_commands_move_the_plant(graph_factory):
+    """A PD loop in the test, closed over /exo/motor_states -> /exo/motor_commands: the hip rises
+    towards the target and settles below it by the gravity sag of a PD without feed-forward."""
+    g = graph_factory()
+    boot(g)
+    target, trace = 0.4, []
+    end = time.monotonic() + 6.0
+    while time.monotonic() < end:
+        m = g.states[-1]
+        i = list(m.name).index("left_hip_motor")
+        v = 0.0 if math.isnan(m.velocity[i]) else m.velocity[i]
+        g.command({**ZERO, "left_hip_motor": max(-60.0, min(60.0, 40.0 * (target - m.position[i]) - 10.0 * v))})
+        trace.append((time.monotonic(), m.position[i]))
+        time.sleep(0.01)
+    last = [p for t, p in trace if t > end - 1.5]
+    assert 0.1 < sum(last) / len(last) < target     # lifted, short of the target by the sag
+    assert max(last) - min(last) < 0.05              # and settled
+    assert abs(g.latest("right_hip_motor")) < 0.02
+    # the controller stops: the driver zeroes the torque, the leg swings back down
+    assert g.wait(lambda: g.diag_value("exo_can_driver: bus vcan0", "commands_silent") == "True", 3.0)
+    assert g.wait(lambda: abs(g.latest("left_hip_motor")) < 0.1, 8.0)
+
+
+@pytest.mark.parametrize("kind,code,module_faults", [
+    ("overcurrent", "0x2310", True), ("overtemperature", "0x4310", True),
+    ("statusword_fault", "0x5530", True), ("heartbeat_stop", "heartbeat", False),
+    ("pdo_silence", "no TPDO1", False), ("bad_frame", "malformed", False)])
+def test_injected_fault_ends_in_the_documented_state(graph_factory, kind, code, module_faults):
+    g = graph_factory(emulator_args=["-p", f"faults:=['right_knee_motor:{kind}:1.0']"])
+    boot(g)
+    assert g.wait(lambda: g.diag.get(drv("right_knee_motor")) is not None
+                  and g.diag[drv("right_knee_motor")].level == b"\x02", 8.0), g.diag.get(drv("right_knee_motor"))
+    assert code in g.diag[drv("right_knee_motor")].message
+    if module_faults:  # the module itself is in FAULT and produces no torque
+        assert g.wait(lambda: g.diag[emu("right_knee_motor")].message == "FAULT")
+    # the driver commands zero torque to the faulted module; the others carry on
+    assert g.wait(lambda: abs(float(g.diag_value(emu("right_knee_motor"), "torque_Nm"))) < 0.05)
+    assert g.diag[drv("left_hip_motor")].message == "OPERATION ENABLED"
+
+
+def test_host_silence_stops_the_emulated_motors(graph_factory):
+    g = graph_factory()
+    boot(g)
+    for _ in range(50):
+        g.command({**ZERO, "left_hip_motor": 15.0})
+        time.sleep(0.01)
+    assert g.wait(lambda: float(g.diag_value(emu("left_hip_motor"), "torque_Nm")) > 14.0)
+    g.kill("can_driver_node")  # SIGKILL: no goodbye, SYNC, RPDOs and host heartbeat just stop
+    t0 = time.monotonic()
+    assert g.wait(lambda: all(g.diag[emu(n)].message == "FAULT" for n in ALL), 3.0)
+    assert time.monotonic() - t0 < 2.0
+    assert g.wait(lambda: all(abs(float(g.diag_value(emu(n), "torque_Nm"))) < 0.05 for n in ALL))
+    assert g.diag_value(emu("left_hip_motor"), "error_code") in (str(0x8130), str(0x8250))
+
+
+def test_recover_after_a_fault_keeps_the_position(graph_factory):
+    g = graph_factory(emulator_args=["-p", "faults:=['left_knee_motor:overcurrent:1.0']"])
+    boot(g)
+    assert g.wait(lambda: g.diag.get(drv("left_knee_motor")) is not None
+                  and g.diag[drv("left_knee_motor")].level == b"\x02", 8.0)
+    before = g.latest("left_knee_motor")
+    r = g.call("recover")
+    assert r.success and "left_knee_motor" in r.message, r.message
+    assert g.wait(lambda: g.diag[drv("left_knee_motor")].message == "OPERATION ENABLED")
+    assert g.wait(lambda: g.diag[emu("left_knee_motor")].message == "OPERATION ENABLED")
+    assert g.latest("left_knee_motor") == pytest.approx(before, abs=0.05)  # no re-homing
+
+
+def test_bad_commands_are_rejected_and_never_sent(graph_factory):
+    g = graph_factory()
+    boot(g)
+    bad = [({**ZERO, "left_hip_motor": float("nan")}, 0.0, None),
+           ({**ZERO, "left_hip_motor": 30.0}, 5.0, None),                         # stale stamp
+           ({"left_ankle_motor": 30.0}, 0.0, None)]                                # unknown name
+    for _ in range(30):
+        for torques, age, names in bad:
+            g.command(torques, stamp_age=age, names=names)
+        time.sleep(0.02)
+    assert g.wait(lambda: int(g.diag_value("exo_can_driver: bus vcan0", "commands_rejected") or 0) >= 60)
+    assert abs(float(g.diag_value(emu("left_hip_motor"), "torque_Nm"))) < 0.05
+    assert abs(g.latest("left_hip_motor")) < 0.01
+
+
+def test_driver_refuses_a_rate_the_bus_cannot_carry(graph_factory, tmp_path):
+    g = graph_factory(driver_args=["-p", "sync_period_s:=0.001"])
+    proc, _ = g.procs["can_driver_node"]
+    assert proc.wait(timeout=30) != 0
+    log = (tmp_path / "can_driver_node.log").read_text()
+    assert "separate buses" in log and "frames/s" in log
