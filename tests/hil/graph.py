@@ -20,6 +20,9 @@ from std_srvs.srv import Trigger
 BIN = Path(sys.executable).parent
 # This machine stalls processes for up to ~170 ms now and then; the HIL graph runs every process on
 # one CPU inside UML. Timeouts with margin over that (the YAML keeps the real-time values).
+# In the UML guest every process shares one CPU: three Python processes cannot hold 500 Hz there
+# (measured: ~310 Hz with the CPU saturated), so the cycle runs at 250 Hz; natively at the YAML's.
+RATE = ["-p", f"sync_period_s:={os.environ.get('EXO_HIL_SYNC_PERIOD', '0.004' if os.environ.get('UML_GUEST') else '0.002')}"]
 TOLERANT = ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
             "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.5"]
 
@@ -36,8 +39,8 @@ class Graph:
                     "PYTHONUNBUFFERED": "1"}
         self.log_dir = log_dir or Path("/tmp")
         self.procs = {}
-        self.start("module_emulator", list(emulator_args) + TOLERANT[:-2])
-        self.start("can_driver_node", list(driver_args) + TOLERANT)
+        self.start("module_emulator", RATE + TOLERANT[:-2] + list(emulator_args))
+        self.start("can_driver_node", RATE + TOLERANT + list(driver_args))
         os.environ.update({k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
         rclpy.init()
         self.node = rclpy.create_node("hil_test")
@@ -86,13 +89,14 @@ class Graph:
                 return fut.result()
         raise AssertionError(f"/can_driver/{service}: no answer in {timeout} s")
 
-    def command(self, torques: dict, stamp_age: float = 0.0, names=None):
+    def command(self, torques: dict, stamp_age: float = 0.0):
+        """Publish a motor command: names and efforts (N m) from ``torques``, stamped now - stamp_age."""
         msg = JointState()
         t = self.node.get_clock().now().nanoseconds * 1e-9 - stamp_age
         msg.header.stamp.sec, msg.header.stamp.nanosec = int(t), int((t % 1) * 1e9)
-        msg.name = list(names or torques)
+        msg.name = list(torques)
         msg.position = [0.0] * len(msg.name)
-        msg.effort = [float(torques[n]) for n in msg.name] if names is None else list(torques.values())
+        msg.effort = [float(v) for v in torques.values()]
         self.cmd_pub.publish(msg)
 
     def latest(self, name: str, field: str = "position"):

@@ -107,15 +107,19 @@ def test_recover_after_a_fault_keeps_the_position(graph_factory):
 def test_bad_commands_are_rejected_and_never_sent(graph_factory):
     g = graph_factory()
     boot(g)
-    bad = [({**ZERO, "left_hip_motor": float("nan")}, 0.0, None),
-           ({**ZERO, "left_hip_motor": 30.0}, 5.0, None),                         # stale stamp
-           ({"left_ankle_motor": 30.0}, 0.0, None)]                                # unknown name
-    for _ in range(30):
-        for torques, age, names in bad:
-            g.command(torques, stamp_age=age, names=names)
-        time.sleep(0.02)
-    assert g.wait(lambda: int(g.diag_value("exo_can_driver: bus vcan0", "commands_rejected") or 0) >= 60)
-    assert abs(float(g.diag_value(emu("left_hip_motor"), "torque_Nm"))) < 0.05
+
+    def rejected():
+        return int(g.diag_value("exo_can_driver: bus vcan0", "commands_rejected") or 0)
+
+    for torques, age in (({**ZERO, "left_hip_motor": float("nan")}, 0.0),
+                         ({**ZERO, "left_hip_motor": 30.0}, 5.0),        # stale stamp
+                         ({"left_ankle_motor": 30.0}, 0.0)):              # unknown name
+        before = rejected()
+        for _ in range(20):
+            g.command(torques, stamp_age=age)
+            time.sleep(0.03)
+        assert g.wait(lambda: rejected() >= before + 5, 3.0), (torques, age)
+        assert abs(float(g.diag_value(emu("left_hip_motor"), "torque_Nm"))) < 0.05
     assert abs(g.latest("left_hip_motor")) < 0.01
 
 

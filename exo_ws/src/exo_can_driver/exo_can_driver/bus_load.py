@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import deque
 from dataclasses import dataclass
 
 import can
@@ -52,24 +51,35 @@ class CyclicTraffic:
 
 
 class BusLoadMeter(can.Listener):
-    """Counts frames seen on a bus (a python-can Listener) and frames sent (``count_sent``) over a
-    sliding window; ``rates()`` gives frames/s, bits/s and load from what actually went by."""
+    """Counts frames seen on a bus (a python-can Listener) and frames sent (``count_sent``) in 10 ms
+    bins over a sliding window; ``rates()`` gives frames/s, bits/s and load from what went by."""
+
+    BIN_S = 0.01
 
     def __init__(self, bitrate: float, window_s: float = 1.0):
         self.bitrate = float(bitrate)
-        self.window_s = window_s
-        self._events: deque = deque()  # (monotonic time, bits)
+        self.nbins = max(1, int(round(window_s / self.BIN_S)))
+        self.window_s = self.nbins * self.BIN_S
+        self._frames = [0] * self.nbins
+        self._bits = [0] * self.nbins
+        self._bin = int(time.monotonic() / self.BIN_S)
         self._lock = threading.Lock()
         self.total_frames = 0
         self.error_frames = 0
 
+    def _advance(self, now_bin: int):
+        for b in range(self._bin + 1, min(now_bin, self._bin + self.nbins) + 1):
+            self._frames[b % self.nbins] = self._bits[b % self.nbins] = 0
+        self._bin = max(self._bin, now_bin)
+
     def _add(self, bits: int):
-        now = time.monotonic()
+        b = int(time.monotonic() / self.BIN_S)
         with self._lock:
-            self._events.append((now, bits))
+            if b != self._bin:
+                self._advance(b)
+            self._frames[b % self.nbins] += 1
+            self._bits[b % self.nbins] += bits
             self.total_frames += 1
-            while self._events and self._events[0][0] < now - self.window_s:
-                self._events.popleft()
 
     def on_message_received(self, msg: can.Message) -> None:
         if msg.is_error_frame:
@@ -81,9 +91,11 @@ class BusLoadMeter(can.Listener):
         self._add(frame_bits(n_bytes))
 
     def rates(self) -> dict:
-        now = time.monotonic()
+        """Over the last full window (the current, partial bin excluded)."""
         with self._lock:
-            ev = [e for e in self._events if e[0] >= now - self.window_s]
-        bits = sum(b for _, b in ev)
-        return {"frames_per_s": len(ev) / self.window_s, "bits_per_s": bits / self.window_s,
-                "load": bits / self.window_s / self.bitrate}
+            self._advance(int(time.monotonic() / self.BIN_S))
+            cur = self._bin % self.nbins
+            frames = sum(self._frames) - self._frames[cur]
+            bits = sum(self._bits) - self._bits[cur]
+        span = self.window_s - self.BIN_S
+        return {"frames_per_s": frames / span, "bits_per_s": bits / span, "load": bits / span / self.bitrate}

@@ -43,7 +43,9 @@ class CanDriverNode(Node):
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.state_pub = self.create_publisher(JointState, "/exo/motor_states", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "/exo/motor_commands", self.on_command, qos)
+        # commands: only the newest matters; a deeper queue would hand a loaded driver old ones
+        self.create_subscription(JointState, "/exo/motor_commands", self.on_command,
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         for name, fn in (("init", self.driver.init), ("enable", self.driver.enable),
                          ("disable", self.driver.disable), ("halt", self.driver.halt),
                          ("recover", self.driver.recover)):

@@ -34,7 +34,7 @@ from canopen.profiles.p402 import BaseNode402
 from . import cia402
 from .bus_load import CyclicTraffic
 from .config import BusConfig, ModuleConfig
-from .network import GuardedNetwork
+from .network import GuardedNetwork, PdoCodec
 
 log = logging.getLogger(__name__)
 # BaseNode402 warns that the mode objects are not in a PDO: by design here, the mode is set by SDO
@@ -69,7 +69,6 @@ class ModuleState:
 class _Cmd:
     position: float = 0.0
     torque: float = 0.0
-    controlword: int | None = None
 
 
 @dataclass
@@ -109,7 +108,8 @@ class CanDriver:
         self._cmd: dict[str, _Cmd] = {}
         self._faults: list[dict] = []
         self._booted: dict[str, threading.Event] = {}
-        self._rpdo_vars: dict[str, tuple] = {}
+        self._codecs: dict[str, tuple] = {}
+        self._rpdo_values: dict[str, dict] = {}
         self.bus_errors = 0
         for b, bus in enumerate(buses):
             net = GuardedNetwork(bus, config.bitrate, on_malformed=self._on_malformed)
@@ -202,8 +202,14 @@ class CanDriver:
         node.rpdo.save()
         node.tpdo.save()
         node.setup_402_state_machine(read_pdos=False)
-        self._rpdo_vars[m.name] = tuple(node.rpdo[1][i] for i in (0x6040, 0x6071, 0x607A))
-        node.tpdo[1].add_callback(lambda pdo, m=m: self._on_tpdo1(m, pdo))
+        # decode with one struct per map; BaseNode402's own per-variable TPDO cache callback is
+        # replaced by ours, which keeps its statusword entry (tpdo_values) current for the 402 walk
+        for pdo in (node.tpdo[1], node.tpdo[2]):
+            if node.on_TPDOs_update_callback in pdo.callbacks:
+                pdo.callbacks.remove(node.on_TPDOs_update_callback)
+        self._codecs[m.name] = (PdoCodec(node.rpdo[1]), PdoCodec(node.tpdo[1]), PdoCodec(node.tpdo[2]))
+        self._rpdo_values[m.name] = {0x6040: 0, 0x6071: 0, 0x607A: 0}
+        node.tpdo[1].add_callback(lambda pdo, m=m, node=node: self._on_tpdo1(m, node, pdo))
         node.tpdo[2].add_callback(lambda pdo, m=m: self._on_tpdo2(m, pdo))
 
     # ------------------------------------------------------------------ cyclic
@@ -257,14 +263,14 @@ class CanDriver:
 
     def _send_rpdo(self, m: ModuleConfig, node: BaseNode402):
         st, cmd = self.state[m.name], self._cmd[m.name]
-        rpdo = node.rpdo[1]
-        cw_var, torque_var, position_var = self._rpdo_vars[m.name]
-        if cmd.controlword is not None:
-            cw_var.raw = cmd.controlword
+        values = self._rpdo_values[m.name]
+        # the controlword is what BaseNode402's state walk last set (it writes the RPDO variable)
+        codec = self._codecs[m.name][0]
+        values[0x6040] = codec.decode(node.rpdo[1].data)[0x6040]
         torque = cmd.torque if (st.cia402 == cia402.ENABLED and not st.fault) else 0.0
-        torque_var.raw = m.scaling.torque_to_device(min(max(torque, -m.max_torque_Nm), m.max_torque_Nm))
-        position_var.raw = m.scaling.position_to_device(cmd.position)
-        rpdo.transmit()
+        values[0x6071] = m.scaling.torque_to_device(min(max(torque, -m.max_torque_Nm), m.max_torque_Nm))
+        values[0x607A] = m.scaling.position_to_device(cmd.position)
+        node.network.send_message(codec.cob_id, codec.encode(values))
 
     def _check_timeouts(self, now: float):
         for entry, m, node in self._nodes():
@@ -279,10 +285,10 @@ class CanDriver:
                 self._set_fault(m, 0x8250, f"no TPDO1 from {m.name} for {now - st.stamp:.3f} s (feedback stale)")
 
     # ------------------------------------------------------------------ reception
-    def _on_tpdo1(self, m: ModuleConfig, pdo):
+    def _on_tpdo1(self, m: ModuleConfig, node: BaseNode402, pdo):
         st = self.state[m.name]
-        vals = {v.index: v.raw for v in pdo}
-        st.statusword = vals[0x6041]
+        vals = self._codecs[m.name][1].decode(pdo.data)
+        st.statusword = node.tpdo_values[0x6041] = vals[0x6041]
         st.cia402 = cia402.state_of(st.statusword)
         st.position = m.scaling.position_to_si(vals[0x6064])
         st.torque = m.scaling.torque_to_si(vals[0x6077])
@@ -293,7 +299,7 @@ class CanDriver:
 
     def _on_tpdo2(self, m: ModuleConfig, pdo):
         st = self.state[m.name]
-        vals = {v.index: v.raw for v in pdo}
+        vals = self._codecs[m.name][2].decode(pdo.data)
         st.velocity = m.scaling.velocity_to_si(vals[0x606C])
         st.temperature_c = vals[0x2000] / 10.0
         st.error_code = vals[0x603F]
@@ -356,7 +362,6 @@ class CanDriver:
             node.TIMEOUT_SWITCH_STATE_FINAL = timeout
             try:
                 node.state = target
-                self._cmd[name].controlword = None  # the cycle now repeats what the walk left set
             except (RuntimeError, ValueError) as exc:
                 errors.append(f"{name}: cannot reach {target} from {self.state[name].cia402}: {exc}")
         if errors:

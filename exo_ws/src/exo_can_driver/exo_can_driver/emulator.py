@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import canopen
 
 from . import cia402
-from .network import GuardedNetwork
+from .network import GuardedNetwork, PdoCodec
 from .config import BusConfig, ModuleConfig
 from .plant import LegPlant, ModuleDrive
 
@@ -73,6 +73,7 @@ class _Module:
     bad_frames: bool = False
     faults: list = field(default_factory=list)
     sync_count: int = 0
+    codecs: tuple = ()  # PdoCodec of RPDO1, TPDO1, TPDO2 (set at NMT start from the configured maps)
     # configuration the host writes by SDO, cached (read on every SYNC and watchdog tick)
     mode: int = 10
     host_hb_timeout_s: float = 0.0
@@ -166,6 +167,8 @@ class ModuleEmulator:
                     mod.node.tpdo.read()
                     for m in mod.node.tpdo.map.values():
                         self.network.unsubscribe(m.cob_id)  # a slave does not listen to its own TPDOs
+                    mod.codecs = (PdoCodec(mod.node.rpdo[1]), PdoCodec(mod.node.tpdo[1]),
+                                  PdoCodec(mod.node.tpdo[2]) if mod.node.tpdo[2].enabled else None)
                     mod.node.rpdo[1].add_callback(lambda pdo, mod=mod: self._on_rpdo(mod, pdo))
                     now = time.monotonic()
                     mod.operational_since = now
@@ -205,11 +208,7 @@ class ModuleEmulator:
             mod.sync_period_s = (value or 2000) * 1e-6
 
     def _on_rpdo(self, mod: _Module, pdo):
-        try:
-            vals = {v.index: v.raw for v in pdo}
-        except struct.error:
-            log.warning("module %s: malformed RPDO ignored", mod.cfg.name)
-            return
+        vals = mod.codecs[0].decode(pdo.data)  # length already checked by GuardedNetwork
         with self._lock:
             mod.pending = (vals.get(CW_INDEX, mod.last_cw), vals.get(0x6071, 0), vals.get(0x607A, 0))
             mod.last_rpdo = time.monotonic()
@@ -298,16 +297,11 @@ class ModuleEmulator:
                   0x6077: sc.torque_to_device(pl.measured_torques()[mod.index]),
                   0x606C: sc.velocity_to_device(pl.module_speeds()[mod.index]),
                   0x2000: int(round(mod.temperature_c * 10)), 0x603F: mod.error_code}
-        for var in t1:
-            var.raw = values[var.index]
-        data = bytes(t1.data)
+        data = mod.codecs[1].encode(values)
         self.network.send_message(t1.cob_id, data[:5] if mod.bad_frames else data)
         t2 = mod.node.tpdo[2]
-        ttype = t2.trans_type or self.cfg.tpdo2_divider
-        if t2.enabled and mod.sync_count % max(1, ttype) == 0:
-            for var in t2:
-                var.raw = values[var.index]
-            t2.transmit()
+        if mod.codecs[2] is not None and mod.sync_count % max(1, t2.trans_type or 1) == 0:
+            self.network.send_message(t2.cob_id, mod.codecs[2].encode(values))
 
     # --------------------------------------------------------------------- watchdog
     def _watch(self):

@@ -9,6 +9,7 @@ and reported through ``on_malformed``, never decoded) and contains any other cal
 from __future__ import annotations
 
 import logging
+import struct
 
 import canopen
 
@@ -43,3 +44,30 @@ class GuardedNetwork(canopen.Network):
         except Exception:  # noqa: BLE001 - keep receiving whatever one handler did
             self.callback_errors += 1
             log.exception("error handling CAN frame 0x%03X %s", can_id, bytes(data).hex())
+
+
+class PdoCodec:
+    """Pack/unpack one configured PDO map with a single struct, built from canopen's own map
+    (indices, offsets, data types). canopen's per-variable ``raw`` access formats a debug message on
+    every call; at 4 modules x 500 Hz that was a third of a process's CPU (measured, yappi)."""
+
+    _CODES = {8: "B", 16: "H", 32: "I"}
+
+    def __init__(self, pdo_map):
+        fmt, self.indices, offset = "<", [], 0
+        for var in pdo_map:
+            if var.offset != offset or var.length not in self._CODES:
+                raise ValueError(f"{pdo_map.name}: only byte-aligned 8/16/32-bit entries supported")
+            code = self._CODES[var.length]
+            fmt += code.lower() if var.od.data_type in (0x2, 0x3, 0x4) else code  # signed types
+            self.indices.append(var.index)
+            offset += var.length
+        self.struct = struct.Struct(fmt)
+        self.cob_id = pdo_map.cob_id
+        self.size = self.struct.size
+
+    def decode(self, data) -> dict:
+        return dict(zip(self.indices, self.struct.unpack_from(data)))
+
+    def encode(self, values: dict) -> bytes:
+        return self.struct.pack(*(values[i] for i in self.indices))

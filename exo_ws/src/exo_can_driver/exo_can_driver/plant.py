@@ -64,22 +64,38 @@ class LegPlant:
         self._P, self._g = self.chain.P, self.chain.gvec
         # the linkage maps as dense tables: the plant runs at every SYNC, the closed form costs ~100 us
         self._grid = np.linspace(np.deg2rad(-104.0), np.deg2rad(9.0), 2261)
-        self._ratio_table = self.linkage.ratio(self._grid)
-        self._motor_table = self.linkage.motor_angle(self._grid)
+        self._ratio_table = self.linkage.ratio(self._grid).tolist()
+        self._motor_table = self.linkage.motor_angle(self._grid).tolist()
+        self._grid0, self._grid1 = float(self._grid[0]), float(self._grid[-1])
+        self._dgrid = float(self._grid[1] - self._grid[0])
+        self._noise = iter(())
 
     # module-side views -------------------------------------------------------------------------
+    def _lookup(self, table, knee: float) -> float:
+        """Linear interpolation in a table over the uniform knee grid (scalar, ~1 us)."""
+        x = (min(max(knee, self._grid0), self._grid1) - self._grid0) / self._dgrid
+        i = min(int(x), len(table) - 2)
+        f = x - i
+        return table[i] * (1.0 - f) + table[i + 1] * f
+
     def _ratio(self, knee: float) -> float:
-        return float(np.interp(knee, self._grid, self._ratio_table))
+        return self._lookup(self._ratio_table, knee)
 
     def module_angles(self):
-        return self.q[0], float(np.interp(self.q[1], self._grid, self._motor_table))
+        return self.q[0], self._lookup(self._motor_table, self.q[1])
 
     def module_speeds(self):
         return self.qd[0], self.qd[1] / self._ratio(self.q[1])
 
     def measured_torques(self, noise_fraction: float = 0.002):
-        n = self.rng.normal(0.0, noise_fraction, 2) * np.array([self.hip.max_torque_Nm, self.knee.max_torque_Nm])
-        return self.torque + n
+        """Output torques as the module's sensor reads them (N m): true + Gaussian noise of
+        ``noise_fraction`` x max torque (drawn in blocks from the seeded generator)."""
+        try:
+            n = next(self._noise)
+        except StopIteration:
+            self._noise = iter(self.rng.normal(0.0, noise_fraction, (1024, 2)).tolist())
+            n = next(self._noise)
+        return (self.torque[0] + n[0] * self.hip.max_torque_Nm, self.torque[1] + n[1] * self.knee.max_torque_Nm)
 
     # dynamics -----------------------------------------------------------------------------------
     def _accel(self, q, qd, tau_modules):
