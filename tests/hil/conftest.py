@@ -11,9 +11,13 @@ from graph import Graph, vcan_available  # noqa: E402
 _domains = itertools.count(int(os.environ.get("EXO_HIL_DOMAIN_BASE", "40")))
 
 
+HERE = Path(__file__).parent
+
+
 def pytest_collection_modifyitems(items):
-    for item in items:
-        item.add_marker(pytest.mark.hil)
+    for item in items:  # the hook sees the whole session: mark only the tests of this directory
+        if HERE in Path(item.fspath).parents:
+            item.add_marker(pytest.mark.hil)
 
 
 @pytest.fixture
