@@ -14,9 +14,7 @@ import math
 import threading
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -24,7 +22,7 @@ from std_srvs.srv import Trigger
 
 from . import cia402
 from .driver import CanDriver, DriverError
-from .ros_params import bus_config, declare_bus_parameters
+from .ros_shell import bus_config, declare_bus_parameters, run
 
 
 class CanDriverNode(Node):
@@ -166,21 +164,7 @@ class CanDriverNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CanDriverNode()
-        # single-threaded: rclpy's MultiThreadedExecutor alone burnt ~45 % of a CPU idling (measured in
-        # the UML guest). A service that boots or walks the modules blocks the executor for its
-        # duration (< 2 s); SYNC, RPDOs and feedback run on the driver's own threads meanwhile.
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run(CanDriverNode, args)
 
 
 if __name__ == "__main__":

@@ -2,12 +2,11 @@
 module names, node ids, bus layout, timing and scaling, read by the library and by both nodes."""
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-import yaml
+from exo_model.params import load as _load  # the same ROS 2 parameter-file reader
 
 from .units import Scaling
 
@@ -16,16 +15,6 @@ PACKAGE = "exo_can_driver"
 
 def config_path(name: str = "can_driver.yaml") -> Path:
     return Path(str(resources.files(PACKAGE) / "config" / name))
-
-
-@functools.lru_cache(maxsize=8)
-def _load(path: str) -> dict:
-    with open(path, encoding="utf-8") as fh:
-        doc = yaml.safe_load(fh)
-    try:
-        return doc["/**"]["ros__parameters"]
-    except (KeyError, TypeError):
-        raise ValueError(f"{path}: expected a ROS 2 parameter file with '/**: ros__parameters:'") from None
 
 
 @dataclass(frozen=True)

@@ -10,14 +10,12 @@ Publishes /diagnostics (the emulated modules' own view: state, output torque, an
 from __future__ import annotations
 
 import can
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from .emulator import Fault, ModuleEmulator
-from .ros_params import bus_config, declare_bus_parameters
+from .ros_shell import bus_config, declare_bus_parameters, run
 
 
 def parse_fault(text: str) -> Fault:
@@ -74,18 +72,7 @@ class ModuleEmulatorNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ModuleEmulatorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run(ModuleEmulatorNode, args)
 
 
 if __name__ == "__main__":
