@@ -106,12 +106,19 @@ class Graph:
         return getattr(m, field)[list(m.name).index(name)]
 
     def wait(self, pred, timeout: float = 5.0, step: float = 0.02):
+        """Poll ``pred`` until true or ``timeout`` s; a value not there yet (a diagnostic or state
+        message that has not arrived) counts as false."""
+        def holds():
+            try:
+                return bool(pred())
+            except (KeyError, TypeError, ValueError, IndexError):
+                return False
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            if pred():
+            if holds():
                 return True
             time.sleep(step)
-        return pred()
+        return holds()
 
     def kill(self, exe: str, sig=signal.SIGKILL):
         self.procs[exe][0].send_signal(sig)

@@ -25,13 +25,17 @@ def emu(name):
     return f"module_emulator: {name}"
 
 
+def message(g, status_name):
+    """Message of the latest diagnostic status of that name, None before the first one arrived."""
+    st = g.diag.get(status_name)
+    return None if st is None else st.message
+
+
 def test_boot_to_operation_enabled(graph_factory):
     g = graph_factory()
     boot(g)
-    assert g.wait(lambda: all(g.diag.get(drv(n)) is not None and g.diag[drv(n)].message == "OPERATION ENABLED"
-                              for n in ALL))
-    assert g.wait(lambda: all(g.diag.get(emu(n)) is not None and g.diag[emu(n)].message == "OPERATION ENABLED"
-                              for n in ALL))
+    assert g.wait(lambda: all(message(g, drv(n)) == "OPERATION ENABLED" for n in ALL))
+    assert g.wait(lambda: all(message(g, emu(n)) == "OPERATION ENABLED" for n in ALL))
     assert all(g.diag_value(drv(n), "nmt") == "OPERATIONAL" for n in ALL)
     assert float(g.diag_value("exo_can_driver: bus vcan0", "frames_per_s")) > 500
 
@@ -68,12 +72,12 @@ def test_injected_fault_ends_in_the_documented_state(graph_factory, kind, code, 
     boot(g)
     assert g.wait(lambda: g.diag.get(drv("right_knee_motor")) is not None
                   and g.diag[drv("right_knee_motor")].level == b"\x02", 8.0), g.diag.get(drv("right_knee_motor"))
-    assert code in g.diag[drv("right_knee_motor")].message
+    assert code in message(g, drv("right_knee_motor"))
     if module_faults:  # the module itself is in FAULT and produces no torque
-        assert g.wait(lambda: g.diag[emu("right_knee_motor")].message == "FAULT")
+        assert g.wait(lambda: message(g, emu("right_knee_motor")) == "FAULT")
     # the driver commands zero torque to the faulted module; the others carry on
     assert g.wait(lambda: abs(float(g.diag_value(emu("right_knee_motor"), "torque_Nm"))) < 0.05)
-    assert g.diag[drv("left_hip_motor")].message == "OPERATION ENABLED"
+    assert message(g, drv("left_hip_motor")) == "OPERATION ENABLED"
 
 
 def test_host_silence_stops_the_emulated_motors(graph_factory):
@@ -85,7 +89,7 @@ def test_host_silence_stops_the_emulated_motors(graph_factory):
     assert g.wait(lambda: float(g.diag_value(emu("left_hip_motor"), "torque_Nm")) > 14.0)
     g.kill("can_driver_node")  # SIGKILL: no goodbye, SYNC, RPDOs and host heartbeat just stop
     t0 = time.monotonic()
-    assert g.wait(lambda: all(g.diag[emu(n)].message == "FAULT" for n in ALL), 3.0)
+    assert g.wait(lambda: all(message(g, emu(n)) == "FAULT" for n in ALL), 3.0)
     assert time.monotonic() - t0 < 2.0
     assert g.wait(lambda: all(abs(float(g.diag_value(emu(n), "torque_Nm"))) < 0.05 for n in ALL))
     assert g.diag_value(emu("left_hip_motor"), "error_code") in (str(0x8130), str(0x8250))
@@ -99,8 +103,8 @@ def test_recover_after_a_fault_keeps_the_position(graph_factory):
     before = g.latest("left_knee_motor")
     r = g.call("recover")
     assert r.success and "left_knee_motor" in r.message, r.message
-    assert g.wait(lambda: g.diag[drv("left_knee_motor")].message == "OPERATION ENABLED")
-    assert g.wait(lambda: g.diag[emu("left_knee_motor")].message == "OPERATION ENABLED")
+    assert g.wait(lambda: message(g, drv("left_knee_motor")) == "OPERATION ENABLED")
+    assert g.wait(lambda: message(g, emu("left_knee_motor")) == "OPERATION ENABLED")
     assert g.latest("left_knee_motor") == pytest.approx(before, abs=0.05)  # no re-homing
 
 
