@@ -21,7 +21,8 @@ def rig(request):
     faults = marker.args[0] if marker else ()
     # This VM stalls whole processes for up to ~170 ms now and then (measured); the timeouts get a
     # margin over that so a stall is not mistaken for a fault. The real-time values stay in the YAML.
-    cfg = config.load(interface="virtual", channels=[ch], **STALL_TOLERANT)
+    overrides = request.node.get_closest_marker("rig_config")
+    cfg = config.load(interface="virtual", channels=[ch], **{**STALL_TOLERANT, **(overrides.kwargs if overrides else {})})
     ebus, dbus = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
     emu = emulator.ModuleEmulator(ebus, cfg, faults=faults)
     drv = driver.CanDriver(cfg, buses=[dbus])

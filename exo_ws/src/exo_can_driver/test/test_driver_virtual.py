@@ -103,3 +103,21 @@ def test_host_silence_stops_the_motors(rig):
     assert wait_for(lambda: all(abs(v["torque_Nm"]) < 0.05 for v in emu.snapshot().values()), 0.2)
     snap = emu.snapshot()
     assert {v["error_code"] for v in snap.values()} <= {0x8130, 0x8250}
+
+
+def test_bus_error_becomes_a_driver_fault(rig):
+    drv, _ = rig
+    enabled(drv, _)
+    drv.buses[0].network.bus.shutdown()  # the interface goes away under the running cycle
+    assert wait_for(lambda: any("bus error" in f["text"] for f in drv.faults()), 2.0)
+    assert drv.bus_stats()[0]["send_errors"] > 0
+
+
+@pytest.mark.rig_config(mode="CSP")
+def test_cyclic_synchronous_position_mode(rig):
+    """CSP selected by parameter: the module's own position loop takes the joint to the target."""
+    drv, emu = rig
+    enabled(drv, emu)
+    drv.set_command("right_hip_motor", position=0.3)
+    assert wait_for(lambda: abs(drv.state["right_hip_motor"].position - 0.3) < 0.05, 3.0)
+    assert emu.modules[3].mode == 8  # node 3: the mode the driver wrote by SDO
