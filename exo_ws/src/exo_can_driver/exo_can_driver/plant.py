@@ -1,7 +1,7 @@
 """Plant of the module emulator: motor-reduction modules driving one leg of the exoskeleton.
 
-The leg hangs from a fixed hip (the exo on its test stand, or a leg in swing): thigh and shank+foot
-as a two-rod chain in exo_model's Lagrange dynamics (PlanarChain with the YAML's segment masses),
+The leg hangs from a fixed hip (the exo on its test stand, or a leg in swing): exo_model's
+SuspendedLeg, thigh and shank+foot as a two-rod Lagrange chain with the YAML's segment masses,
 driven at the hip by the hip module directly and at the knee by the knee module through the
 five-link linkage (exo_model.knee_linkage). Each module adds its reflected rotor inertia
 (J_rotor N^2 at its output), viscous and Coulomb friction at its output, a first-order torque
@@ -18,9 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from exo_model import params as model_params
-from exo_model.dynamics import PlanarChain
+from exo_model.dynamics import SuspendedLeg
 from exo_model.knee_linkage import KneeLinkage
-from exo_model.segments import as_arrays, combine, leg_and_torso_segments
 
 
 @dataclass
@@ -47,11 +46,7 @@ class LegPlant:
     def __init__(self, hip: ModuleDrive, knee: ModuleDrive, p: dict | None = None, seed: int = 0,
                  q0=(0.0, 0.0)):
         p = p or model_params.load()
-        s = leg_and_torso_segments(p)
-        th, sh, ft = s["thigh"], s["shank"], s["foot"]
-        # shank and foot as one rigid rod (the ankle is passive and held neutral on the stand)
-        lower = combine(sh.length, [(sh.mass, sh.com, sh.inertia), (ft.mass, sh.length, ft.inertia)])
-        self.chain = PlanarChain(*as_arrays([th, lower]), a=[1.0, 1.0])
+        self.chain = SuspendedLeg(p).chain  # thigh + shank/foot hanging from the hip (exo_model)
         self.linkage = KneeLinkage.from_parameters(p)
         r = p["joint_ranges_deg"]
         self.hip_range = np.deg2rad(r["hip_motion"])

@@ -168,7 +168,9 @@ def split_upper_body(m3, x_front, x_hind):
     the front (hind) ankle to the torso COM. Returns (m3q, m3h) in kg; a COM outside the feet puts
     the whole upper body on the nearer leg. The leg nearer the COM carries more."""
     xq, xh = np.abs(np.asarray(x_front, dtype=float)), np.abs(np.asarray(x_hind, dtype=float))
-    front = np.clip(xh / (xq + xh), 0.0, 1.0)
+    span = xq + xh
+    # feet side by side under the COM (standing): both distances vanish, the legs share equally
+    front = np.where(span > 1e-9, np.clip(xh / np.where(span > 1e-9, span, 1.0), 0.0, 1.0), 0.5)
     return m3 * front, m3 * (1.0 - front)
 
 
@@ -209,3 +211,28 @@ class DoubleSupportModel:
         front, hind = self.torso_shares(q_front, q_hind)
         return (self.chain_torques(q_front, qd_front, qdd_front, front),
                 self.chain_torques(q_hind, qd_hind, qdd_hind, hind))
+
+
+class SuspendedLeg:
+    """One leg hanging from a fixed hip -- the exoskeleton on its test stand, or a leg in swing:
+    thigh and shank+foot (the passive ankle held neutral) as a two-rod PlanarChain. Joint
+    coordinates q = (hip flexion +, knee flexion -) map to theta = (pi - hip, pi - hip - knee), and
+    the joint torques are tau = J^T T with J = d theta / d q (virtual work)."""
+
+    J = np.array([[-1.0, 0.0], [-1.0, -1.0]])
+
+    def __init__(self, p: dict | None = None, g: float = G):
+        s = _segments.leg_and_torso_segments(p)
+        sh, ft = s["shank"], s["foot"]
+        lower = _segments.combine(sh.length, [(sh.mass, sh.com, sh.inertia), (ft.mass, sh.length, ft.inertia)])
+        self.chain = PlanarChain(*_segments.as_arrays([s["thigh"], lower]), a=[1.0, 1.0], g=g)
+
+    def theta(self, q):
+        q = np.asarray(q, dtype=float)
+        return np.stack([np.pi - q[..., 0], np.pi - q[..., 0] - q[..., 1]], axis=-1)
+
+    def inverse_dynamics(self, q, qd, qdd):
+        """Joint torques (N m, (..., 2): hip, knee) for q, qd, qdd of shape (..., 2)."""
+        T = self.chain.generalized_forces(self.theta(q), np.asarray(qd, dtype=float) @ self.J.T,
+                                          np.asarray(qdd, dtype=float) @ self.J.T)
+        return T @ self.J

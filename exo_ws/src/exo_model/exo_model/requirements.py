@@ -62,33 +62,50 @@ class Cycle:
         return _COL[name]
 
 
-def joint_torques(ref: GaitReference, t, p: dict | None = None, models=None):
+class InverseDynamics:
+    """Joint torques of both legs for given joint trajectories and support states (N m, (N, 6) in
+    JOINT_NAMES columns): single support -> SingleSupportModel, double support -> two chains."""
+
+    def __init__(self, p: dict | None = None):
+        p = p or _params.load()
+        self.ss, self.ds = SingleSupportModel.from_parameters(p), DoubleSupportModel(p)
+
+    def __call__(self, pos, vel, acc, support, hind_right):
+        pos, vel, acc = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (pos, vel, acc))
+        support, hind_right = np.atleast_1d(support), np.atleast_1d(hind_right)
+        tau = np.zeros_like(pos)
+        for state, stance, swing in ((SINGLE_RIGHT, "right", "left"), (SINGLE_LEFT, "left", "right")):
+            m = support == state
+            if not m.any():
+                continue
+            q, qd, qdd = (single_support_q(leg_columns(a[m], stance), leg_columns(a[m], swing))
+                          for a in (pos, vel, acc))
+            tq = self.ss.inverse_dynamics(q, qd, qdd)
+            for k, name in enumerate((f"{stance}_ankle", f"{stance}_knee", f"{stance}_hip",
+                                      f"{swing}_hip", f"{swing}_knee")):
+                tau[m, _COL[name]] = tq[:, k]
+            tau[m, _COL[f"{swing}_ankle"]] = -tq[:, 5]  # q6 = -dorsiflexion
+        m = support == DOUBLE
+        for front, hind, sel in (("left", "right", hind_right), ("right", "left", ~hind_right)):
+            idx = np.flatnonzero(m & sel)
+            if idx.size == 0:
+                continue
+            qf, qdf, qddf = (chain_q(leg_columns(a[idx], front)) for a in (pos, vel, acc))
+            qh, qdh, qddh = (chain_q(leg_columns(a[idx], hind)) for a in (pos, vel, acc))
+            tf, th = self.ds.inverse_dynamics(qf, qdf, qddf, qh, qdh, qddh)
+            for leg, tq in ((front, tf), (hind, th)):
+                for k, j in enumerate(("ankle", "knee", "hip")):
+                    tau[idx, _COL[f"{leg}_{j}"]] = tq[:, k]
+        return tau
+
+
+def joint_torques(ref: GaitReference, t, p: dict | None = None, dynamics: InverseDynamics | None = None):
     """Joint torques (N m, (N, 6) JOINT_NAMES) at times t following the reference."""
-    p = p or _params.load()
-    ss, ds = models or (SingleSupportModel.from_parameters(p), DoubleSupportModel(p))
+    dynamics = dynamics or InverseDynamics(p)
     pos, vel, acc = ref.evaluate(t)
     phase = ref.phase(t)
     support = ref.support(phase)
-    tau = np.zeros_like(pos)
-    for state, stance, swing in ((SINGLE_RIGHT, "right", "left"), (SINGLE_LEFT, "left", "right")):
-        m = support == state
-        q, qd, qdd = (single_support_q(leg_columns(a[m], stance), leg_columns(a[m], swing)) for a in (pos, vel, acc))
-        tq = ss.inverse_dynamics(q, qd, qdd)
-        for k, name in enumerate((f"{stance}_ankle", f"{stance}_knee", f"{stance}_hip",
-                                  f"{swing}_hip", f"{swing}_knee")):
-            tau[m, _COL[name]] = tq[:, k]
-        tau[m, _COL[f"{swing}_ankle"]] = -tq[:, 5]  # q6 = -dorsiflexion
-    m = support == DOUBLE
-    hind_right = ref.hind_leg_is_right(phase[m])
-    for front, hind, sel in (("left", "right", hind_right), ("right", "left", ~hind_right)):
-        idx = np.flatnonzero(m)[sel]
-        qf, qdf, qddf = (chain_q(leg_columns(a[idx], front)) for a in (pos, vel, acc))
-        qh, qdh, qddh = (chain_q(leg_columns(a[idx], hind)) for a in (pos, vel, acc))
-        tf, th = ds.inverse_dynamics(qf, qdf, qddf, qh, qdh, qddh)
-        for leg, tq in ((front, tf), (hind, th)):
-            for k, j in enumerate(("ankle", "knee", "hip")):
-                tau[idx, _COL[f"{leg}_{j}"]] = tq[:, k]
-    return tau, pos, vel, support
+    return dynamics(pos, vel, acc, support, ref.hind_leg_is_right(phase)), pos, vel, support
 
 
 def compute_cycle(ref: GaitReference | None = None, p: dict | None = None, n: int = 1000,

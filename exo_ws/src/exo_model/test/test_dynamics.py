@@ -156,3 +156,16 @@ def test_double_support_static_load_balances_the_upper_body():
     # ankle torque from the torso = -(share m3 g) * horizontal lever of the torso COM
     assert tf[0] - legs_f[0] == pytest.approx(front * m3 * xq, rel=1e-9)
     assert th[0] - legs_h[0] == pytest.approx(-hind * m3 * xh, rel=1e-9)
+
+
+def test_suspended_leg_holding_torques():
+    """Leg held horizontal forward (hip 90 deg, knee straight): the hip carries the whole leg's
+    weight moment as a flexion (+) torque, the knee the lower leg's as an extension (+) torque."""
+    from exo_model.dynamics import SuspendedLeg
+
+    leg = SuspendedLeg()
+    (m1, m2), (l1, _), (d1, d2) = leg.chain.m, leg.chain.l, leg.chain.d
+    tau = leg.inverse_dynamics(np.array([np.pi / 2, 0.0]), np.zeros(2), np.zeros(2))
+    assert tau == pytest.approx([9.81 * (m1 * d1 + m2 * (l1 + d2)), 9.81 * m2 * d2])
+    # hanging straight down is an equilibrium
+    assert leg.inverse_dynamics(np.zeros(2), np.zeros(2), np.zeros(2)) == pytest.approx([0, 0], abs=1e-12)

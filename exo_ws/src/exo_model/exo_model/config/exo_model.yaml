@@ -4,6 +4,9 @@
 # rad by the code). Sign conventions (the paper's): hip flexion +, knee flexion -, 0 = upright.
 /**:
   ros__parameters:
+    # Actuated joints at every interface (the modules add "_motor"), in this order.
+    joints: [left_hip, left_knee, right_hip, right_knee]
+
     subject:                       # the paper's reference subject (Sec. II)
       height_m: 1.70
       mass_kg: 70.0
@@ -60,3 +63,10 @@
       stance_grf_threshold_N_per_kg: 0.2   # vertical GRF above this = foot on the ground
       clip_smoothing_deg: 1.0      # width of the smooth saturation at the Table 1 assist limits; narrower
                                    # widths stop a limb harder (0.5 deg: 50 N m hip spike), wider ones bend more of the curve
+
+    model_node:
+      rate_hz: 500.0               # /exo/reference and /exo/gait_state
+      assist_ratio: 1.0            # 0..1 scaling of the feed-forward torque
+      ramp_time_s: 2.0             # standing <-> walking blend (quintic, C2)
+      start_walking: false         # start walking at launch (else call ~/start)
+      load: ground                 # ground: walking with a wearer (the paper); suspended: exo on a test stand
