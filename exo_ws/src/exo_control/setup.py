@@ -12,7 +12,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config", glob("exo_control/config/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
@@ -21,5 +21,7 @@ setup(
     description="Controller of the exoskeleton: joint references to motor commands through the knee linkage map, with limits and safety states.",
     license="Apache-2.0",
     tests_require=["pytest"],
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": [
+        "controller_node = exo_control.controller_node:main",
+    ]},
 )

@@ -26,6 +26,7 @@ setup(
     entry_points={
         "console_scripts": [
             "exo-model = exo_model.report:main",
+            "model_node = exo_model.model_node:main",
         ],
     },
 )

@@ -11,9 +11,9 @@ a log line and counted in /diagnostics; nothing of it is sent. With no valid com
 from __future__ import annotations
 
 import math
-import threading
 import time
 
+import can
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -22,17 +22,31 @@ from std_srvs.srv import Trigger
 
 from . import cia402
 from .driver import CanDriver, DriverError
+from .emulator import ModuleEmulator
 from .ros_shell import bus_config, declare_bus_parameters, run
 
 
 class CanDriverNode(Node):
     def __init__(self):
         super().__init__("can_driver")
-        declare_bus_parameters(self, {"autostart": False, "stale_command_s": 0.1, "diagnostics_period_s": 0.5})
+        declare_bus_parameters(self, {"autostart": False, "stale_command_s": 0.1, "diagnostics_period_s": 0.5,
+                                      "emulate_modules": False, "emulator_seed": 0})
         self.cfg = bus_config(self)
         self.stale_s = self.get_parameter("stale_command_s").value
+        self.emulators = []
+        buses = None
+        if self.get_parameter("emulate_modules").value:
+            # no vcan here: python-can's virtual bus, with the emulated modules in this process
+            if self.cfg.interface != "virtual":
+                raise SystemExit("can_driver: emulate_modules needs interface:=virtual (on vcan run "
+                                 "module_emulator as its own process)")
+            buses = [can.Bus(interface="virtual", channel=ch) for ch in self.cfg.channels]
+            for b, ch in enumerate(self.cfg.channels):
+                ebus = can.Bus(interface="virtual", channel=ch)
+                self.emulators.append((ebus, ModuleEmulator(ebus, self.cfg, seed=self.get_parameter(
+                    "emulator_seed").value, bus_index=b)))
         try:
-            self.driver = CanDriver(self.cfg)
+            self.driver = CanDriver(self.cfg, buses=buses)
         except (ValueError, OSError) as exc:
             raise SystemExit(f"can_driver: {exc}") from None
         self.names = [m.name for m in self.cfg.modules]
@@ -160,6 +174,9 @@ class CanDriverNode(Node):
 
     def destroy_node(self):
         self.driver.close()
+        for ebus, emu in self.emulators:
+            emu.close()
+            ebus.shutdown()
         super().destroy_node()
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from exo_model import params as model_params
 from exo_model.dynamics import SuspendedLeg
-from exo_model.knee_linkage import KneeLinkage
+from exo_model.knee_linkage import KneeLinkage, KneeLinkageTable
 
 
 @dataclass
@@ -58,26 +58,15 @@ class LegPlant:
         self.rng = np.random.default_rng(seed)
         self._P, self._g = self.chain.P, self.chain.gvec
         # the linkage maps as dense tables: the plant runs at every SYNC, the closed form costs ~100 us
-        self._grid = np.linspace(np.deg2rad(-104.0), np.deg2rad(9.0), 2261)
-        self._ratio_table = self.linkage.ratio(self._grid).tolist()
-        self._motor_table = self.linkage.motor_angle(self._grid).tolist()
-        self._grid0, self._grid1 = float(self._grid[0]), float(self._grid[-1])
-        self._dgrid = float(self._grid[1] - self._grid[0])
+        self.table = KneeLinkageTable(self.linkage)
         self._noise = iter(())
 
     # module-side views -------------------------------------------------------------------------
-    def _lookup(self, table, knee: float) -> float:
-        """Linear interpolation in a table over the uniform knee grid (scalar, ~1 us)."""
-        x = (min(max(knee, self._grid0), self._grid1) - self._grid0) / self._dgrid
-        i = min(int(x), len(table) - 2)
-        f = x - i
-        return table[i] * (1.0 - f) + table[i + 1] * f
-
     def _ratio(self, knee: float) -> float:
-        return self._lookup(self._ratio_table, knee)
+        return float(self.table.ratio(knee))
 
     def module_angles(self):
-        return self.q[0], self._lookup(self._motor_table, self.q[1])
+        return self.q[0], float(self.table.motor_angle(self.q[1]))
 
     def module_speeds(self):
         return self.qd[0], self.qd[1] / self._ratio(self.q[1])

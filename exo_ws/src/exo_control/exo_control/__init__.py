@@ -1,2 +1,6 @@
-"""exo_control: joint references -> motor commands (issue 4). Not implemented yet: this package
-holds the layout only, so colcon sees the workspace's final shape."""
+"""exo_control: joint references -> motor commands.
+
+rclpy-free core: ``joint_map`` (joint <-> motor side through the knee linkage), ``limits``
+(Table 1 ranges, torque and speed limits), ``control_law`` (feed-forward + PD), ``safety``
+(DISABLED / STANDING / WALKING / FAULT / ESTOP). ROS 2 shell: ``controller_node``.
+"""

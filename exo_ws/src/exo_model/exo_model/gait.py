@@ -192,19 +192,32 @@ class GaitReference:
         return np.mod(np.asarray(phase, dtype=float), 1.0) >= self.events["left_heel_strike"]
 
     # ------------------------------------------------------------------ references
+    def _coefficients(self):
+        """Fourier coefficients of all JOINT_NAMES stacked (built once): a0 (6,), a, b (6, H), w (H,)."""
+        if getattr(self, "_coef", None) is None:
+            ser = [self.series[n] for n in JOINT_NAMES]
+            self._coef = (np.array([f.a0 for f in ser]), np.stack([f.a for f in ser]),
+                          np.stack([f.b for f in ser]), 2.0 * np.pi * ser[0].k,
+                          np.array([LEFT_PHASE_OFFSET if n.startswith("left") else 0.0 for n in JOINT_NAMES]))
+            lim = [(i, self.limits[n.split("_")[1]]) for i, n in enumerate(JOINT_NAMES) if n.split("_")[1] in self.limits]
+            self._clip = (np.array([i for i, _ in lim]), np.array([l[0] for _, l in lim]), np.array([l[1] for _, l in lim]))
+        return self._coef
+
     def evaluate_phase(self, phase, clip: bool = True):
         """Positions (rad), d/dphase and d2/dphase2 of JOINT_NAMES, arrays (..., 6)."""
+        a0, A, B, w, offset = self._coefficients()
         ph = np.asarray(phase, dtype=float)
-        out = [[], [], []]
-        for name in JOINT_NAMES:
-            leg, joint = name.split("_")
-            lp = ph - (LEFT_PHASE_OFFSET if leg == "left" else 0.0)
-            vals = [self.series[name](lp, k) for k in range(3)]
-            if clip and joint in self.limits:
-                vals = list(smooth_clip(*vals, *self.limits[joint], self.clip_width))
-            for o, v in zip(out, vals):
-                o.append(v)
-        return tuple(np.stack(o, axis=-1) for o in out)
+        arg = (ph[..., None] - offset)[..., None] * w          # (..., 6, H)
+        c, s = np.cos(arg), np.sin(arg)
+        pos = a0 + np.sum(c * A + s * B, axis=-1)
+        d1 = np.sum((c * B - s * A) * w, axis=-1)
+        d2 = -np.sum((c * A + s * B) * w**2, axis=-1)
+        if clip:
+            idx, lo, hi = self._clip
+            y, dy, ddy = smooth_clip(pos[..., idx], d1[..., idx], d2[..., idx], lo, hi, self.clip_width)
+            pos, d1, d2 = pos.copy(), d1.copy(), d2.copy()
+            pos[..., idx], d1[..., idx], d2[..., idx] = y, dy, ddy
+        return pos, d1, d2
 
     def evaluate(self, t, clip: bool = True):
         """(position rad, velocity rad/s, acceleration rad/s^2) of JOINT_NAMES at times t (s)."""

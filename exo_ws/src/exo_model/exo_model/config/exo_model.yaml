@@ -65,7 +65,8 @@
                                    # widths stop a limb harder (0.5 deg: 50 N m hip spike), wider ones bend more of the curve
 
     model_node:
-      rate_hz: 500.0               # /exo/reference and /exo/gait_state
+      rate_hz: 500.0               # /exo/reference
+      gait_state_divider: 5        # /exo/gait_state at rate_hz / 5
       assist_ratio: 1.0            # 0..1 scaling of the feed-forward torque
       ramp_time_s: 2.0             # standing <-> walking blend (quintic, C2)
       start_walking: false         # start walking at launch (else call ~/start)

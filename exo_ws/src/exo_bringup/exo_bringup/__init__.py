@@ -1,0 +1,1 @@
+"""exo_bringup: start the whole node graph (``bringup``) and the simulated walk (``demo``)."""

@@ -1,0 +1,129 @@
+"""Start the exo node graph as separate processes with the packages' parameter files.
+
+    exo-bringup [--bus auto|vcan|virtual] [--log-dir DIR]
+
+Processes: model_node (exo_model), controller_node (exo_control), can_driver_node and, on vcan,
+module_emulator (exo_can_driver). On vcan (where the kernel has it) the emulator is its own process
+on vcan0; otherwise the driver uses python-can's virtual bus with the emulated modules in its own
+process. The emulated modules model the exo on a test stand, so the model node is told
+load:=suspended. Ctrl-C (SIGINT/SIGTERM) stops every process (SIGINT, then SIGKILL after 5 s).
+On a real exo computer: ``ros2 run`` each node with the same parameters, or the launch file
+``ros2 launch exo_bringup exo.launch.py`` (real Jazzy installs).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+BIN = Path(sys.executable).parent
+
+
+def have_vcan(channel: str = "vcan0") -> bool:
+    return Path(f"/sys/class/net/{channel}").exists()
+
+
+def ros_env(domain: int | None = None) -> dict:
+    """Environment of the graph: its own ROS domain, localhost-only discovery."""
+    env = dict(os.environ)
+    env.setdefault("ROS_DOMAIN_ID", str(domain if domain is not None else random.randint(1, 100)))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+# This development VM (2 cores, four Python processes at 500 Hz) stalls processes for 100-270 ms now
+# and then (measured); a simulated walk here gets watchdog timeouts with that margin. The parameter
+# files keep the real-time values for the exo computer; --realtime-timeouts uses them.
+SIM_TIMEOUTS = {
+    "driver": ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
+               "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.4"],
+    "emulator": ["-p", "heartbeat_timeout_s:=0.4", "-p", "command_timeout_s:=0.4"],
+    "controller": ["-p", "reference_timeout_s:=0.4", "-p", "state_timeout_s:=0.4"],
+}
+
+
+def node_commands(bus: str, speed: float | None = None, extra: dict | None = None,
+                  sim_timeouts: bool = True) -> dict[str, list[str]]:
+    """name -> argv of each process of the graph."""
+    extra = extra or {}
+    to = SIM_TIMEOUTS if sim_timeouts else {"driver": [], "emulator": [], "controller": []}
+    speed_args = ["-p", f"speed_m_s:={speed}"] if speed is not None else []
+    cmds = {
+        "model_node": [str(BIN / "model_node"), "--ros-args", "-p", "load:=suspended", *speed_args],
+        "controller_node": [str(BIN / "controller_node"), "--ros-args", *to["controller"]],
+    }
+    if bus == "vcan":
+        cmds["module_emulator"] = [str(BIN / "module_emulator"), "--ros-args", "-p", "interface:=socketcan",
+                                   "-p", "channels:=[vcan0]", *to["emulator"]]
+        cmds["can_driver_node"] = [str(BIN / "can_driver_node"), "--ros-args", "-p", "interface:=socketcan",
+                                   "-p", "channels:=[vcan0]", "-p", "autostart:=true", *to["driver"]]
+    else:
+        cmds["can_driver_node"] = [str(BIN / "can_driver_node"), "--ros-args", "-p", "interface:=virtual",
+                                   "-p", "channels:=[exo]", "-p", "emulate_modules:=true",
+                                   "-p", "autostart:=true", *to["driver"]]
+    for name, args in extra.items():
+        cmds[name] += list(args)
+    return cmds
+
+
+class Graph:
+    """The processes of one graph; ``stop()`` ends them all."""
+
+    def __init__(self, commands: dict[str, list[str]], env: dict, log_dir: Path):
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.procs: dict[str, tuple[subprocess.Popen, object]] = {}
+        for name, argv in commands.items():
+            log = open(self.log_dir / f"{name}.log", "w")
+            self.procs[name] = (subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT), log)
+
+    def dead(self) -> list[str]:
+        return [f"{n} (exit {p.returncode}; see {self.log_dir / (n + '.log')})"
+                for n, (p, _) in self.procs.items() if p.poll() is not None]
+
+    def stop(self, grace: float = 5.0):
+        for p, _ in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        end = time.monotonic() + grace
+        for p, log in self.procs.values():
+            try:
+                p.wait(timeout=max(0.1, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+            log.close()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="exo-bringup", description="start the exo node graph")
+    ap.add_argument("--bus", choices=("auto", "vcan", "virtual"), default="auto")
+    ap.add_argument("--log-dir", type=Path, default=Path("out/bringup"))
+    args = ap.parse_args(argv)
+    bus = ("vcan" if have_vcan() else "virtual") if args.bus == "auto" else args.bus
+    env = ros_env()
+    graph = Graph(node_commands(bus), env, args.log_dir)
+    print(f"exo-bringup: bus {bus}, ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}, logs in {args.log_dir}; Ctrl-C stops")
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    try:
+        while not stop and not graph.dead():
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    dead = graph.dead()
+    graph.stop()
+    if dead:
+        print("exo-bringup: stopped because " + ", ".join(dead), file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,224 @@
+"""The main job: a simulated walk on the full node graph with emulated modules.
+
+    exo-demo [--strides N] [--speed V] [--out DIR]
+
+Starts the graph (bringup.py: model, controller, CAN driver, emulated modules; vcan0 where the
+kernel has it, else python-can's virtual bus with the emulator in the driver's process), waits
+for the modules to be OPERATION ENABLED, enables the controller, starts walking, prints progress
+per stride, stops after N strides (ramping out), and writes DIR/summary.json and PNG plots of
+reference vs measured angles and of torques. The emulated plant is the exo on a test stand
+(legs in the air), so the feed-forward is the model's "suspended" load.
+Tracking figures are taken after the ramp-in (blend = 1) until the stop request.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from exo_model import params as model_params
+
+from . import plots
+from .bringup import Graph, have_vcan, node_commands, ros_env
+
+
+def stamp_s(header) -> float:
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+class Collector:
+    """A node in the demo's process recording what the graph publishes (in memory)."""
+
+    def __init__(self, joints):
+        self.node = rclpy.create_node("exo_demo")
+        self.joints = list(joints)
+        self.motors = [f"{j}_motor" for j in joints]
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.ref, self.js, self.ms, self.gait = [], [], [], []
+        self.diag: dict[str, object] = {}
+        self.transitions: list[str] = []
+        n = self.node
+        n.create_subscription(JointTrajectory, "/exo/reference", lambda m: self.ref.append(
+            (stamp_s(m.header), list(m.points[0].positions))), qos)
+        n.create_subscription(JointState, "/joint_states", lambda m: self.js.append(
+            (stamp_s(m.header), list(m.position), list(m.effort))), qos)
+        n.create_subscription(JointState, "/exo/motor_states", lambda m: self.ms.append(
+            (stamp_s(m.header), list(m.effort))), qos)
+        n.create_subscription(Float64MultiArray, "/exo/gait_state", lambda m: self.gait.append(
+            (time.time(), list(m.data))), qos)
+        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
+        self.ex = SingleThreadedExecutor()
+        self.ex.add_node(n)
+        self._stop = threading.Event()
+        self._th = threading.Thread(target=self._spin, daemon=True)
+        self._th.start()
+
+    def _spin(self):
+        while not self._stop.is_set():
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            old = self.diag.get(st.name)
+            if st.level == b"\x02" and (old is None or old.level != b"\x02"):
+                self.transitions.append(f"{st.name}: {st.message}")
+            self.diag[st.name] = st
+
+    def value(self, name, key):
+        st = self.diag.get(name)
+        return None if st is None else {kv.key: kv.value for kv in st.values}.get(key)
+
+    def call(self, srv_type, name, request, timeout=20.0):
+        cli = self.node.create_client(srv_type, name)
+        if not cli.wait_for_service(timeout_sec=timeout):
+            raise RuntimeError(f"service {name} did not appear within {timeout} s")
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            fut = cli.call_async(request)
+            t = time.monotonic() + 5
+            while not fut.done() and time.monotonic() < t:
+                time.sleep(0.01)
+            if fut.done():
+                return fut.result()
+        raise RuntimeError(f"service {name} did not answer")
+
+    def stop_recording(self):
+        """Stop receiving, so the recorded lists stay as they are while they are evaluated."""
+        self._stop.set()
+        self._th.join(timeout=2)
+
+    def close(self):
+        self.stop_recording()
+        self.node.destroy_node()
+
+
+def wait(pred, timeout, what, graph):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return
+        dead = graph.dead()
+        if dead:
+            raise RuntimeError(f"while waiting for {what}: {', '.join(dead)} ended")
+        time.sleep(0.05)
+    raise RuntimeError(f"timed out after {timeout} s waiting for {what}; see the logs in {graph.log_dir}")
+
+
+def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) -> dict:
+    ref_t = np.array([r[0] for r in c.ref])
+    ref_q = np.array([r[1] for r in c.ref])
+    js = [r for r in c.js if t_from <= r[0] <= t_to]
+    if not js or ref_t.size < 2:
+        raise RuntimeError("no joint states or references were recorded during the walk")
+    js_t = np.array([r[0] for r in js])
+    q = np.array([r[1] for r in js])
+    ref_at = np.stack([np.interp(js_t, ref_t, ref_q[:, i]) for i in range(len(c.joints))], axis=1)
+    err = np.rad2deg(q - ref_at)
+    tau_j = np.array([r[2] for r in c.js if t_from <= r[0] <= t_to])
+    tau_m = np.array([r[1] for r in c.ms if t_from <= r[0] <= t_to])
+    out = {"strides": strides, "bus": bus,
+           "tracking_rms_deg": {j: float(np.sqrt(np.mean(err[:, i] ** 2))) for i, j in enumerate(c.joints)},
+           "tracking_max_deg": {j: float(np.abs(err[:, i]).max()) for i, j in enumerate(c.joints)},
+           "peak_joint_torque_Nm": {j: float(np.nanmax(np.abs(tau_j[:, i]))) for i, j in enumerate(c.joints)},
+           "peak_motor_torque_Nm": {j: float(np.nanmax(np.abs(tau_m[:, i]))) for i, j in enumerate(c.joints)}}
+    ctl = "exo_control: controller"
+    out["control_period_ms"] = {k: float(c.value(ctl, f"period_{k}_ms") or "nan") for k in ("p50", "p99", "max")}
+    out["cycles_missed"] = int(c.value(ctl, "missed") or 0)
+    out["faults"] = list(c.transitions)
+    return out
+
+
+def run(strides: int, speed: float, out: Path, bus: str | None = None) -> dict:
+    bus = bus or ("vcan" if have_vcan() else "virtual")
+    env = ros_env()
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s; CAN bus: "
+          + ("vcan0 (SocketCAN), emulator as its own process" if bus == "vcan"
+             else "python-can virtual bus (no vcan on this kernel), emulator in the driver's process"))
+    graph = Graph(node_commands(bus, speed), env, out / "logs")
+    rclpy.init()
+    joints = model_params.load()["joints"]
+    c = Collector(joints)
+    try:
+        drv = [f"exo_can_driver: {m}" for m in c.motors]
+        wait(lambda: all(c.diag.get(n) is not None and c.diag[n].message == "OPERATION ENABLED" for n in drv),
+             60, "the modules to be OPERATION ENABLED", graph)
+        wait(lambda: len(c.ref) > 10 and len(c.js) > 10, 30, "references and joint states", graph)
+        r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))
+        if not r.success:
+            raise RuntimeError(f"/exo/enable refused: {r.message}")
+        print("exo-demo: modules enabled, controller STANDING; walking")
+        c.call(Trigger, "/model_node/start", Trigger.Request())
+        t0 = time.time()
+        wait(lambda: c.gait and c.gait[-1][1][4] >= 1.0, 30, "the ramp-in", graph)
+        t_from = c.js[-1][0]
+        last = 0
+        while last < strides:
+            wait(lambda: c.gait and int(c.gait[-1][1][3]) > last, 10, f"stride {last + 1}", graph)
+            last = int(c.gait[-1][1][3])
+            st = c.value("exo_control: controller", "state")
+            print(f"  stride {last:3d}/{strides}  t {time.time() - t0:6.1f} s  speed {c.gait[-1][1][5]:.2f} m/s"
+                  f"  controller {st}  faults {len(c.transitions)}", flush=True)
+        t_to = c.js[-1][0]
+        c.call(Trigger, "/model_node/stop", Trigger.Request())
+        wait(lambda: c.gait and c.gait[-1][1][2] == 0.0, 30, "the ramp-out", graph)
+        c.call(SetBool, "/exo/enable", SetBool.Request(data=False))
+        time.sleep(0.6)  # one more diagnostics period of the controller (loop timing)
+        c.stop_recording()
+        summary = summarize(c, t_from, t_to, strides, bus)
+        out.mkdir(parents=True, exist_ok=True)
+        summary["figures"] = [f.name for f in plots.walk(c, t_from, t_to, out)]
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+        return summary
+    finally:
+        c.close()
+        rclpy.shutdown()
+        graph.stop()
+
+
+def format_table(s: dict) -> str:
+    lines = [f"{'joint':12s}{'RMS err deg':>12s}{'max err deg':>12s}{'peak joint Nm':>15s}{'peak motor Nm':>15s}"]
+    for j in s["tracking_rms_deg"]:
+        lines.append(f"{j:12s}{s['tracking_rms_deg'][j]:12.2f}{s['tracking_max_deg'][j]:12.2f}"
+                     f"{s['peak_joint_torque_Nm'][j]:15.1f}{s['peak_motor_torque_Nm'][j]:15.1f}")
+    p = s["control_period_ms"]
+    lines.append(f"control period p50 {p['p50']:.2f} ms, p99 {p['p99']:.2f} ms, max {p['max']:.1f} ms; "
+                 f"cycles missed {s['cycles_missed']}; bus {s['bus']}; faults: {s['faults'] or 'none'}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="exo-demo", description="simulated walk on the full node graph")
+    ap.add_argument("--strides", type=int, default=5)
+    ap.add_argument("--speed", type=float, default=0.8, help="m/s")
+    ap.add_argument("--out", type=Path, default=Path("out/demo"))
+    ap.add_argument("--bus", choices=("vcan", "virtual"), default=None, help="default: vcan0 if present")
+    args = ap.parse_args(argv)
+    if args.strides < 1:
+        ap.error("--strides must be at least 1")
+    try:
+        s = run(args.strides, args.speed, args.out, args.bus)
+    except RuntimeError as exc:
+        print(f"exo-demo: {exc}", file=sys.stderr)
+        return 1
+    print(format_table(s))
+    print(f"exo-demo: wrote {args.out}/summary.json and {', '.join(s['figures'])}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,15 @@
+# exo_control parameters (controller node and the exo_control library). Per-joint lists follow the
+# joint order of exo_model's parameter file (joints: left_hip, left_knee, right_hip, right_knee).
+# Joint side: rad, rad/s, N m; motor side = module output shaft (the joint for the hips, rod AF for
+# the knees). Joint ranges (Table 1) come from exo_model's parameter file, not from here.
+/**:
+  ros__parameters:
+    rate_hz: 500.0
+    kp_Nm_per_rad: [150.0, 100.0, 150.0, 100.0]     # PD on the joint error
+    kd_Nms_per_rad: [12.0, 6.0, 12.0, 6.0]
+    torque_limit_Nm: [80.0, 170.0, 80.0, 170.0]      # motor side, clipped (modules: 90 / 180 N m)
+    speed_limit_rad_s: [6.0, 6.0, 6.0, 6.0]          # motor side: above it -> FAULT
+    motion_margin_deg: 3.0                           # measured joint beyond Table 1 motion range + margin -> FAULT
+    reference_timeout_s: 0.1                         # /exo/reference older than this -> FAULT
+    state_timeout_s: 0.1                             # /exo/motor_states older than this -> FAULT
+    standing_kp_scale: 1.0                           # STANDING holds the reference (ramp from the model) with these gains

@@ -1,0 +1,45 @@
+"""Control law: joint-space PD with feed-forward, taken to the motor side (rclpy-free).
+
+    tau_joint = tau_ff + kp (q_ref - q) + kd (qd_ref - qd)        [N m, + in the + angle sense]
+    tau_motor = tau_joint mapped through the knee linkage at the MEASURED knee angle (hips direct)
+    position/velocity targets = the reference mapped to the motor side (used by modules in CSP)
+
+The reference is clipped to the Table 1 assist ranges first (limits.Limits); the motor torque is
+clipped to the per-module limits. Units: rad, rad/s, N m; arrays in the joint order.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .joint_map import JointMap
+from .limits import Limits
+
+
+@dataclass
+class MotorCommand:
+    position: np.ndarray   # rad, motor side
+    velocity: np.ndarray   # rad/s
+    torque: np.ndarray     # N m
+    torque_clipped: np.ndarray  # bool per module
+
+
+class ControlLaw:
+    def __init__(self, joint_map: JointMap, limits: Limits, kp, kd):
+        self.map, self.limits = joint_map, limits
+        self.kp, self.kd = np.asarray(kp, dtype=float), np.asarray(kd, dtype=float)
+        n = len(joint_map.joints)
+        if self.kp.shape != (n,) or self.kd.shape != (n,):
+            raise ValueError(f"kp and kd need {n} entries (one per joint {joint_map.joints})")
+
+    def joint_torque(self, q_ref, qd_ref, tau_ff, q, qd, gain_scale: float = 1.0):
+        return np.asarray(tau_ff, dtype=float) + gain_scale * (self.kp * (q_ref - q) + self.kd * (qd_ref - qd))
+
+    def compute(self, q_ref, qd_ref, tau_ff, q, qd, gain_scale: float = 1.0) -> MotorCommand:
+        q_ref = self.limits.clip_reference(q_ref)
+        tau_j = self.joint_torque(q_ref, np.asarray(qd_ref, dtype=float), tau_ff, q, qd, gain_scale)
+        mpos, mvel, _ = self.map.to_motor(q_ref, qd_ref, np.zeros_like(q_ref))
+        _, _, mtau = self.map.to_motor(q, qd, tau_j)
+        torque, clipped = self.limits.clip_torque(mtau)
+        return MotorCommand(mpos, mvel, torque, clipped)

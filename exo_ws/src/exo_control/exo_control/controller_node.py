@@ -1,0 +1,216 @@
+"""ROS 2 shell of the controller: /exo/reference + /exo/motor_states -> /exo/motor_commands.
+
+Subscribes /exo/reference (trajectory_msgs/JointTrajectory, one point: joint positions rad,
+velocities rad/s, accelerations, effort = feed-forward N m), /exo/gait_state (std_msgs/
+Float64MultiArray from the model node; index 2 = walking flag), /exo/motor_states (sensor_msgs/
+JointState, motor side) and /diagnostics (driver faults). Publishes at ``rate_hz`` (own thread,
+absolute deadlines) /exo/motor_commands (JointState, motor side: position and velocity targets,
+effort = motor torque) and /joint_states (joint side, measured, through the linkage map), and
+/diagnostics (state, reason, loop period p50/p99/max, overruns). Services: /exo/enable
+(std_srvs/SetBool), /exo/estop and /exo/reset (std_srvs/Trigger). States and safe reactions: see
+exo_control.safety.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, Header
+from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from exo_model import params as model_params
+from exo_model.periodic import PeriodicLoop
+
+from . import params as control_params
+from .control_law import ControlLaw
+from .joint_map import JointMap
+from .limits import Limits
+from .safety import ESTOP, Inputs, SafetyStateMachine
+
+
+class ControllerNode(Node):
+    def __init__(self):
+        super().__init__("controller")
+        cp = control_params.load()
+        for k, v in cp.items():
+            self.declare_parameter(k, v)
+        cp = {k: self.get_parameter(k).value for k in cp}
+        mp = model_params.load()
+        self.joints = list(mp["joints"])
+        self.map = JointMap(self.joints)
+        self.limits = Limits.from_parameters(mp, cp)
+        self.law = ControlLaw(self.map, self.limits, cp["kp_Nm_per_rad"], cp["kd_Nms_per_rad"])
+        self.sm = SafetyStateMachine(cp["reference_timeout_s"], cp["state_timeout_s"])
+        self._lock = threading.Lock()
+        self.ref = None          # (pos, vel, eff) joint side
+        self.ref_t = None
+        self.ref_finite = True
+        self.walking = False
+        self.state = None        # (pos, vel, torque) motor side
+        self.state_t = None
+        self.state_finite = True
+        self.driver_fault = ""
+        self.clipped = 0
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        self.cmd_pub = self.create_publisher(JointState, "/exo/motor_commands", qos)
+        self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointTrajectory, "/exo/reference", self.on_reference, latest)
+        self.create_subscription(Float64MultiArray, "/exo/gait_state", self.on_gait_state, latest)
+        self.create_subscription(JointState, "/exo/motor_states", self.on_motor_states, latest)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 50)
+        self.create_service(SetBool, "/exo/enable", self.on_enable)
+        self.create_service(Trigger, "/exo/estop", self.on_estop)
+        self.create_service(Trigger, "/exo/reset", self.on_reset)
+        self.halt_client = self.create_client(Trigger, "/can_driver/halt")
+        self.create_timer(0.5, self.publish_diagnostics)
+        self.loop = PeriodicLoop(1.0 / cp["rate_hz"], self.tick, "controller").start()
+        self.get_logger().info(f"controller at {cp['rate_hz']:.0f} Hz for {self.joints}")
+
+    # ------------------------------------------------------------------ inputs
+    def on_reference(self, msg: JointTrajectory):
+        if list(msg.joint_names) != self.joints or not msg.points:
+            self.get_logger().error(f"reference for {list(msg.joint_names)} ignored; expected {self.joints}",
+                                    throttle_duration_sec=1.0)
+            return
+        pt = msg.points[0]
+        pos, vel, eff = (np.array(a, dtype=float) for a in (pt.positions, pt.velocities, pt.effort))
+        n = len(self.joints)
+        vel = vel if vel.size == n else np.zeros(n)
+        eff = eff if eff.size == n else np.zeros(n)
+        with self._lock:
+            self.ref = (pos, vel, eff)
+            self.ref_finite = bool(np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(eff)))
+            self.ref_t = time.monotonic()
+
+    def on_gait_state(self, msg: Float64MultiArray):
+        if len(msg.data) > 2:
+            self.walking = bool(msg.data[2] > 0.5)
+
+    def on_motor_states(self, msg: JointState):
+        try:
+            idx = [list(msg.name).index(m) for m in self.map.motors]
+        except ValueError:
+            self.get_logger().error(f"motor states lack {self.map.motors}", throttle_duration_sec=1.0)
+            return
+        pos, vel, eff = (np.array([a[i] for i in idx], dtype=float) for a in (msg.position, msg.velocity, msg.effort))
+        with self._lock:
+            self.state = (pos, vel, eff)
+            self.state_finite = bool(np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)))
+            self.state_t = time.monotonic()
+
+    def on_diagnostics(self, msg: DiagnosticArray):
+        faults = [f"{s.name.split(': ', 1)[-1]}: {s.message}" for s in msg.status
+                  if s.name.startswith("exo_can_driver: ") and s.level == DiagnosticStatus.ERROR]
+        if any(s.name.startswith("exo_can_driver: ") for s in msg.status):
+            self.driver_fault = "; ".join(faults)
+
+    def _inputs(self, now: float, q=None, motor_vel=None) -> Inputs:
+        violations = tuple(self.limits.violations(q, motor_vel)) if q is not None else ()
+        return Inputs(now, self.ref_t, self.state_t, self.ref_finite, self.state_finite,
+                      self.driver_fault, violations, self.walking)
+
+    # ------------------------------------------------------------------ loop
+    def tick(self, now: float):
+        with self._lock:
+            ref, state = self.ref, self.state
+        if state is not None and self.state_finite:
+            q, qd, tau = self.map.to_joint(*state)
+            inputs = self._inputs(now, q, state[1])
+        else:
+            q = qd = tau = None
+            inputs = self._inputs(now)
+        prev = self.sm.state
+        self.sm.update(inputs)
+        if self.sm.state != prev:
+            self.get_logger().warn(f"{prev} -> {self.sm.state}: {self.sm.reason}")
+        if self.sm.torque_enabled and ref is not None and q is not None:
+            cmd = self.law.compute(ref[0], ref[1], ref[2], q, qd)
+            self.clipped += int(cmd.torque_clipped.any())
+            mpos, mvel, mtau = cmd.position, cmd.velocity, cmd.torque
+        else:  # zero torque at the measured position
+            n = len(self.joints)
+            mpos = state[0] if state is not None and self.state_finite else np.zeros(n)
+            mvel, mtau = np.zeros(n), np.zeros(n)
+        stamp = self.get_clock().now().to_msg()
+        if not self.context.ok():
+            return
+        self.cmd_pub.publish(JointState(header=_header(stamp), name=self.map.motors, position=list(mpos),
+                                        velocity=list(mvel), effort=list(mtau)))
+        if q is not None:
+            self.js_pub.publish(JointState(header=_header(stamp), name=self.joints, position=list(q),
+                                           velocity=list(qd), effort=list(tau)))
+
+    # ------------------------------------------------------------------ services
+    def on_enable(self, request, response):
+        response.success, response.message = self.sm.enable(request.data, self._current_inputs())
+        self.get_logger().info(f"/exo/enable {request.data}: {response.message}")
+        return response
+
+    def on_estop(self, request, response):
+        response.success, response.message = self.sm.estop()
+        if self.halt_client.service_is_ready():
+            self.halt_client.call_async(Trigger.Request())  # modules quick-stop too
+        self.get_logger().error(response.message)
+        return response
+
+    def on_reset(self, request, response):
+        response.success, response.message = self.sm.reset(self._current_inputs())
+        self.get_logger().info(f"/exo/reset: {response.message}")
+        return response
+
+    def _current_inputs(self) -> Inputs:
+        with self._lock:
+            state = self.state
+        if state is not None and self.state_finite:
+            q, _, _ = self.map.to_joint(*state)
+            return self._inputs(time.monotonic(), q, state[1])
+        return self._inputs(time.monotonic())
+
+    def publish_diagnostics(self):
+        t = self.loop.timing()
+        level = {ESTOP: DiagnosticStatus.ERROR, "FAULT": DiagnosticStatus.ERROR}.get(self.sm.state, DiagnosticStatus.OK)
+        d = DiagnosticStatus(name="exo_control: controller", hardware_id="controller", level=level,
+                             message=self.sm.state + (f": {self.sm.reason}" if self.sm.reason else ""))
+        d.values = [KeyValue(key=k, value=str(v)) for k, v in (
+            ("state", self.sm.state), ("reason", self.sm.reason), ("period_p50_ms", f"{t['p50_ms']:.3f}"),
+            ("period_p99_ms", f"{t['p99_ms']:.3f}"), ("period_max_ms", f"{t['max_ms']:.3f}"),
+            ("overruns", t["overruns"]), ("missed", t["missed"]), ("cycles", self.loop.cycles),
+            ("torque_clipped_cycles", self.clipped), ("driver_fault", self.driver_fault))]
+        self.diag_pub.publish(DiagnosticArray(header=_header(self.get_clock().now().to_msg()), status=[d]))
+
+    def destroy_node(self):
+        self.loop.stop()
+        super().destroy_node()
+
+
+def _header(stamp):
+    return Header(stamp=stamp)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ControllerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,129 @@
+"""ROS 2 shell of the model: publishes the gait reference with feed-forward torques (exo_model.walk).
+
+Publishes at ``model_node.rate_hz`` (own thread, absolute deadlines):
+- /exo/reference (trajectory_msgs/JointTrajectory, one point): joint_names = params 'joints',
+  positions rad, velocities rad/s, accelerations rad/s^2, effort = feed-forward joint torque N m
+  (Lagrange dynamics of the current support phase x assist ratio), header stamp = now.
+- /exo/gait_state (std_msgs/Float64MultiArray, layout labels in the message; every
+  ``gait_state_divider``-th tick, 100 Hz by default): [phase 0..1 (right
+  heel strike = 0), support (0 double, 1 single right, 2 single left), walking (0/1), strides,
+  blend 0..1 (standing..walking), speed m/s, assist ratio].
+Services: ~/start, ~/stop (std_srvs/Trigger). Parameters: speed_m_s and assist_ratio may change at
+run time (applied at the next stride boundary, smoothly); subject_height_m / subject_mass_kg,
+rate_hz, ramp_time_s, load, data_file are read at start.
+"""
+from __future__ import annotations
+
+import copy
+
+import rclpy
+from builtin_interfaces.msg import Duration
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from . import params
+from .periodic import PeriodicLoop
+from .walk import WalkReference
+
+GAIT_STATE_LABELS = ("phase", "support", "walking", "strides", "blend", "speed_m_s", "assist_ratio")
+
+
+class ModelNode(Node):
+    def __init__(self):
+        super().__init__("model_node")
+        p = copy.deepcopy(params.load())
+        mp = p["model_node"]
+        decl = {"speed_m_s": p["gait"]["speed_m_s"], "assist_ratio": mp["assist_ratio"],
+                "rate_hz": mp["rate_hz"], "ramp_time_s": mp["ramp_time_s"], "load": mp["load"],
+                "start_walking": mp["start_walking"], "subject_height_m": p["subject"]["height_m"],
+                "subject_mass_kg": p["subject"]["mass_kg"], "data_file": p["gait"]["data_file"]}
+        for k, v in decl.items():
+            self.declare_parameter(k, v)
+        v = {k: self.get_parameter(k).value for k in decl}
+        p["subject"].update(height_m=v["subject_height_m"], mass_kg=v["subject_mass_kg"])
+        p["gait"]["data_file"] = v["data_file"]
+        mp.update(ramp_time_s=v["ramp_time_s"], load=v["load"], assist_ratio=v["assist_ratio"])
+        self.walk = WalkReference(p, speed=v["speed_m_s"], assist=v["assist_ratio"])
+        self.dt = 1.0 / v["rate_hz"]
+        # the gait state is for plots and the controller's walking flag: rate_hz / divider is plenty
+        self.state_divider = max(1, int(mp.get("gait_state_divider", 5)))
+        self.ticks = 0
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.ref_pub = self.create_publisher(JointTrajectory, "/exo/reference", qos)
+        self.state_pub = self.create_publisher(Float64MultiArray, "/exo/gait_state", qos)
+        self.create_service(Trigger, "~/start", self.on_start)
+        self.create_service(Trigger, "~/stop", self.on_stop)
+        self.add_on_set_parameters_callback(self.on_parameters)
+        self.layout = MultiArrayLayout(dim=[MultiArrayDimension(label=",".join(GAIT_STATE_LABELS),
+                                                                size=len(GAIT_STATE_LABELS), stride=1)])
+        if v["start_walking"]:
+            self.walk.start()
+        self.loop = PeriodicLoop(self.dt, self.tick, "model").start()
+        self.get_logger().info(f"gait reference at {v['rate_hz']:.0f} Hz, {self.walk.speed} m/s, assist "
+                               f"{self.walk.assist}, load {self.walk.load}")
+
+    def tick(self, now: float):
+        s = self.walk.step(self.dt)
+        if not self.context.ok():
+            return
+        header = Header(stamp=self.get_clock().now().to_msg())
+        pt = JointTrajectoryPoint(positions=s.position.tolist(), velocities=s.velocity.tolist(),
+                                  accelerations=s.acceleration.tolist(), effort=s.effort.tolist(),
+                                  time_from_start=Duration())
+        self.ref_pub.publish(JointTrajectory(header=header, joint_names=self.walk.joints, points=[pt]))
+        self.ticks += 1
+        if self.ticks % self.state_divider == 0:
+            self.state_pub.publish(Float64MultiArray(layout=self.layout, data=[
+                s.phase, float(s.support), float(s.walking), float(s.stride), s.blend, s.speed, s.assist]))
+
+    def on_start(self, request, response):
+        self.walk.start()
+        response.success, response.message = True, f"walking at {self.walk.speed} m/s (ramping in)"
+        return response
+
+    def on_stop(self, request, response):
+        self.walk.stop()
+        response.success, response.message = True, "stopping at the next stride boundary (ramping out)"
+        return response
+
+    def on_parameters(self, changed):
+        for prm in changed:
+            try:
+                if prm.name == "speed_m_s":
+                    self.walk.set_speed(prm.value)
+                elif prm.name == "assist_ratio":
+                    self.walk.set_assist(prm.value)
+                elif prm.name in ("subject_height_m", "subject_mass_kg", "rate_hz", "ramp_time_s", "load",
+                                  "data_file"):
+                    return SetParametersResult(successful=False, reason=f"{prm.name} is read at start: restart the node")
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def destroy_node(self):
+        self.loop.stop()
+        super().destroy_node()
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ModelNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

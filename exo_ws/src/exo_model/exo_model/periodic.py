@@ -1,0 +1,61 @@
+"""A periodic loop on its own thread with absolute deadlines and timing statistics (rclpy-free).
+
+rclpy timers skip missed periods and run 3-13 % slow under load here; this loop keeps the mean
+rate by scheduling on absolute deadlines, catches up after a short stall and skips ahead (counting
+the missed cycles) only after a long one. Used by the nodes that must hold 500 Hz.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+
+class PeriodicLoop:
+    def __init__(self, period_s: float, fn, name: str = "periodic", max_catch_up: int = 5):
+        if not period_s > 0:
+            raise ValueError(f"period must be positive, got {period_s}")
+        self.period, self.fn, self.max_catch_up = float(period_s), fn, max_catch_up
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self.starts: list[float] = []
+        self.cycles = self.missed = self.overruns = 0
+
+    def start(self):
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 2.0):
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
+    def _run(self):
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            self.starts.append(now)
+            if len(self.starts) > 20000:
+                del self.starts[:10000]
+            self.fn(now)
+            self.cycles += 1
+            next_t += self.period
+            late = time.monotonic() - next_t
+            if late > 0:
+                self.overruns += 1
+                if late > self.max_catch_up * self.period:  # long stall: skip ahead, count the loss
+                    skipped = int(late / self.period)
+                    self.missed += skipped
+                    next_t += skipped * self.period
+            else:
+                self._stop.wait(-late)
+
+    def timing(self, last: int = 5000) -> dict:
+        """Period p50/p99/max (ms) over the last cycles, overruns and missed cycles."""
+        t = np.diff(np.array(self.starts[-last:]))
+        if t.size == 0:
+            return {"p50_ms": float("nan"), "p99_ms": float("nan"), "max_ms": float("nan"),
+                    "overruns": self.overruns, "missed": self.missed}
+        return {"p50_ms": float(np.percentile(t, 50) * 1e3), "p99_ms": float(np.percentile(t, 99) * 1e3),
+                "max_ms": float(t.max() * 1e3), "overruns": self.overruns, "missed": self.missed}
