@@ -42,20 +42,24 @@ def ros_env(domain: int | None = None) -> dict:
 # files keep the real-time values for the exo computer; --realtime-timeouts uses them.
 SIM_TIMEOUTS = {
     "driver": ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
-               "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.4"],
+               "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.15"],
     "emulator": ["-p", "heartbeat_timeout_s:=0.4", "-p", "command_timeout_s:=0.4"],
     "controller": ["-p", "reference_timeout_s:=0.4", "-p", "state_timeout_s:=0.4"],
 }
 
 
 def node_commands(bus: str, speed: float | None = None, extra: dict | None = None,
-                  sim_timeouts: bool = True) -> dict[str, list[str]]:
-    """name -> argv of each process of the graph."""
+                  sim_timeouts: bool = True, rate_hz: float | None = None) -> dict[str, list[str]]:
+    """name -> argv of each process of the graph; ``rate_hz`` overrides the parameter files'
+    reference, control and SYNC rate (500 Hz) for all three."""
     extra = extra or {}
     to = SIM_TIMEOUTS if sim_timeouts else {"driver": [], "emulator": [], "controller": []}
     speed_args = ["-p", f"speed_m_s:={speed}"] if speed is not None else []
+    rate = ["-p", f"rate_hz:={float(rate_hz)}"] if rate_hz else []
+    sync = ["-p", f"sync_period_s:={1.0 / rate_hz}"] if rate_hz else []
+    to = {k: v + (sync if k in ("driver", "emulator") else rate) for k, v in to.items()}
     cmds = {
-        "model_node": [str(BIN / "model_node"), "--ros-args", "-p", "load:=suspended", *speed_args],
+        "model_node": [str(BIN / "model_node"), "--ros-args", "-p", "load:=suspended", *speed_args, *rate],
         "controller_node": [str(BIN / "controller_node"), "--ros-args", *to["controller"]],
     }
     if bus == "vcan":

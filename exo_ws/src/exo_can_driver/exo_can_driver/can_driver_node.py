@@ -15,10 +15,13 @@ import time
 
 import can
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
+
+from exo_model.ros_io import FastSubscriptions
 
 from . import cia402
 from .driver import CanDriver, DriverError
@@ -30,7 +33,7 @@ class CanDriverNode(Node):
     def __init__(self):
         super().__init__("can_driver")
         declare_bus_parameters(self, {"autostart": False, "stale_command_s": 0.1, "diagnostics_period_s": 0.5,
-                                      "emulate_modules": False, "emulator_seed": 0})
+                                      "emulate_modules": False, "emulator_seed": 0, "inject": ""})
         self.cfg = bus_config(self)
         self.stale_s = self.get_parameter("stale_command_s").value
         self.emulators = []
@@ -56,8 +59,10 @@ class CanDriverNode(Node):
         self.state_pub = self.create_publisher(JointState, "/exo/motor_states", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # commands: only the newest matters; a deeper queue would hand a loaded driver old ones
-        self.create_subscription(JointState, "/exo/motor_commands", self.on_command,
-                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        self.io = FastSubscriptions("can_driver_io")  # the 500 Hz commands, on their own thread
+        self.io.subscribe(JointState, "/exo/motor_commands", self.on_command,
+                          QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        self.io.start()
         for name, fn in (("init", self.driver.init), ("enable", self.driver.enable),
                          ("disable", self.driver.disable), ("halt", self.driver.halt),
                          ("recover", self.driver.recover)):
@@ -69,11 +74,25 @@ class CanDriverNode(Node):
         self.commands_silent = False
         self.create_timer(0.02, self.check_command_stream)
         self.driver.on_cycle = self.publish_states
+        self.add_on_set_parameters_callback(self.on_parameters)
         if self.get_parameter("autostart").value:
             self.driver.init()
             self.driver.enable()
         self.get_logger().info(f"CAN driver on {self.cfg.interface}:{','.join(self.cfg.channels)}, "
                                f"{len(self.names)} modules, {1 / self.cfg.sync_period_s:.0f} Hz, {self.cfg.mode}")
+
+    def on_parameters(self, params):
+        """``inject`` = "module:kind" injects a fault into an in-process emulated module (tests)."""
+        for p in params:
+            if p.name == "inject" and p.value:
+                if not self.emulators:
+                    return SetParametersResult(successful=False, reason="no emulated modules in this process")
+                try:
+                    module, kind = p.value.split(":")
+                    self.emulators[0][1].inject(module, kind)
+                except (ValueError, KeyError) as exc:
+                    return SetParametersResult(successful=False, reason=f"inject {p.value!r}: {exc}")
+        return SetParametersResult(successful=True)
 
     def _service(self, name, fn):
         def handler(request, response):
@@ -173,6 +192,7 @@ class CanDriverNode(Node):
         self.diag_pub.publish(arr)
 
     def destroy_node(self):
+        self.io.close()
         self.driver.close()
         for ebus, emu in self.emulators:
             emu.close()

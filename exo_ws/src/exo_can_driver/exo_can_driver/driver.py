@@ -30,6 +30,7 @@ import can
 import canopen
 import numpy as np
 from canopen.profiles.p402 import BaseNode402
+from exo_model.periodic import PeriodicLoop
 
 from . import cia402
 from .bus_load import CyclicTraffic
@@ -55,7 +56,7 @@ class ModuleState:
     cia402: str = "UNKNOWN"
     statusword: int = 0
     position: float = math.nan      # rad, output shaft
-    velocity: float = math.nan      # rad/s
+    velocity: float = math.nan      # rad/s, the module's 0x606C (TPDO2, every tpdo2_divider-th SYNC)
     torque: float = math.nan        # N m
     temperature_c: float = math.nan
     error_code: int = 0
@@ -129,12 +130,9 @@ class CanDriver:
                 self._cmd[m.name] = _Cmd()
             net.connect()
             self.buses.append(entry)
-        self._stop = threading.Event()
-        self._thread = None
+        self._loop: PeriodicLoop | None = None   # the SYNC cycle (absolute deadlines, own thread)
+        self._timing = {"p50_ms": math.nan, "p99_ms": math.nan, "max_ms": math.nan, "overruns": 0, "missed": 0}
         self.on_cycle = None  # called after every cycle (the node publishes the states there)
-        self.cycle_starts: list[float] = []
-        self.cycles = 0
-        self.overruns = 0
 
     # ------------------------------------------------------------------ boot
     def _nodes(self):
@@ -214,34 +212,15 @@ class CanDriver:
 
     # ------------------------------------------------------------------ cyclic
     def start_cycle(self):
-        if self._thread is None:
-            self._stop.clear()
-            self._thread = threading.Thread(target=self._run, name="can-cycle", daemon=True)
-            self._thread.start()
+        if self._loop is None:
+            # short catch-up only: every SYNC of a burst after a stall applies the same, stale, torque
+            # command for another period (25-period bursts ran joints away at 12-25 rad/s, measured)
+            self._loop = PeriodicLoop(self.cfg.sync_period_s, self._cycle, "can-cycle", max_catch_up=5).start()
 
     def stop_cycle(self):
-        if self._thread is not None:
-            self._stop.set()
-            self._thread.join(timeout=2)
-            self._thread = None
-
-    def _run(self):
-        period = self.cfg.sync_period_s
-        next_t = time.monotonic()
-        while not self._stop.is_set():
-            now = time.monotonic()
-            self.cycle_starts.append(now)
-            if len(self.cycle_starts) > 5000:
-                del self.cycle_starts[:1000]
-            self._cycle(now)
-            self.cycles += 1
-            next_t += period
-            delay = next_t - time.monotonic()
-            if delay < 0:
-                self.overruns += 1
-                next_t = time.monotonic()  # skip the missed cycles rather than burst
-            else:
-                self._stop.wait(delay)
+        if self._loop is not None:
+            self._loop.stop()
+            self._loop = None
 
     def _cycle(self, now: float):
         for entry in self.buses:
@@ -410,11 +389,10 @@ class CanDriver:
             return list(self._faults)
 
     def cycle_timing(self) -> dict:
-        t = np.diff(np.array(self.cycle_starts[-1000:]))
-        if t.size == 0:
-            return {"p50_ms": math.nan, "p99_ms": math.nan, "max_ms": math.nan, "overruns": self.overruns}
-        return {"p50_ms": float(np.percentile(t, 50) * 1e3), "p99_ms": float(np.percentile(t, 99) * 1e3),
-                "max_ms": float(t.max() * 1e3), "overruns": self.overruns}
+        """SYNC period p50/p99/max (ms), overruns and missed cycles of the running (or last) cycle."""
+        if self._loop is not None:
+            self._timing = self._loop.timing(1000)
+        return dict(self._timing)
 
     def bus_stats(self) -> list[dict]:
         out = []

@@ -38,6 +38,7 @@ EMCY = {"overcurrent": (0x2310, 0x03, "overcurrent at the output stage"),
 FAULT_KINDS = ("overcurrent", "overtemperature", "heartbeat_stop", "pdo_silence", "statusword_fault",
                "bad_frame")
 OVERTEMP_C = 80.0
+IDLE_AFTER_S = 0.25
 CW_INDEX, SW_INDEX = 0x6040, 0x6041
 
 
@@ -310,10 +311,12 @@ class ModuleEmulator:
             with self._lock:
                 for mod in self.modules.values():
                     self._check_faults(mod, now)
-                # no SYNC for 3 periods (host silent or stopped): time goes on for the plant, which
+                # no SYNC for IDLE_AFTER_S (host silent or stopped): time goes on for the plant, which
                 # then moves under gravity and whatever torque the drives still produce (none once
-                # their watchdogs have tripped)
-                if now - self._last_sync > 3 * self._sync_period():
+                # their watchdogs have tripped). Shorter gaps are host stalls that the host's cycle
+                # catches up with SYNCs, each integrating one period: advancing here as well would
+                # count that time twice.
+                if now - self._last_sync > IDLE_AFTER_S:
                     self._advance(now - max(self._last_sync, self._last_idle))
                     self._last_idle = now
 

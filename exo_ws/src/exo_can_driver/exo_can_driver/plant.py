@@ -41,7 +41,7 @@ class ModuleDrive:
 class LegPlant:
     """Hip and knee of one leg; ``step(dt, hip_cmd, knee_cmd)`` with module torque commands (N m)."""
 
-    STOP_K, STOP_D = 3000.0, 30.0   # N m/rad, N m s/rad
+    STOP_K, STOP_D = 20000.0, 100.0   # N m/rad, N m s/rad: a stiff shell (stable at the 1 ms substep)
 
     def __init__(self, hip: ModuleDrive, knee: ModuleDrive, p: dict | None = None, seed: int = 0,
                  q0=(0.0, 0.0)):

@@ -18,6 +18,7 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -28,6 +29,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from exo_model import params as model_params
 from exo_model.periodic import PeriodicLoop
+from exo_model.ros_io import FastSubscriptions
 
 from . import params as control_params
 from .control_law import ControlLaw
@@ -64,9 +66,11 @@ class ControllerNode(Node):
         self.cmd_pub = self.create_publisher(JointState, "/exo/motor_commands", qos)
         self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointTrajectory, "/exo/reference", self.on_reference, latest)
+        self.io = FastSubscriptions("controller_io")   # the two 500 Hz inputs, on their own thread
+        self.io.subscribe(JointTrajectory, "/exo/reference", self.on_reference, latest)
+        self.io.subscribe(JointState, "/exo/motor_states", self.on_motor_states, latest)
+        self.io.start()
         self.create_subscription(Float64MultiArray, "/exo/gait_state", self.on_gait_state, latest)
-        self.create_subscription(JointState, "/exo/motor_states", self.on_motor_states, latest)
         self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 50)
         self.create_service(SetBool, "/exo/enable", self.on_enable)
         self.create_service(Trigger, "/exo/estop", self.on_estop)
@@ -115,12 +119,19 @@ class ControllerNode(Node):
             self.driver_fault = "; ".join(faults)
 
     def _inputs(self, now: float, q=None, motor_vel=None) -> Inputs:
-        violations = tuple(self.limits.violations(q, motor_vel)) if q is not None else ()
+        violations = tuple(self.limits.violations(q, motor_vel, now)) if q is not None else ()
         return Inputs(now, self.ref_t, self.state_t, self.ref_finite, self.state_finite,
                       self.driver_fault, violations, self.walking)
 
     # ------------------------------------------------------------------ loop
     def tick(self, now: float):
+        try:
+            self._tick(now)
+        except RCLError:
+            if self.context.ok():
+                raise  # a real publishing error; at shutdown the context goes first: ignore
+
+    def _tick(self, now: float):
         with self._lock:
             ref, state = self.ref, self.state
         if state is not None and self.state_finite:
@@ -190,6 +201,7 @@ class ControllerNode(Node):
 
     def destroy_node(self):
         self.loop.stop()
+        self.io.close()
         super().destroy_node()
 
 

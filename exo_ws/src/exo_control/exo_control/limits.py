@@ -3,8 +3,8 @@
 - Reference: clipped to the paper's Table 1 assist ranges (hip 30..-21 deg, knee 0..-68 deg).
 - Measured joint angles: beyond the Table 1 motion range (hip 100..-30 deg, knee 0..-90 deg, the
   knee's hard stop) by more than ``motion_margin`` -> a limit violation (the controller faults).
-- Motor side: torque clipped to ``torque_limit`` per module; speed above ``speed_limit`` -> a
-  limit violation. Units: rad, rad/s, N m.
+- Motor side: torque clipped to ``torque_limit`` per module; speed above ``speed_limit`` for
+  ``speed_filter_s`` -> a limit violation. Units: rad, rad/s, N m, s.
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np
 
 
 class Limits:
-    def __init__(self, joints, assist, motion, torque_limit, speed_limit, motion_margin):
+    def __init__(self, joints, assist, motion, torque_limit, speed_limit, motion_margin, speed_filter_s=0.0):
         """assist/motion: dict joint type ('hip', 'knee') -> (low, high) rad."""
         self.joints = list(joints)
         kind = [j.split("_")[-1] for j in self.joints]
@@ -21,6 +21,8 @@ class Limits:
         self.torque_limit = np.asarray(torque_limit, dtype=float)
         self.speed_limit = np.asarray(speed_limit, dtype=float)
         self.margin = float(motion_margin)
+        self.speed_filter_s = float(speed_filter_s)
+        self._over_since: dict[str, float] = {}
 
     @classmethod
     def from_parameters(cls, model_p: dict, control_p: dict) -> "Limits":
@@ -28,7 +30,8 @@ class Limits:
         rad = lambda k: tuple(np.deg2rad(r[k]))  # noqa: E731
         return cls(model_p["joints"], {"hip": rad("hip_assist"), "knee": rad("knee_assist")},
                    {"hip": rad("hip_motion"), "knee": rad("knee_motion")}, control_p["torque_limit_Nm"],
-                   control_p["speed_limit_rad_s"], np.deg2rad(control_p["motion_margin_deg"]))
+                   control_p["speed_limit_rad_s"], np.deg2rad(control_p["motion_margin_deg"]),
+                   control_p.get("speed_filter_s", 0.0))
 
     def clip_reference(self, q_ref):
         return np.clip(np.asarray(q_ref, dtype=float), self.assist[:, 0], self.assist[:, 1])
@@ -38,8 +41,10 @@ class Limits:
         clipped = np.abs(t) > self.torque_limit
         return np.clip(t, -self.torque_limit, self.torque_limit), clipped
 
-    def violations(self, q, motor_speed) -> list[str]:
-        """Text of every limit the measured state violates (empty: none)."""
+    def violations(self, q, motor_speed, now: float | None = None) -> list[str]:
+        """Text of every limit the measured state violates (empty: none). An overspeed counts once
+        it has lasted ``speed_filter_s`` (needs ``now``, s), as a drive's overspeed filter does: a
+        single sample at a hard-stop impact is not a runaway."""
         out = []
         q, v = np.asarray(q, dtype=float), np.asarray(motor_speed, dtype=float)
         for i, j in enumerate(self.joints):
@@ -48,5 +53,10 @@ class Limits:
                 out.append(f"{j} at {np.rad2deg(q[i]):.1f} deg is outside its motion range "
                            f"{np.rad2deg(lo):.0f}..{np.rad2deg(hi):.0f} deg")
             if abs(v[i]) > self.speed_limit[i]:
-                out.append(f"{j}_motor at {v[i]:.2f} rad/s exceeds its {self.speed_limit[i]:.1f} rad/s limit")
+                since = self._over_since.setdefault(j, now)
+                if now is None or now - since >= self.speed_filter_s:
+                    out.append(f"{j}_motor at {v[i]:.2f} rad/s exceeds its {self.speed_limit[i]:.1f} rad/s "
+                               f"limit for {0.0 if now is None else now - since:.3f} s")
+            else:
+                self._over_since.pop(j, None)
         return out

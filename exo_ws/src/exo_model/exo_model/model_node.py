@@ -19,6 +19,7 @@ import copy
 import rclpy
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -68,6 +69,13 @@ class ModelNode(Node):
                                f"{self.walk.assist}, load {self.walk.load}")
 
     def tick(self, now: float):
+        try:
+            self._tick(now)
+        except RCLError:
+            if self.context.ok():
+                raise  # a real publishing error; at shutdown the context goes first: ignore
+
+    def _tick(self, now: float):
         s = self.walk.step(self.dt)
         if not self.context.ok():
             return

@@ -13,7 +13,7 @@ import numpy as np
 
 
 class PeriodicLoop:
-    def __init__(self, period_s: float, fn, name: str = "periodic", max_catch_up: int = 5):
+    def __init__(self, period_s: float, fn, name: str = "periodic", max_catch_up: int = 25):
         if not period_s > 0:
             raise ValueError(f"period must be positive, got {period_s}")
         self.period, self.fn, self.max_catch_up = float(period_s), fn, max_catch_up

@@ -5,10 +5,11 @@
 /**:
   ros__parameters:
     rate_hz: 500.0
-    kp_Nm_per_rad: [150.0, 100.0, 150.0, 100.0]     # PD on the joint error
-    kd_Nms_per_rad: [12.0, 6.0, 12.0, 6.0]
+    kp_Nm_per_rad: [100.0, 60.0, 100.0, 60.0]       # PD on the joint error (feed-forward does the rest)
+    kd_Nms_per_rad: [10.0, 4.0, 10.0, 4.0]
     torque_limit_Nm: [80.0, 170.0, 80.0, 170.0]      # motor side, clipped (modules: 90 / 180 N m)
-    speed_limit_rad_s: [6.0, 6.0, 6.0, 6.0]          # motor side: above it -> FAULT
+    speed_limit_rad_s: [10.0, 10.0, 10.0, 10.0]      # motor side: above it -> FAULT (walking needs <= 3.6)
+    speed_filter_s: 0.05                             # ... once it has lasted this long (drive-style overspeed filter)
     motion_margin_deg: 3.0                           # measured joint beyond Table 1 motion range + margin -> FAULT
     reference_timeout_s: 0.1                         # /exo/reference older than this -> FAULT
     state_timeout_s: 0.1                             # /exo/motor_states older than this -> FAULT

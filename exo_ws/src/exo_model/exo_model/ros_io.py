@@ -1,0 +1,46 @@
+"""High-rate subscriptions on a minimal node with its own executor thread (rclpy shells only).
+
+rclpy's executor rebuilds its wait set from every entity of a node (publishers' and subscriptions'
+QoS event handlers, parameter services, timers, services) on each wake-up; a node receiving two
+500 Hz topics spent ~40 % of a CPU in that alone (measured with yappi). The high-rate
+subscriptions therefore live on a second node with nothing else (no parameter services, no
+rosout), spun by its own SingleThreadedExecutor thread.
+"""
+from __future__ import annotations
+
+import threading
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+
+class FastSubscriptions:
+    def __init__(self, name: str, context=None):
+        self.node = rclpy.create_node(name, context=context, start_parameter_services=False,
+                                      enable_rosout=False)
+        self._executor = SingleThreadedExecutor(context=context)
+        self._executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, name=f"{name}-io", daemon=True)
+
+    def subscribe(self, msg_type, topic, callback, qos):
+        return self.node.create_subscription(msg_type, topic, callback, qos)
+
+    def start(self):
+        self._thread.start()
+        return self
+
+    def _spin(self):
+        while not self._stop.is_set() and self.node.context.ok():
+            try:
+                self._executor.spin_once(timeout_sec=0.1)
+            except Exception:  # noqa: BLE001 - context shutting down under us
+                if self.node.context.ok():
+                    raise
+                return
+
+    def close(self):
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2)
+        self.node.destroy_node()
