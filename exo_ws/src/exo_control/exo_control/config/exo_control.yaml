@@ -13,4 +13,3 @@
     motion_margin_deg: 3.0                           # measured joint beyond Table 1 motion range + margin -> FAULT
     reference_timeout_s: 0.1                         # /exo/reference older than this -> FAULT
     state_timeout_s: 0.1                             # /exo/motor_states older than this -> FAULT
-    standing_kp_scale: 1.0                           # STANDING holds the reference (ramp from the model) with these gains
