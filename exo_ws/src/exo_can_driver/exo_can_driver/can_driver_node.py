@@ -21,12 +21,12 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from exo_model.ros_io import FastSubscriptions
+from exo_model.ros_io import FastSubscriptions, run
 
 from . import cia402
 from .driver import CanDriver, DriverError
 from .emulator import ModuleEmulator
-from .ros_shell import bus_config, declare_bus_parameters, run
+from .ros_shell import bus_config, declare_bus_parameters
 
 
 class CanDriverNode(Node):

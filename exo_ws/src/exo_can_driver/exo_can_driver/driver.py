@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 
 import can
 import canopen
-import numpy as np
 from canopen.profiles.p402 import BaseNode402
 from exo_model.periodic import PeriodicLoop
 

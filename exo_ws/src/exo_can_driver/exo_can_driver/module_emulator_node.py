@@ -14,8 +14,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
+from exo_model.ros_io import run
+
 from .emulator import Fault, ModuleEmulator
-from .ros_shell import bus_config, declare_bus_parameters, run
+from .ros_shell import bus_config, declare_bus_parameters
 
 
 def parse_fault(text: str) -> Fault:

@@ -1,8 +1,5 @@
-"""What the package's ROS 2 nodes share: the parameter file as node parameters, and main()."""
+"""The package's parameter file as ROS parameters of its nodes (rclpy)."""
 from __future__ import annotations
-
-import rclpy
-from rclpy.executors import ExternalShutdownException
 
 from . import config
 
@@ -19,19 +16,3 @@ def bus_config(node) -> config.BusConfig:
     flat = {n: node.get_parameter(n).value for n in names}
     return config.from_dict(config.unflatten(flat))
 
-
-def run(node_cls, args=None) -> None:
-    """rclpy.init, spin one node of ``node_cls`` single-threaded, clean shutdown on Ctrl-C/SIGTERM.
-    (rclpy's MultiThreadedExecutor alone burnt ~45 % of a CPU idling in the UML guest.)"""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = node_cls()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()

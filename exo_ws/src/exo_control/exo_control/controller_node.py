@@ -16,10 +16,8 @@ import threading
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -29,7 +27,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from exo_model import params as model_params
 from exo_model.periodic import PeriodicLoop
-from exo_model.ros_io import FastSubscriptions
+from exo_model.ros_io import FastSubscriptions, run
 
 from . import params as control_params
 from .control_law import ControlLaw
@@ -210,18 +208,7 @@ def _header(stamp):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run(ControllerNode, args)
 
 
 if __name__ == "__main__":

@@ -16,11 +16,9 @@ from __future__ import annotations
 
 import copy
 
-import rclpy
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
@@ -29,6 +27,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from . import params
 from .periodic import PeriodicLoop
+from .ros_io import run
 from .walk import WalkReference
 
 GAIT_STATE_LABELS = ("phase", "support", "walking", "strides", "blend", "speed_m_s", "assist_ratio")
@@ -119,18 +118,7 @@ class ModelNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ModelNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run(ModelNode, args)
 
 
 if __name__ == "__main__":

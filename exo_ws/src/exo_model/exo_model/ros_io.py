@@ -1,4 +1,5 @@
-"""High-rate subscriptions on a minimal node with its own executor thread (rclpy shells only).
+"""What the suite's ROS 2 shells share (rclpy): ``run`` (a node's main) and high-rate
+subscriptions on a minimal node with its own executor thread.
 
 rclpy's executor rebuilds its wait set from every entity of a node (publishers' and subscriptions'
 QoS event handlers, parameter services, timers, services) on each wake-up; a node receiving two
@@ -11,7 +12,24 @@ from __future__ import annotations
 import threading
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+
+def run(node_cls, args=None) -> None:
+    """rclpy.init, spin one node of ``node_cls`` single-threaded, clean shutdown on Ctrl-C/SIGTERM.
+    (rclpy's MultiThreadedExecutor alone burnt ~45 % of a CPU idling in the UML guest.)"""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_cls()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
 
 
 class FastSubscriptions:
