@@ -1,0 +1,38 @@
+"""Launch the exo node graph on a real ROS 2 Jazzy install (the exo computer).
+
+    ros2 launch exo_bringup exo.launch.py                 # real modules on can0
+    ros2 launch exo_bringup exo.launch.py emulate:=true   # emulated modules on vcan0 (HIL)
+
+Each node reads its package's parameter file (installed to share/<pkg>/config); the arguments
+below only choose the bus. Not exercised on the development machine (no launch there): the same
+graph is started there by exo-bringup / exo-demo, whose argument lists this mirrors.
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, PythonExpression
+from launch_ros.actions import Node
+
+
+def params(pkg, name):
+    return os.path.join(get_package_share_directory(pkg), "config", name)
+
+
+def generate_launch_description():
+    emulate = LaunchConfiguration("emulate")
+    channel = PythonExpression(["'vcan0' if '", emulate, "' == 'true' else 'can0'"])
+    return LaunchDescription([
+        DeclareLaunchArgument("emulate", default_value="false", description="module emulator on vcan0"),
+        Node(package="exo_model", executable="model_node", name="model_node",
+             parameters=[{"load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])}]),
+        Node(package="exo_control", executable="controller_node", name="controller",
+             parameters=[params("exo_control", "exo_control.yaml")]),
+        Node(package="exo_can_driver", executable="module_emulator", name="module_emulator",
+             parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": ["vcan0"]}],
+             condition=IfCondition(emulate)),
+        Node(package="exo_can_driver", executable="can_driver_node", name="can_driver",
+             parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": [channel], "autostart": True}]),
+    ])
