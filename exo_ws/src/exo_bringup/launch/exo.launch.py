@@ -23,7 +23,8 @@ def params(pkg, name):
 
 def generate_launch_description():
     emulate = LaunchConfiguration("emulate")
-    channel = PythonExpression(["'vcan0' if '", emulate, "' == 'true' else 'can0'"])
+    # evaluated to the text of a YAML list, which launch_ros parses into the string-array parameter
+    channels = PythonExpression(["\"['vcan0']\" if '", emulate, "' == 'true' else \"['can0']\""])
     return LaunchDescription([
         DeclareLaunchArgument("emulate", default_value="false", description="module emulator on vcan0"),
         Node(package="exo_model", executable="model_node", name="model_node",
@@ -34,5 +35,5 @@ def generate_launch_description():
              parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": ["vcan0"]}],
              condition=IfCondition(emulate)),
         Node(package="exo_can_driver", executable="can_driver_node", name="can_driver",
-             parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": [channel], "autostart": True}]),
+             parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": channels, "autostart": True}]),
     ])
