@@ -105,7 +105,9 @@ def test_recover_after_a_fault_keeps_the_position(graph_factory):
     assert r.success and "left_knee_motor" in r.message, r.message
     assert g.wait(lambda: message(g, drv("left_knee_motor")) == "OPERATION ENABLED")
     assert g.wait(lambda: message(g, emu("left_knee_motor")) == "OPERATION ENABLED")
-    assert g.latest("left_knee_motor") == pytest.approx(before, abs=0.05)  # no re-homing
+    # no re-homing: the position is still the plant's (moved only by gravity while unpowered)
+    assert g.wait(lambda: abs(g.latest("left_knee_motor") - float(g.diag_value(emu("left_knee_motor"), "angle_rad"))) < 0.02)
+    assert abs(g.latest("left_knee_motor") - before) < 0.3
 
 
 def test_bad_commands_are_rejected_and_never_sent(graph_factory):

@@ -63,10 +63,15 @@ def test_emcy_fault_then_recover_without_rehoming(rig):
     assert "0x2310" in st.fault and st.error_code == 0x2310
     assert wait_for(lambda: emu.snapshot()["right_knee_motor"]["torque_Nm"] == pytest.approx(0.0, abs=0.05))
     before = st.position
+    assert abs(before) > 0.1  # the knee had moved away from zero under the command
     drv.set_command("right_knee_motor", torque=0.0)
     assert drv.recover() == ["right_knee_motor"]
     assert drv.state["right_knee_motor"].cia402 == cia402.ENABLED and not drv.state["right_knee_motor"].fault
-    assert drv.state["right_knee_motor"].position == pytest.approx(before, abs=0.05)  # no homing
+    # no homing: the reported position is still the plant's (which only drifted under gravity while
+    # unpowered), not a reset to zero
+    assert wait_for(lambda: abs(drv.state["right_knee_motor"].position
+                                - emu.snapshot()["right_knee_motor"]["angle_rad"]) < 0.01)
+    assert abs(drv.state["right_knee_motor"].position - before) < 0.3
 
 
 @pytest.mark.parametrize("kind,code", [("heartbeat_stop", 0x8130), ("pdo_silence", 0x8250),
