@@ -42,7 +42,7 @@ def ros_env(domain: int | None = None) -> dict:
 # files keep the real-time values for the exo computer; --realtime-timeouts uses them.
 SIM_TIMEOUTS = {
     "driver": ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
-               "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.15"],
+               "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.03"],
     "emulator": ["-p", "heartbeat_timeout_s:=0.4", "-p", "command_timeout_s:=0.4"],
     "controller": ["-p", "reference_timeout_s:=0.4", "-p", "state_timeout_s:=0.4"],
 }

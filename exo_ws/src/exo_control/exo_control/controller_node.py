@@ -17,7 +17,6 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -27,7 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from exo_model import params as model_params
 from exo_model.periodic import PeriodicLoop
-from exo_model.ros_io import FastSubscriptions, run
+from exo_model.ros_io import FastSubscriptions, guarded_tick, run
 
 from . import params as control_params
 from .control_law import ControlLaw
@@ -75,7 +74,7 @@ class ControllerNode(Node):
         self.create_service(Trigger, "/exo/reset", self.on_reset)
         self.halt_client = self.create_client(Trigger, "/can_driver/halt")
         self.create_timer(0.5, self.publish_diagnostics)
-        self.loop = PeriodicLoop(1.0 / cp["rate_hz"], self.tick, "controller").start()
+        self.loop = PeriodicLoop(1.0 / cp["rate_hz"], guarded_tick(self, self.tick), "controller").start()
         self.get_logger().info(f"controller at {cp['rate_hz']:.0f} Hz for {self.joints}")
 
     # ------------------------------------------------------------------ inputs
@@ -123,13 +122,6 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ loop
     def tick(self, now: float):
-        try:
-            self._tick(now)
-        except RCLError:
-            if self.context.ok():
-                raise  # a real publishing error; at shutdown the context goes first: ignore
-
-    def _tick(self, now: float):
         with self._lock:
             ref, state = self.ref, self.state
         if state is not None and self.state_finite:

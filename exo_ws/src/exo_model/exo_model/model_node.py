@@ -18,7 +18,6 @@ import copy
 
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import SetParametersResult
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
@@ -27,7 +26,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from . import params
 from .periodic import PeriodicLoop
-from .ros_io import run
+from .ros_io import guarded_tick, run
 from .walk import WalkReference
 
 GAIT_STATE_LABELS = ("phase", "support", "walking", "strides", "blend", "speed_m_s", "assist_ratio")
@@ -63,18 +62,11 @@ class ModelNode(Node):
                                                                 size=len(GAIT_STATE_LABELS), stride=1)])
         if v["start_walking"]:
             self.walk.start()
-        self.loop = PeriodicLoop(self.dt, self.tick, "model").start()
+        self.loop = PeriodicLoop(self.dt, guarded_tick(self, self.tick), "model").start()
         self.get_logger().info(f"gait reference at {v['rate_hz']:.0f} Hz, {self.walk.speed} m/s, assist "
                                f"{self.walk.assist}, load {self.walk.load}")
 
     def tick(self, now: float):
-        try:
-            self._tick(now)
-        except RCLError:
-            if self.context.ok():
-                raise  # a real publishing error; at shutdown the context goes first: ignore
-
-    def _tick(self, now: float):
         s = self.walk.step(self.dt)
         if not self.context.ok():
             return

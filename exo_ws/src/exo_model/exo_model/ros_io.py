@@ -12,7 +12,20 @@ from __future__ import annotations
 import threading
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+
+def guarded_tick(node, fn):
+    """Wrap a loop-thread callback that publishes: at shutdown rclpy invalidates the context before
+    the node's loop thread stops, and a publish then raises; that one case is not an error."""
+    def tick(now):
+        try:
+            fn(now)
+        except RCLError:
+            if node.context.ok():
+                raise
+    return tick
 
 
 def run(node_cls, args=None) -> None:
