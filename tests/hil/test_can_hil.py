@@ -15,6 +15,9 @@ def boot(g):
     r = g.call("enable")
     assert r.success, r.message
     assert g.wait(lambda: len(g.states) > 10)
+    # both processes' diagnostics have arrived (the checks below read them directly)
+    assert g.wait(lambda: all(g.diag.get(emu(n)) is not None and g.diag.get(drv(n)) is not None for n in ALL)
+                  and g.diag.get("exo_can_driver: bus vcan0") is not None)
 
 
 def drv(name):
