@@ -33,12 +33,12 @@ class ControlLaw:
         if self.kp.shape != (n,) or self.kd.shape != (n,):
             raise ValueError(f"kp and kd need {n} entries (one per joint {joint_map.joints})")
 
-    def joint_torque(self, q_ref, qd_ref, tau_ff, q, qd, gain_scale: float = 1.0):
-        return np.asarray(tau_ff, dtype=float) + gain_scale * (self.kp * (q_ref - q) + self.kd * (qd_ref - qd))
+    def joint_torque(self, q_ref, qd_ref, tau_ff, q, qd):
+        return np.asarray(tau_ff, dtype=float) + self.kp * (q_ref - q) + self.kd * (qd_ref - qd)
 
-    def compute(self, q_ref, qd_ref, tau_ff, q, qd, gain_scale: float = 1.0) -> MotorCommand:
+    def compute(self, q_ref, qd_ref, tau_ff, q, qd) -> MotorCommand:
         q_ref = self.limits.clip_reference(q_ref)
-        tau_j = self.joint_torque(q_ref, np.asarray(qd_ref, dtype=float), tau_ff, q, qd, gain_scale)
+        tau_j = self.joint_torque(q_ref, np.asarray(qd_ref, dtype=float), tau_ff, q, qd)
         mpos, mvel, _ = self.map.to_motor(q_ref, qd_ref, np.zeros_like(q_ref))
         _, _, mtau = self.map.to_motor(q, qd, tau_j)
         torque, clipped = self.limits.clip_torque(mtau)
