@@ -64,7 +64,6 @@ class BusLoadMeter(can.Listener):
         self._bits = [0] * self.nbins
         self._bin = int(time.monotonic() / self.BIN_S)
         self._lock = threading.Lock()
-        self.total_frames = 0
         self.error_frames = 0
 
     def _advance(self, now_bin: int):
@@ -79,7 +78,6 @@ class BusLoadMeter(can.Listener):
                 self._advance(b)
             self._frames[b % self.nbins] += 1
             self._bits[b % self.nbins] += bits
-            self.total_frames += 1
 
     def on_message_received(self, msg: can.Message) -> None:
         if msg.is_error_frame:

@@ -32,7 +32,7 @@ from . import params as control_params
 from .control_law import ControlLaw
 from .joint_map import JointMap
 from .limits import Limits
-from .safety import ESTOP, Inputs, SafetyStateMachine
+from .safety import ESTOP, FAULT, Inputs, SafetyStateMachine
 
 
 class ControllerNode(Node):
@@ -122,14 +122,8 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ loop
     def tick(self, now: float):
-        with self._lock:
-            ref, state = self.ref, self.state
-        if state is not None and self.state_finite:
-            q, qd, tau = self.map.to_joint(*state)
-            inputs = self._inputs(now, q, state[1])
-        else:
-            q = qd = tau = None
-            inputs = self._inputs(now)
+        ref, state, joint, inputs = self._measured(now)
+        q, qd, tau = joint if joint is not None else (None, None, None)
         prev = self.sm.state
         self.sm.update(inputs)
         if self.sm.state != prev:
@@ -140,7 +134,7 @@ class ControllerNode(Node):
             mpos, mvel, mtau = cmd.position, cmd.velocity, cmd.torque
         else:  # zero torque at the measured position
             n = len(self.joints)
-            mpos = state[0] if state is not None and self.state_finite else np.zeros(n)
+            mpos = state[0] if joint is not None else np.zeros(n)
             mvel, mtau = np.zeros(n), np.zeros(n)
         stamp = self.get_clock().now().to_msg()
         if not self.context.ok():
@@ -169,17 +163,21 @@ class ControllerNode(Node):
         self.get_logger().info(f"/exo/reset: {response.message}")
         return response
 
-    def _current_inputs(self) -> Inputs:
+    def _measured(self, now: float):
+        """(reference, motor state, joint-side (q, qd, tau) or None, safety Inputs) as of now."""
         with self._lock:
-            state = self.state
+            ref, state = self.ref, self.state
         if state is not None and self.state_finite:
-            q, _, _ = self.map.to_joint(*state)
-            return self._inputs(time.monotonic(), q, state[1])
-        return self._inputs(time.monotonic())
+            joint = self.map.to_joint(*state)
+            return ref, state, joint, self._inputs(now, joint[0], state[1])
+        return ref, state, None, self._inputs(now)
+
+    def _current_inputs(self) -> Inputs:
+        return self._measured(time.monotonic())[3]
 
     def publish_diagnostics(self):
         t = self.loop.timing()
-        level = {ESTOP: DiagnosticStatus.ERROR, "FAULT": DiagnosticStatus.ERROR}.get(self.sm.state, DiagnosticStatus.OK)
+        level = {ESTOP: DiagnosticStatus.ERROR, FAULT: DiagnosticStatus.ERROR}.get(self.sm.state, DiagnosticStatus.OK)
         d = DiagnosticStatus(name="exo_control: controller", hardware_id="controller", level=level,
                              message=self.sm.state + (f": {self.sm.reason}" if self.sm.reason else ""))
         d.values = [KeyValue(key=k, value=str(v)) for k, v in (

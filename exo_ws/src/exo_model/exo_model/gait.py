@@ -64,7 +64,8 @@ def smooth_clip(x, dx, ddx, lo, hi, width):
 
 
 class FourierSeries:
-    """Real Fourier series of a periodic function of phase (0..1)."""
+    """Coefficients of the real Fourier series of a periodic function of phase (0..1);
+    GaitReference.evaluate_phase evaluates all joints' series and their derivatives at once."""
 
     def __init__(self, samples, harmonics: int, cutoff_harmonic: float | None = None):
         """Fit to uniform samples over one cycle. With ``cutoff_harmonic`` kc the coefficients are
@@ -81,19 +82,6 @@ class FourierSeries:
         self.k = k
         self.a = 2.0 * spec[k].real * w  # cos coefficients
         self.b = -2.0 * spec[k].imag * w  # sin coefficients
-
-    def __call__(self, phase, deriv: int = 0):
-        """Value (deriv=0) or d^n/dphase^n (deriv=1, 2) at phase (any shape, any real value)."""
-        w = 2.0 * np.pi * self.k
-        arg = np.multiply.outer(np.asarray(phase, dtype=float), w)
-        c, s = np.cos(arg), np.sin(arg)
-        if deriv == 0:
-            return self.a0 + c @ self.a + s @ self.b
-        if deriv == 1:
-            return (-s @ (self.a * w)) + c @ (self.b * w)
-        if deriv == 2:
-            return -(c @ (self.a * w**2)) - s @ (self.b * w**2)
-        raise ValueError("deriv must be 0, 1 or 2")
 
 
 def _read_csv(path):
