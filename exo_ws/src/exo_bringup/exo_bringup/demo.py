@@ -25,12 +25,14 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from exo_model import params as model_params
+from exo_model.ros_io import FastSubscriptions
 
 from . import plots
 from .bringup import Graph, have_vcan, node_commands, ros_env
@@ -41,23 +43,29 @@ def stamp_s(header) -> float:
 
 
 class Collector:
-    """A node in the demo's process recording what the graph publishes (in memory)."""
+    """A node in the demo's process recording what the graph publishes (in memory).
+
+    The three 500 Hz topics are taken serialized (FastSubscriptions, raw) and decoded only after
+    the walk, by ``stop_recording``: decoding them live cost this process half a CPU, which the
+    graph's own 500 Hz loops then missed on a 2-core machine."""
+
+    HIGH_RATE = {"ref": (JointTrajectory, "/exo/reference"), "js": (JointState, "/joint_states"),
+                 "ms": (JointState, "/exo/motor_states")}
 
     def __init__(self, joints):
         self.node = rclpy.create_node("exo_demo")
         self.joints = list(joints)
         self.motors = [f"{j}_motor" for j in joints]
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.raw: dict[str, list[bytes]] = {k: [] for k in self.HIGH_RATE}
         self.ref, self.js, self.ms, self.gait = [], [], [], []
         self.diag: dict[str, object] = {}
         self.transitions: list[str] = []
+        self.io = FastSubscriptions("exo_demo_io")
+        for key, (msg_type, topic) in self.HIGH_RATE.items():
+            self.io.subscribe(msg_type, topic, self.raw[key].append, qos, raw=True)
+        self.io.start()
         n = self.node
-        n.create_subscription(JointTrajectory, "/exo/reference", lambda m: self.ref.append(
-            (stamp_s(m.header), list(m.points[0].positions))), qos)
-        n.create_subscription(JointState, "/joint_states", lambda m: self.js.append(
-            (stamp_s(m.header), list(m.position), list(m.effort))), qos)
-        n.create_subscription(JointState, "/exo/motor_states", lambda m: self.ms.append(
-            (stamp_s(m.header), list(m.effort))), qos)
         n.create_subscription(Float64MultiArray, "/exo/gait_state", lambda m: self.gait.append(
             (time.time(), list(m.data))), qos)
         n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
@@ -66,6 +74,13 @@ class Collector:
         self._stop = threading.Event()
         self._th = threading.Thread(target=self._spin, daemon=True)
         self._th.start()
+
+    def _decode(self):
+        def msgs(key):
+            return [deserialize_message(b, self.HIGH_RATE[key][0]) for b in self.raw[key]]
+        self.ref = [(stamp_s(m.header), list(m.points[0].positions)) for m in msgs("ref") if m.points]
+        self.js = [(stamp_s(m.header), list(m.position), list(m.effort)) for m in msgs("js")]
+        self.ms = [(stamp_s(m.header), list(m.effort)) for m in msgs("ms")]
 
     def _spin(self):
         while not self._stop.is_set():
@@ -97,9 +112,12 @@ class Collector:
         raise RuntimeError(f"service {name} did not answer")
 
     def stop_recording(self):
-        """Stop receiving, so the recorded lists stay as they are while they are evaluated."""
-        self._stop.set()
-        self._th.join(timeout=2)
+        """Stop receiving and decode what was received (the lists then stay as they are)."""
+        if not self._stop.is_set():
+            self._stop.set()
+            self._th.join(timeout=2)
+            self.io.close()
+            self._decode()
 
     def close(self):
         self.stop_recording()
@@ -138,6 +156,11 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
     ctl = "exo_control: controller"
     out["control_period_ms"] = {k: float(c.value(ctl, f"period_{k}_ms") or "nan") for k in ("p50", "p99", "max")}
     out["cycles_missed"] = int(c.value(ctl, "missed") or 0)
+    bus_diag = [n for n in c.diag if n.startswith("exo_can_driver: bus ")]
+    for key in ("commands_rejected", "expired_command_cycles"):
+        out[key] = sum(int(c.value(n, key) or 0) for n in bus_diag)
+    out["command_age_ms"] = {k: max((float(c.value(n, f"command_age_{k}_ms") or "nan") for n in bus_diag),
+                                    default=float("nan")) for k in ("p50", "p99", "max")}
     out["faults"] = list(c.transitions)
     return out
 
@@ -157,7 +180,7 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None) -> dict:
         drv = [f"exo_can_driver: {m}" for m in c.motors]
         wait(lambda: all(c.diag.get(n) is not None and c.diag[n].message == "OPERATION ENABLED" for n in drv),
              60, "the modules to be OPERATION ENABLED", graph)
-        wait(lambda: len(c.ref) > 10 and len(c.js) > 10, 30, "references and joint states", graph)
+        wait(lambda: len(c.raw["ref"]) > 10 and len(c.raw["js"]) > 10, 30, "references and joint states", graph)
         r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))
         if not r.success:
             raise RuntimeError(f"/exo/enable refused: {r.message}")
@@ -165,7 +188,7 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None) -> dict:
         c.call(Trigger, "/model_node/start", Trigger.Request())
         t0 = time.time()
         wait(lambda: c.gait and c.gait[-1][1][4] >= 1.0, 30, "the ramp-in", graph)
-        t_from = c.js[-1][0]
+        t_from = time.time()
         last = 0
         while last < strides:
             wait(lambda: c.gait and int(c.gait[-1][1][3]) > last, 10, f"stride {last + 1}", graph)
@@ -173,7 +196,7 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None) -> dict:
             st = c.value("exo_control: controller", "state")
             print(f"  stride {last:3d}/{strides}  t {time.time() - t0:6.1f} s  speed {c.gait[-1][1][5]:.2f} m/s"
                   f"  controller {st}  faults {len(c.transitions)}", flush=True)
-        t_to = c.js[-1][0]
+        t_to = time.time()
         c.call(Trigger, "/model_node/stop", Trigger.Request())
         wait(lambda: c.gait and c.gait[-1][1][2] == 0.0, 30, "the ramp-out", graph)
         c.call(SetBool, "/exo/enable", SetBool.Request(data=False))
@@ -197,7 +220,11 @@ def format_table(s: dict) -> str:
                      f"{s['peak_joint_torque_Nm'][j]:15.1f}{s['peak_motor_torque_Nm'][j]:15.1f}")
     p = s["control_period_ms"]
     lines.append(f"control period p50 {p['p50']:.2f} ms, p99 {p['p99']:.2f} ms, max {p['max']:.1f} ms; "
-                 f"cycles missed {s['cycles_missed']}; bus {s['bus']}; faults: {s['faults'] or 'none'}")
+                 f"cycles missed {s['cycles_missed']}; bus {s['bus']}\n"
+                 f"measurement -> command at the driver p50 {s['command_age_ms']['p50']:.1f} ms, p99 "
+                 f"{s['command_age_ms']['p99']:.1f} ms, max {s['command_age_ms']['max']:.1f} ms\n"
+                 f"driver: {s['commands_rejected']} commands rejected, {s['expired_command_cycles']} module-cycles "
+                 f"at zero torque because the command had expired; faults: {s['faults'] or 'none'}")
     return "\n".join(lines)
 
 

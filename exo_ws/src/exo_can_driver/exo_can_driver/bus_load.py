@@ -27,7 +27,7 @@ def frame_bits(n_bytes: int, worst_case_stuffing: bool = True) -> int:
 class CyclicTraffic:
     """Frames of one bus per second for a control rate (Hz): per SYNC cycle one SYNC (0 bytes),
     one RPDO1 and one TPDO1 (8 bytes each) per module; every ``tpdo2_divider``-th cycle one TPDO2
-    (8 bytes) per module; heartbeats (1 byte) of the host and of every module."""
+    (6 bytes: torque, temperature, error code) per module; heartbeats (1 byte) of the host and of every module."""
 
     rate_hz: float
     modules: int
@@ -37,7 +37,7 @@ class CyclicTraffic:
 
     def bits_per_second(self) -> float:
         cyc = frame_bits(0) + self.modules * 2 * frame_bits(8)
-        slow = self.modules * frame_bits(8) / self.tpdo2_divider
+        slow = self.modules * frame_bits(6) / self.tpdo2_divider
         hb = frame_bits(1) * (1 / self.host_heartbeat_s + self.modules / self.module_heartbeat_s)
         return self.rate_hz * (cyc + slow) + hb
 

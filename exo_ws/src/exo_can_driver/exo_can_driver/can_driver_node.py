@@ -4,16 +4,22 @@ Topics: subscribes /exo/motor_commands (sensor_msgs/JointState, motor side: name
 <leg>_<joint>_motor, position rad, velocity rad/s, effort N m); publishes /exo/motor_states (same
 names, measured, every SYNC cycle) and /diagnostics (diagnostic_msgs/DiagnosticArray, 2 Hz).
 Services (std_srvs/Trigger): ~/init, ~/enable, ~/disable, ~/halt, ~/recover.
-A command with NaN/inf, an unknown name or a stamp older than ``stale_command_s`` is rejected with
-a log line and counted in /diagnostics; nothing of it is sent. With no valid command for
-``stale_command_s`` the torques are set to zero (the motors never keep the last torque).
+A command's header stamp is the stamp of the /exo/motor_states it was computed from, so its age
+is the whole loop's delay (measurement -> controller -> here). A command with NaN/inf, an unknown
+name or an age beyond ``stale_command_s`` is rejected with a log line and counted in /diagnostics;
+nothing of it is sent. A valid one is applied only until it is ``stale_command_s`` old: from the
+next SYNC on the modules get zero torque (the motors never keep the last torque, and a PD loop
+closed over a delay beyond its margin -- ~40 ms for the walk, measured in a closed-loop simulation
+of the leg -- never drives them).
 """
 from __future__ import annotations
 
+import collections
 import math
 import time
 
 import can
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -32,7 +38,7 @@ from .ros_shell import bus_config, declare_bus_parameters
 class CanDriverNode(Node):
     def __init__(self):
         super().__init__("can_driver")
-        declare_bus_parameters(self, {"autostart": False, "stale_command_s": 0.1, "diagnostics_period_s": 0.5,
+        declare_bus_parameters(self, {"autostart": False, "stale_command_s": 0.02, "diagnostics_period_s": 0.5,
                                       "emulate_modules": False, "emulator_seed": 0, "inject": ""})
         self.cfg = bus_config(self)
         self.stale_s = self.get_parameter("stale_command_s").value
@@ -62,18 +68,17 @@ class CanDriverNode(Node):
         self.io = FastSubscriptions("can_driver_io")  # the 500 Hz commands, on their own thread
         self.io.subscribe(JointState, "/exo/motor_commands", self.on_command,
                           QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        self.io.start()
         for name, fn in (("init", self.driver.init), ("enable", self.driver.enable),
                          ("disable", self.driver.disable), ("halt", self.driver.halt),
                          ("recover", self.driver.recover)):
             self.create_service(Trigger, f"~/{name}", self._service(name, fn))
         self.create_timer(self.get_parameter("diagnostics_period_s").value, self.publish_diagnostics)
-        # the controller going silent must not leave the last torque applied: zero it after
-        # stale_command_s without a valid command
-        self.last_command = None
-        self.commands_silent = False
-        self.create_timer(0.02, self.check_command_stream)
+        self.command_expires = None   # monotonic time the last valid command stops applying
+        self.command_ages = collections.deque(maxlen=5000)  # s, measurement -> command at this node
+        self._silent_logged = False
+        self.create_timer(0.05, self.check_command_stream)
         self.driver.on_cycle = self.publish_states
+        self.io.start()  # last: its callbacks use everything above
         self.add_on_set_parameters_callback(self.on_parameters)
         if self.get_parameter("autostart").value:
             self.driver.init()
@@ -116,7 +121,7 @@ class CanDriverNode(Node):
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         age = self.get_clock().now().nanoseconds * 1e-9 - stamp
         if stamp == 0 or age > self.stale_s:
-            return self._reject(f"stamp {age:.3f} s old (limit {self.stale_s} s)")
+            return self._reject(f"computed from motor states {age:.3f} s old (limit {self.stale_s} s)")
         unknown = [n for n in msg.name if n not in self.names]
         if unknown:
             return self._reject(f"unknown names {unknown}; expected {self.names}")
@@ -127,20 +132,22 @@ class CanDriverNode(Node):
             return self._reject(f"effort must have {n} entries, got {len(msg.effort)}")
         if not all(math.isfinite(v) for v in pos + eff + list(msg.velocity)):
             return self._reject("NaN or inf in position/velocity/effort")
+        self.command_ages.append(age)
+        valid_for = self.stale_s - max(age, 0.0)
         for name, p, e in zip(msg.name, pos, eff):
-            self.driver.set_command(name, position=p, torque=e)
-        self.last_command = time.monotonic()
-        self.commands_silent = False
+            self.driver.set_command(name, position=p, torque=e, valid_for=valid_for)
+        self.command_expires = time.monotonic() + valid_for
+        self._silent_logged = False
+
+    @property
+    def commands_silent(self) -> bool:
+        return self.command_expires is not None and time.monotonic() > self.command_expires
 
     def check_command_stream(self):
-        if self.last_command is None or self.commands_silent:
-            return
-        age = time.monotonic() - self.last_command
-        if age > self.stale_s:
-            self.commands_silent = True
-            for name in self.names:
-                self.driver.set_command(name, position=self.driver.state[name].position, torque=0.0)
-            self.get_logger().warn(f"no valid motor command for {age:.2f} s: torques set to zero")
+        """Log once when the commands stopped (the cycle itself already applies zero torque)."""
+        if self.commands_silent and not self._silent_logged:
+            self._silent_logged = True
+            self.get_logger().warn(f"no valid motor command for more than {self.stale_s} s: zero torque")
 
     def publish_states(self):
         if not self.context.ok():  # shutting down: the cycle thread outlives the context briefly
@@ -187,7 +194,9 @@ class CanDriverNode(Node):
                 ("error_frames", b["error_frames"]), ("send_errors", b["send_errors"]),
                 ("cycle_p50_ms", f"{timing['p50_ms']:.3f}"), ("cycle_p99_ms", f"{timing['p99_ms']:.3f}"),
                 ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
-                ("commands_rejected", self.rejected), ("commands_silent", self.commands_silent))]
+                ("commands_rejected", self.rejected), ("commands_silent", self.commands_silent),
+                ("expired_command_cycles", self.driver.expired_cycles),
+                *_percentiles("command_age", self.command_ages))]
             arr.status.append(d)
         self.diag_pub.publish(arr)
 
@@ -198,6 +207,13 @@ class CanDriverNode(Node):
             emu.close()
             ebus.shutdown()
         super().destroy_node()
+
+
+def _percentiles(name: str, samples) -> list[tuple[str, str]]:
+    """(key, value) pairs of p50/p99/max in ms of a window of samples in s (empty: 'nan')."""
+    a = np.array(samples, dtype=float)
+    vals = np.percentile(a, [50, 99, 100]) * 1e3 if a.size else [math.nan] * 3
+    return [(f"{name}_{k}_ms", f"{v:.3f}") for k, v in zip(("p50", "p99", "max"), vals)]
 
 
 def main(args=None):

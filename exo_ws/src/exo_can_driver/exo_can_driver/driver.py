@@ -8,8 +8,11 @@ sender for the host heartbeat. This module adds the cycle and the safety logic:
   and consumer times, command timeout, SYNC period, mode, torque limits; scaling checked), NMT start,
   start the SYNC cycle and the host heartbeat.
 - The cycle (own thread, ``sync_period_s``): SYNC, then per module one RPDO1 (controlword, target
-  torque, target position); modules answer TPDO1 (statusword, position, torque) every SYNC and TPDO2
-  (velocity, temperature, error code) every ``tpdo2_divider``-th. A faulted or disabled module gets
+  torque, target position); modules answer TPDO1 (statusword, position, velocity) every SYNC and
+  TPDO2 (torque, temperature, error code) every ``tpdo2_divider``-th. The velocity comes every SYNC
+  because the host closes the PD loop: a velocity held for 10 SYNCs (20 ms) cut the loop's delay
+  margin from ~40 ms to ~30 ms in a closed-loop simulation of the leg (the knees ran away beyond).
+  It is 0x6044 (INTEGER16, motor rpm) so that TPDO1 stays one 8-byte frame. A faulted or disabled module gets
   zero torque.
 - ``enable()`` walks every module to OPERATION ENABLED, ``disable()`` to SWITCHED ON (no torque),
   ``halt()`` quick-stops, ``recover()`` fault-resets and re-enables, keeping positions (no homing).
@@ -55,8 +58,8 @@ class ModuleState:
     cia402: str = "UNKNOWN"
     statusword: int = 0
     position: float = math.nan      # rad, output shaft
-    velocity: float = math.nan      # rad/s, the module's 0x606C (TPDO2, every tpdo2_divider-th SYNC)
-    torque: float = math.nan        # N m
+    velocity: float = math.nan      # rad/s, the module's 0x6044 (TPDO1, every SYNC; 1 motor rpm resolution)
+    torque: float = math.nan        # N m, 0x6077 (TPDO2, every tpdo2_divider-th SYNC)
     temperature_c: float = math.nan
     error_code: int = 0
     last_emcy: str = ""
@@ -69,6 +72,7 @@ class ModuleState:
 class _Cmd:
     position: float = 0.0
     torque: float = 0.0
+    valid_until: float = math.inf   # monotonic s; after it the module gets zero torque
 
 
 @dataclass
@@ -111,14 +115,14 @@ class CanDriver:
         self._codecs: dict[str, tuple] = {}
         self._rpdo_values: dict[str, dict] = {}
         self.bus_errors = 0
+        self.expired_cycles = 0   # module-cycles sent with zero torque because the command had expired
         for b, bus in enumerate(buses):
             net = GuardedNetwork(bus, config.bitrate, on_malformed=self._on_malformed)
             entry = _Bus(net)
             for m in (m for m in config.modules if m.bus == b):
                 node = BaseNode402(m.node_id, str(config.eds))
                 net.add_node(node)
-                for cob in (0x180, 0x280, 0x080):
-                    net.expected_length[cob + m.node_id] = 8
+                net.expected_length[0x080 + m.node_id] = 8   # EMCY; the TPDOs' once they are mapped
                 node.emcy.add_callback(lambda err, m=m: self._on_emcy(m, err))
                 # registered once, before any reset: canopen's wait_for_bootup() only sees a boot-up
                 # that arrives after it is called, and a fast module answers the reset before that
@@ -189,8 +193,8 @@ class CanDriver:
         node.tpdo.read(from_od=True)
         node.rpdo.read(from_od=True)
         for pdo_map, objs, ttype in ((node.rpdo[1], (0x6040, 0x6071, 0x607A), 1),
-                                     (node.tpdo[1], (0x6041, 0x6064, 0x6077), 1),
-                                     (node.tpdo[2], (0x606C, 0x2000, 0x603F), self.cfg.tpdo2_divider)):
+                                     (node.tpdo[1], (0x6041, 0x6064, 0x6044), 1),
+                                     (node.tpdo[2], (0x6077, 0x2000, 0x603F), self.cfg.tpdo2_divider)):
             pdo_map.clear()
             for index in objs:
                 pdo_map.add_variable(index)
@@ -205,6 +209,8 @@ class CanDriver:
             if node.on_TPDOs_update_callback in pdo.callbacks:
                 pdo.callbacks.remove(node.on_TPDOs_update_callback)
         self._codecs[m.name] = (PdoCodec(node.rpdo[1]), PdoCodec(node.tpdo[1]), PdoCodec(node.tpdo[2]))
+        for codec in self._codecs[m.name][1:]:   # a TPDO of another length is malformed
+            node.network.expected_length[codec.cob_id] = codec.size
         self._rpdo_values[m.name] = {0x6040: 0, 0x6071: 0, 0x607A: 0}
         node.tpdo[1].add_callback(lambda pdo, m=m, node=node: self._on_tpdo1(m, node, pdo))
         node.tpdo[2].add_callback(lambda pdo, m=m: self._on_tpdo2(m, pdo))
@@ -245,7 +251,11 @@ class CanDriver:
         # the controlword is what BaseNode402's state walk last set (it writes the RPDO variable)
         codec = self._codecs[m.name][0]
         values[0x6040] = codec.decode(node.rpdo[1].data)[0x6040]
-        torque = cmd.torque if (st.cia402 == cia402.ENABLED and not st.fault) else 0.0
+        live = st.cia402 == cia402.ENABLED and not st.fault
+        if live and time.monotonic() > cmd.valid_until:
+            live = False
+            self.expired_cycles += 1
+        torque = cmd.torque if live else 0.0
         values[0x6071] = m.scaling.torque_to_device(min(max(torque, -m.max_torque_Nm), m.max_torque_Nm))
         values[0x607A] = m.scaling.position_to_device(cmd.position)
         node.network.send_message(codec.cob_id, codec.encode(values))
@@ -269,7 +279,7 @@ class CanDriver:
         st.statusword = node.tpdo_values[0x6041] = vals[0x6041]
         st.cia402 = cia402.state_of(st.statusword)
         st.position = m.scaling.position_to_si(vals[0x6064])
-        st.torque = m.scaling.torque_to_si(vals[0x6077])
+        st.velocity = m.scaling.rpm_to_si(vals[0x6044])
         st.stamp = time.monotonic()
         if st.cia402 == cia402.FAULT and not st.fault:
             self._set_fault(m, st.error_code, f"{m.name} reports FAULT (statusword 0x{st.statusword:04X})"
@@ -278,7 +288,7 @@ class CanDriver:
     def _on_tpdo2(self, m: ModuleConfig, pdo):
         st = self.state[m.name]
         vals = self._codecs[m.name][2].decode(pdo.data)
-        st.velocity = m.scaling.velocity_to_si(vals[0x606C])
+        st.torque = m.scaling.torque_to_si(vals[0x6077])
         st.temperature_c = vals[0x2000] / 10.0
         st.error_code = vals[0x603F]
 
@@ -322,9 +332,12 @@ class CanDriver:
                 return node
         raise KeyError(name)
 
-    def set_command(self, name: str, position: float = 0.0, torque: float = 0.0) -> None:
+    def set_command(self, name: str, position: float = 0.0, torque: float = 0.0,
+                    valid_for: float = math.inf) -> None:
         """Motor-side command of one module: position target (rad, used in CSP) and torque (N m, CST
-        feed). Raises ValueError for an unknown name or a non-finite value; nothing is sent then."""
+        feed), applied for ``valid_for`` s from now (then zero torque at every SYNC until the next
+        command: the motors never keep an old torque). Raises ValueError for an unknown name or a
+        non-finite value; nothing is sent then."""
         if name not in self._cmd:
             raise ValueError(f"unknown module {name!r}; known: {sorted(self._cmd)}")
         if not (math.isfinite(position) and math.isfinite(torque)):
@@ -332,6 +345,7 @@ class CanDriver:
         with self._lock:
             self._cmd[name].position = position
             self._cmd[name].torque = torque
+            self._cmd[name].valid_until = time.monotonic() + valid_for
 
     def _walk(self, names, target: str, timeout: float):
         errors = []

@@ -186,6 +186,8 @@ class ModuleEmulator:
             return mod.cfg.scaling.position_to_device(pl.module_angles()[mod.index])
         if index == 0x606C:
             return mod.cfg.scaling.velocity_to_device(pl.module_speeds()[mod.index])
+        if index == 0x6044:
+            return mod.cfg.scaling.velocity_to_rpm(pl.module_speeds()[mod.index])
         if index == 0x6077:
             return mod.cfg.scaling.torque_to_device(pl.torque[mod.index])
         if index == 0x2000:
@@ -297,6 +299,7 @@ class ModuleEmulator:
                   0x6064: sc.position_to_device(pl.module_angles()[mod.index]),
                   0x6077: sc.torque_to_device(pl.measured_torques()[mod.index]),
                   0x606C: sc.velocity_to_device(pl.module_speeds()[mod.index]),
+                  0x6044: sc.velocity_to_rpm(pl.module_speeds()[mod.index]),
                   0x2000: int(round(mod.temperature_c * 10)), 0x603F: mod.error_code}
         data = mod.codecs[1].encode(values)
         self.network.send_message(t1.cob_id, data[:5] if mod.bad_frames else data)

@@ -2,7 +2,8 @@
 
 Device units (see config/exo_module.eds): position 0x6064/0x607A and velocity 0x606C in encoder
 increments of the module's OUTPUT shaft (increments per output revolution = encoder increments
-per motor revolution x gear ratio), velocity per second; torque 0x6071/0x6077 in per-mille of the
+per motor revolution x gear ratio), velocity per second; 0x6044 (vl velocity, INTEGER16) in rpm
+of the motor shaft, saturating at the INTEGER16 range like a drive's own reading; torque 0x6071/0x6077 in per-mille of the
 rated output torque 0x6076 (mN m). SI at the API: output-shaft rad, rad/s, N m.
 """
 from __future__ import annotations
@@ -35,6 +36,14 @@ class Scaling:
 
     def velocity_to_si(self, counts_s: int) -> float:
         return counts_s / self.counts_per_rad
+
+    def velocity_to_rpm(self, rad_s: float) -> int:
+        """0x6044: output-shaft rad/s -> motor rpm, saturated to INTEGER16 (a measurement, not a command)."""
+        rpm = rad_s * self.gear_ratio * 60.0 / (2.0 * math.pi)
+        return int(round(min(max(rpm, INT16[0]), INT16[1]))) if math.isfinite(rpm) else 0
+
+    def rpm_to_si(self, rpm: int) -> float:
+        return rpm * 2.0 * math.pi / 60.0 / self.gear_ratio
 
     def torque_to_device(self, Nm: float) -> int:
         return _to_int(Nm / self.rated_torque_Nm * 1000.0, INT16, "torque")

@@ -6,7 +6,8 @@ Float64MultiArray from the model node; index 2 = walking flag), /exo/motor_state
 JointState, motor side) and /diagnostics (driver faults). Publishes at ``rate_hz`` (own thread,
 absolute deadlines) /exo/motor_commands (JointState, motor side: position and velocity targets,
 effort = motor torque) and /joint_states (joint side, measured, through the linkage map), and
-/diagnostics (state, reason, loop period p50/p99/max, overruns). Services: /exo/enable
+/diagnostics (state, reason, loop period p50/p99/max, overruns). A command's header stamp is the
+stamp of the motor states it was computed from: the driver applies it only while that is fresh. Services: /exo/enable
 (std_srvs/SetBool), /exo/estop and /exo/reset (std_srvs/Trigger). States and safe reactions: see
 exo_control.safety.
 """
@@ -55,6 +56,7 @@ class ControllerNode(Node):
         self.walking = False
         self.state = None        # (pos, vel, torque) motor side
         self.state_t = None
+        self.state_stamp = None  # header stamp of the motor states in use (builtin_interfaces/Time)
         self.state_finite = True
         self.driver_fault = ""
         self.clipped = 0
@@ -108,6 +110,7 @@ class ControllerNode(Node):
             self.state = (pos, vel, eff)
             self.state_finite = bool(np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)))
             self.state_t = time.monotonic()
+            self.state_stamp = msg.header.stamp
 
     def on_diagnostics(self, msg: DiagnosticArray):
         faults = [f"{s.name.split(': ', 1)[-1]}: {s.message}" for s in msg.status
@@ -122,6 +125,8 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ loop
     def tick(self, now: float):
+        with self._lock:
+            measured_at = self.state_stamp
         ref, state, joint, inputs = self._measured(now)
         q, qd, tau = joint if joint is not None else (None, None, None)
         prev = self.sm.state
@@ -136,7 +141,7 @@ class ControllerNode(Node):
             n = len(self.joints)
             mpos = state[0] if joint is not None else np.zeros(n)
             mvel, mtau = np.zeros(n), np.zeros(n)
-        stamp = self.get_clock().now().to_msg()
+        stamp = measured_at if (joint is not None and measured_at is not None) else self.get_clock().now().to_msg()
         if not self.context.ok():
             return
         self.cmd_pub.publish(JointState(header=_header(stamp), name=self.map.motors, position=list(mpos),

@@ -5,15 +5,17 @@ rclpy's executor rebuilds its wait set from every entity of a node (publishers' 
 QoS event handlers, parameter services, timers, services) on each wake-up; a node receiving two
 500 Hz topics spent ~40 % of a CPU in that alone (measured with yappi). The high-rate
 subscriptions therefore live on a second node with nothing else (no parameter services, no
-rosout), spun by its own SingleThreadedExecutor thread.
+rosout), taken by a plain wait-set loop on their own thread.
 """
 from __future__ import annotations
 
 import threading
+import traceback
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 
 def guarded_tick(node, fn):
@@ -46,27 +48,56 @@ def run(node_cls, args=None) -> None:
 
 
 class FastSubscriptions:
+    """High-rate subscriptions taken by a wait-set loop on their own thread.
+
+    rclpy's executor costs ~190 us of CPU per received message here (tasks, futures, the wait set
+    rebuilt from every entity of the node); waiting on these subscriptions alone and taking the
+    messages directly costs ~75 us, ~50 us with ``raw=True`` (serialized CDR bytes, no Python
+    message built) -- measured with 3 x 500 Hz JointState. Callbacks run on this thread, in order
+    of arrival per topic; all queued messages are delivered (a depth-1 QoS keeps only the newest).
+    """
+
     def __init__(self, name: str, context=None):
         self.node = rclpy.create_node(name, context=context, start_parameter_services=False,
                                       enable_rosout=False)
-        self._executor = SingleThreadedExecutor(context=context)
-        self._executor.add_node(self.node)
+        self._subs: list[tuple[object, object, bool]] = []
+        self.callback_errors = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, name=f"{name}-io", daemon=True)
 
-    def subscribe(self, msg_type, topic, callback, qos):
-        return self.node.create_subscription(msg_type, topic, callback, qos)
+    def subscribe(self, msg_type, topic, callback, qos, raw: bool = False):
+        """``callback(msg)``; with ``raw`` it gets the serialized bytes (rclpy.serialization)."""
+        sub = self.node.create_subscription(msg_type, topic, callback, qos, raw=raw)
+        self._subs.append((sub, callback, raw))
+        return sub
 
     def start(self):
         self._thread.start()
         return self
 
     def _spin(self):
-        while not self._stop.is_set() and self.node.context.ok():
+        ctx = self.node.context
+        ws = _rclpy.WaitSet(len(self._subs), 0, 0, 0, 0, 0, ctx.handle)
+        while not self._stop.is_set() and ctx.ok():
             try:
-                self._executor.spin_once(timeout_sec=0.1)
+                ws.clear_entities()
+                for sub, _, _ in self._subs:
+                    ws.add_subscription(sub.handle)
+                ws.wait(100_000_000)  # ns; wakes up to look at the stop flag
+                for sub, callback, raw in self._subs:
+                    while not self._stop.is_set():
+                        taken = sub.handle.take_message(sub.msg_type, raw)
+                        if taken is None:
+                            break
+                        try:
+                            callback(taken[0])
+                        except Exception:  # noqa: BLE001 - one bad message must not end the input stream
+                            self.callback_errors += 1
+                            self.node.get_logger().error(
+                                f"callback of {sub.topic_name} failed ({self.callback_errors} so far):\n"
+                                + traceback.format_exc(), throttle_duration_sec=1.0)
             except Exception:  # noqa: BLE001 - context shutting down under us
-                if self.node.context.ok():
+                if ctx.ok() and not self._stop.is_set():
                     raise
                 return
 
