@@ -50,20 +50,21 @@ class Collector:
     graph's own 500 Hz loops then missed on a 2-core machine."""
 
     HIGH_RATE = {"ref": (JointTrajectory, "/exo/reference"), "js": (JointState, "/joint_states"),
-                 "ms": (JointState, "/exo/motor_states")}
+                 "ms": (JointState, "/exo/motor_states"), "cmd": (JointState, "/exo/motor_commands")}
 
-    def __init__(self, joints):
-        self.node = rclpy.create_node("exo_demo")
+    def __init__(self, joints, name: str = "exo_demo"):
+        self.node = rclpy.create_node(name)
         self.joints = list(joints)
         self.motors = [f"{j}_motor" for j in joints]
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.raw: dict[str, list[bytes]] = {k: [] for k in self.HIGH_RATE}
-        self.ref, self.js, self.ms, self.gait = [], [], [], []
+        self.raw: dict[str, list[tuple[float, bytes]]] = {k: [] for k in self.HIGH_RATE}  # (receive time, CDR)
+        self._decoded = {k: [] for k in self.HIGH_RATE}
+        self.gait = []
         self.diag: dict[str, object] = {}
         self.transitions: list[str] = []
-        self.io = FastSubscriptions("exo_demo_io")
+        self.io = FastSubscriptions(f"{name}_io")
         for key, (msg_type, topic) in self.HIGH_RATE.items():
-            self.io.subscribe(msg_type, topic, self.raw[key].append, qos, raw=True)
+            self.io.subscribe(msg_type, topic, lambda b, out=self.raw[key]: out.append((time.time(), b)), qos, raw=True)
         self.io.start()
         n = self.node
         n.create_subscription(Float64MultiArray, "/exo/gait_state", lambda m: self.gait.append(
@@ -75,12 +76,30 @@ class Collector:
         self._th = threading.Thread(target=self._spin, daemon=True)
         self._th.start()
 
-    def _decode(self):
-        def msgs(key):
-            return [deserialize_message(b, self.HIGH_RATE[key][0]) for b in self.raw[key]]
-        self.ref = [(stamp_s(m.header), list(m.points[0].positions)) for m in msgs("ref") if m.points]
-        self.js = [(stamp_s(m.header), list(m.position), list(m.effort)) for m in msgs("js")]
-        self.ms = [(stamp_s(m.header), list(m.effort)) for m in msgs("ms")]
+    def received(self, key: str) -> int:
+        return len(self.raw[key])
+
+    def messages(self, key: str) -> list[tuple[float, object]]:
+        """(receive time s, message) of every ``key`` message so far, decoded on first request."""
+        done, raw = self._decoded[key], self.raw[key]
+        msg_type = self.HIGH_RATE[key][0]
+        done.extend((t, deserialize_message(b, msg_type)) for t, b in raw[len(done):len(raw)])
+        return done
+
+    @property
+    def ref(self):
+        """(stamp s, joint positions) of /exo/reference."""
+        return [(stamp_s(m.header), list(m.points[0].positions)) for _, m in self.messages("ref") if m.points]
+
+    @property
+    def js(self):
+        """(stamp s, joint positions, joint torques) of /joint_states."""
+        return [(stamp_s(m.header), list(m.position), list(m.effort)) for _, m in self.messages("js")]
+
+    @property
+    def ms(self):
+        """(stamp s, module torques) of /exo/motor_states."""
+        return [(stamp_s(m.header), list(m.effort)) for _, m in self.messages("ms")]
 
     def _spin(self):
         while not self._stop.is_set():
@@ -112,12 +131,11 @@ class Collector:
         raise RuntimeError(f"service {name} did not answer")
 
     def stop_recording(self):
-        """Stop receiving and decode what was received (the lists then stay as they are)."""
+        """Stop receiving (what was received stays as it is while it is evaluated)."""
         if not self._stop.is_set():
             self._stop.set()
             self._th.join(timeout=2)
             self.io.close()
-            self._decode()
 
     def close(self):
         self.stop_recording()
@@ -137,16 +155,17 @@ def wait(pred, timeout, what, graph):
 
 
 def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) -> dict:
-    ref_t = np.array([r[0] for r in c.ref])
-    ref_q = np.array([r[1] for r in c.ref])
-    js = [r for r in c.js if t_from <= r[0] <= t_to]
+    ref, js_all = c.ref, c.js
+    ref_t = np.array([r[0] for r in ref])
+    ref_q = np.array([r[1] for r in ref])
+    js = [r for r in js_all if t_from <= r[0] <= t_to]
     if not js or ref_t.size < 2:
         raise RuntimeError("no joint states or references were recorded during the walk")
     js_t = np.array([r[0] for r in js])
     q = np.array([r[1] for r in js])
     ref_at = np.stack([np.interp(js_t, ref_t, ref_q[:, i]) for i in range(len(c.joints))], axis=1)
     err = np.rad2deg(q - ref_at)
-    tau_j = np.array([r[2] for r in c.js if t_from <= r[0] <= t_to])
+    tau_j = np.array([r[2] for r in js])
     tau_m = np.array([r[1] for r in c.ms if t_from <= r[0] <= t_to])
     out = {"strides": strides, "bus": bus,
            "tracking_rms_deg": {j: float(np.sqrt(np.mean(err[:, i] ** 2))) for i, j in enumerate(c.joints)},
@@ -180,7 +199,7 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None) -> dict:
         drv = [f"exo_can_driver: {m}" for m in c.motors]
         wait(lambda: all(c.diag.get(n) is not None and c.diag[n].message == "OPERATION ENABLED" for n in drv),
              60, "the modules to be OPERATION ENABLED", graph)
-        wait(lambda: len(c.raw["ref"]) > 10 and len(c.raw["js"]) > 10, 30, "references and joint states", graph)
+        wait(lambda: c.received("ref") > 10 and c.received("js") > 10, 30, "references and joint states", graph)
         r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))
         if not r.success:
             raise RuntimeError(f"/exo/enable refused: {r.message}")

@@ -72,7 +72,7 @@ class ModuleState:
 class _Cmd:
     position: float = 0.0
     torque: float = 0.0
-    valid_until: float = math.inf   # monotonic s; after it the module gets zero torque
+    valid_until: float = math.inf   # SYNC count after which the module gets zero torque
 
 
 @dataclass
@@ -116,6 +116,7 @@ class CanDriver:
         self._rpdo_values: dict[str, dict] = {}
         self.bus_errors = 0
         self.expired_cycles = 0   # module-cycles sent with zero torque because the command had expired
+        self.syncs = 0            # SYNCs sent (the cycle count)
         for b, bus in enumerate(buses):
             net = GuardedNetwork(bus, config.bitrate, on_malformed=self._on_malformed)
             entry = _Bus(net)
@@ -218,9 +219,10 @@ class CanDriver:
     # ------------------------------------------------------------------ cyclic
     def start_cycle(self):
         if self._loop is None:
-            # short catch-up only: every SYNC of a burst after a stall applies the same, stale, torque
-            # command for another period (25-period bursts ran joints away at 12-25 rad/s, measured)
-            self._loop = PeriodicLoop(self.cfg.sync_period_s, self._cycle, "can-cycle", max_catch_up=5).start()
+            # catch-up after a stall: a command's validity is counted in SYNCs, so a burst of SYNCs
+            # uses it no longer than its period count allows (measured before that rule: the same
+            # stale torque over 25-period bursts ran joints away at 12-25 rad/s)
+            self._loop = PeriodicLoop(self.cfg.sync_period_s, self._cycle, "can-cycle", max_catch_up=25).start()
 
     def stop_cycle(self):
         if self._loop is not None:
@@ -228,6 +230,7 @@ class CanDriver:
             self._loop = None
 
     def _cycle(self, now: float):
+        self.syncs += 1
         for entry in self.buses:
             try:
                 entry.network.sync.transmit()
@@ -252,7 +255,7 @@ class CanDriver:
         codec = self._codecs[m.name][0]
         values[0x6040] = codec.decode(node.rpdo[1].data)[0x6040]
         live = st.cia402 == cia402.ENABLED and not st.fault
-        if live and time.monotonic() > cmd.valid_until:
+        if live and self.syncs > cmd.valid_until:
             live = False
             self.expired_cycles += 1
         torque = cmd.torque if live else 0.0
@@ -335,8 +338,8 @@ class CanDriver:
     def set_command(self, name: str, position: float = 0.0, torque: float = 0.0,
                     valid_for: float = math.inf) -> None:
         """Motor-side command of one module: position target (rad, used in CSP) and torque (N m, CST
-        feed), applied for ``valid_for`` s from now (then zero torque at every SYNC until the next
-        command: the motors never keep an old torque). Raises ValueError for an unknown name or a
+        feed), applied for the SYNCs of the next ``valid_for`` s (then zero torque at every SYNC until
+        the next command: the motors never keep an old torque). Raises ValueError for an unknown name or a
         non-finite value; nothing is sent then."""
         if name not in self._cmd:
             raise ValueError(f"unknown module {name!r}; known: {sorted(self._cmd)}")
@@ -345,7 +348,8 @@ class CanDriver:
         with self._lock:
             self._cmd[name].position = position
             self._cmd[name].torque = torque
-            self._cmd[name].valid_until = time.monotonic() + valid_for
+            # in SYNC periods, not seconds: the modules live on SYNCs (and so does the emulator's plant)
+            self._cmd[name].valid_until = self.syncs + valid_for / self.cfg.sync_period_s
 
     def _walk(self, names, target: str, timeout: float):
         errors = []

@@ -52,12 +52,14 @@ class ControllerNode(Node):
         self._lock = threading.Lock()
         self.ref = None          # (pos, vel, eff) joint side
         self.ref_t = None
-        self.ref_finite = True
+        # NaN/inf messages received (each is dropped; the loop faults on any since its last tick,
+        # even when a valid message came after it before the tick)
+        self.nonfinite = {"reference": 0, "state": 0}
+        self._nonfinite_seen = dict(self.nonfinite)
         self.walking = False
         self.state = None        # (pos, vel, torque) motor side
         self.state_t = None
         self.state_stamp = None  # header stamp of the motor states in use (builtin_interfaces/Time)
-        self.state_finite = True
         self.driver_fault = ""
         self.clipped = 0
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -91,8 +93,10 @@ class ControllerNode(Node):
         vel = vel if vel.size == n else np.zeros(n)
         eff = eff if eff.size == n else np.zeros(n)
         with self._lock:
+            if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(eff))):
+                self.nonfinite["reference"] += 1   # never used, and the next tick faults on it
+                return
             self.ref = (pos, vel, eff)
-            self.ref_finite = bool(np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(eff)))
             self.ref_t = time.monotonic()
 
     def on_gait_state(self, msg: Float64MultiArray):
@@ -107,8 +111,10 @@ class ControllerNode(Node):
             return
         pos, vel, eff = (np.array([a[i] for i in idx], dtype=float) for a in (msg.position, msg.velocity, msg.effort))
         with self._lock:
+            if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
+                self.nonfinite["state"] += 1
+                return
             self.state = (pos, vel, eff)
-            self.state_finite = bool(np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)))
             self.state_t = time.monotonic()
             self.state_stamp = msg.header.stamp
 
@@ -120,7 +126,8 @@ class ControllerNode(Node):
 
     def _inputs(self, now: float, q=None, motor_vel=None) -> Inputs:
         violations = tuple(self.limits.violations(q, motor_vel, now)) if q is not None else ()
-        return Inputs(now, self.ref_t, self.state_t, self.ref_finite, self.state_finite,
+        fresh = {k: self.nonfinite[k] > self._nonfinite_seen[k] for k in self.nonfinite}
+        return Inputs(now, self.ref_t, self.state_t, not fresh["reference"], not fresh["state"],
                       self.driver_fault, violations, self.walking)
 
     # ------------------------------------------------------------------ loop
@@ -131,6 +138,7 @@ class ControllerNode(Node):
         q, qd, tau = joint if joint is not None else (None, None, None)
         prev = self.sm.state
         self.sm.update(inputs)
+        self._nonfinite_seen = dict(self.nonfinite)
         if self.sm.state != prev:
             self.get_logger().warn(f"{prev} -> {self.sm.state}: {self.sm.reason}")
         if self.sm.torque_enabled and ref is not None and q is not None:
@@ -172,7 +180,7 @@ class ControllerNode(Node):
         """(reference, motor state, joint-side (q, qd, tau) or None, safety Inputs) as of now."""
         with self._lock:
             ref, state = self.ref, self.state
-        if state is not None and self.state_finite:
+        if state is not None:
             joint = self.map.to_joint(*state)
             return ref, state, joint, self._inputs(now, joint[0], state[1])
         return ref, state, None, self._inputs(now)
@@ -189,7 +197,8 @@ class ControllerNode(Node):
             ("state", self.sm.state), ("reason", self.sm.reason), ("period_p50_ms", f"{t['p50_ms']:.3f}"),
             ("period_p99_ms", f"{t['p99_ms']:.3f}"), ("period_max_ms", f"{t['max_ms']:.3f}"),
             ("overruns", t["overruns"]), ("missed", t["missed"]), ("cycles", self.loop.cycles),
-            ("torque_clipped_cycles", self.clipped), ("driver_fault", self.driver_fault))]
+            ("torque_clipped_cycles", self.clipped), ("driver_fault", self.driver_fault),
+            ("nonfinite_references", self.nonfinite["reference"]), ("nonfinite_states", self.nonfinite["state"]))]
         self.diag_pub.publish(DiagnosticArray(header=_header(self.get_clock().now().to_msg()), status=[d]))
 
     def destroy_node(self):

@@ -1,15 +1,10 @@
-"""NOT YET PART OF THE SUITE (issue 4 in progress): on this 2-core VM the rate and tracking checks
-pass only intermittently (rates measured 90-100 % of nominal, occasional overspeed faults after
-host stalls), so the file is not collected by default. Run it explicitly:
-    .venv/bin/python -m pytest tests/walk_graph_check.py
-
-The full node graph as separate processes (model, controller, CAN driver with emulated modules on
+"""The full node graph as separate processes (model, controller, CAN driver with emulated modules on
 python-can's virtual bus), in its own ROS domain, checked on the wire: topic types and rates,
 tracking after the ramp-in, the knee motor command = linkage map of the knee reference, and the
-safety reactions (estop, NaN reference, limit violation, driver fault, reference stream lost)."""
+safety reactions (estop, NaN reference, limit violation, driver fault, reference stream lost).
+The probe is the demo's Collector (serialized messages, decoded when a test looks at them)."""
 import math
 import os
-import threading
 import time
 
 import numpy as np
@@ -17,78 +12,37 @@ import pytest
 import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from exo_bringup.bringup import Graph, node_commands, ros_env
+from exo_bringup.demo import Collector, stamp_s
 from exo_model.knee_linkage import KneeLinkage
 
 JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
 MOTORS = [j + "_motor" for j in JOINTS]
-TRACKING_RMS_DEG = 8.0   # documented bound after the ramp-in on this machine (README)
-# This 2-core VM cannot carry the four Python processes at 500 Hz with this probe attached (it
-# saturates; measured 457-474 Hz): the graph under test runs at a nominal 250 Hz. The demo and the
-# benchmark run the parameter files' 500 Hz.
-RATE_HZ = 250.0
+TRACKING_RMS_DEG = 8.0   # documented bound after the ramp-in (README): host stalls of this VM included
+# The parameter files' 500 Hz where the machine has the cores for it. Four Python processes at
+# 500 Hz plus this probe need ~2.3 CPUs (measured: driver with in-process emulator 0.7, controller
+# 0.45, model 0.2, probe 0.15, plus python-can's virtual bus copying every frame): on a 2-core
+# machine the graph under test runs at 250 Hz (the demo and benchmarks/control_loop.py run 500 Hz).
+RATE_HZ = float(os.environ.get("EXO_TEST_RATE_HZ", 500.0 if (os.cpu_count() or 1) >= 4 else 250.0))
 
 
-def stamp(h):
-    return h.stamp.sec + h.stamp.nanosec * 1e-9
-
-
-class Probe:
+class Probe(Collector):
     def __init__(self):
-        self.node = rclpy.create_node("walk_probe")
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.ref, self.cmd, self.ms, self.js, self.gait, self.diag = [], [], [], [], [], {}
-        n = self.node
-        n.create_subscription(JointTrajectory, "/exo/reference", lambda m: self.ref.append(
-            (time.monotonic(), stamp(m.header), list(m.points[0].positions))), qos)
-        n.create_subscription(JointState, "/exo/motor_commands", lambda m: self.cmd.append(
-            (time.monotonic(), stamp(m.header), list(m.position), list(m.effort))), qos)
-        n.create_subscription(JointState, "/exo/motor_states", lambda m: self.ms.append(stamp(m.header)), qos)
-        n.create_subscription(JointState, "/joint_states", lambda m: self.js.append(
-            (time.monotonic(), stamp(m.header), list(m.position))), qos)
-        n.create_subscription(Float64MultiArray, "/exo/gait_state", lambda m: self.gait.append(list(m.data)), qos)
-        from diagnostic_msgs.msg import DiagnosticArray
-        n.create_subscription(DiagnosticArray, "/diagnostics",
-                              lambda m: self.diag.update({s.name: s for s in m.status}), 100)
-        self.fake_ref = n.create_publisher(JointTrajectory, "/exo/reference", qos)
-        self.fake_state = n.create_publisher(JointState, "/exo/motor_states", qos)
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(n)
-        self._stop = threading.Event()
-        self.th = threading.Thread(target=self._spin, daemon=True)
-        self.th.start()
-
-    def _spin(self):
-        while not self._stop.is_set():
-            self.ex.spin_once(timeout_sec=0.05)
-
-    def call(self, srv, name, req, timeout=20):
-        cli = self.node.create_client(srv, name)
-        assert cli.wait_for_service(timeout_sec=timeout), f"{name} missing"
-        for _ in range(3):
-            fut = cli.call_async(req)
-            end = time.monotonic() + 5
-            while not fut.done() and time.monotonic() < end:
-                time.sleep(0.01)
-            if fut.done():
-                return fut.result()
-        raise AssertionError(f"{name}: no answer")
+        super().__init__(JOINTS, "walk_probe")
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.fake_ref = self.node.create_publisher(JointTrajectory, "/exo/reference", qos)
+        self.fake_state = self.node.create_publisher(JointState, "/exo/motor_states", qos)
 
     def controller(self):
-        st = self.diag.get("exo_control: controller")
-        return None if st is None else {kv.key: kv.value for kv in st.values}.get("state")
+        return self.value("exo_control: controller", "state")
 
-    def close(self):
-        self._stop.set()
-        self.th.join(2)
-        self.node.destroy_node()
+    def last_command(self):
+        return self.messages("cmd")[-1][1]
 
 
 def wait(pred, timeout, what):
@@ -114,10 +68,10 @@ def walking(tmp_path_factory):
     try:
         wait(lambda: all(p.diag[f"exo_can_driver: {m}"].message == "OPERATION ENABLED" for m in MOTORS), 60,
              "the modules to be enabled")
-        wait(lambda: len(p.ref) > 20 and len(p.js) > 20, 20, "references and joint states")
+        wait(lambda: p.received("ref") > 20 and p.received("js") > 20, 20, "references and joint states")
         assert p.call(SetBool, "/exo/enable", SetBool.Request(data=True)).success
         p.call(Trigger, "/model_node/start", Trigger.Request())
-        wait(lambda: p.gait[-1][4] >= 1.0, 20, "the ramp-in")
+        wait(lambda: p.gait[-1][1][4] >= 1.0, 20, "the ramp-in")
         yield graph, p
     finally:
         p.close()
@@ -139,15 +93,16 @@ def test_topic_types(walking):
 
 
 def test_rates_are_at_least_95_percent_of_nominal(walking):
-    """Counted by the publishers' header stamps within a 4 s window, after the probe has drained
+    """Counted by the publishers' header stamps within a 10 s window (this VM stalls whole
+    processes for up to ~0.3 s now and then), after the probe has drained
     its queues (reliable, depth 1000): what went over the wire, not how fast this probe reads."""
     _, p = walking
     t0 = p.node.get_clock().now().nanoseconds * 1e-9
-    time.sleep(4.0)
+    time.sleep(10.0)
     t1 = p.node.get_clock().now().nanoseconds * 1e-9
     time.sleep(1.5)
-    for name, stamps in (("/exo/reference", [r[1] for r in p.ref]), ("/exo/motor_commands", [r[1] for r in p.cmd]),
-                         ("/exo/motor_states", list(p.ms))):
+    for name, key in (("/exo/reference", "ref"), ("/exo/motor_commands", "cmd"), ("/exo/motor_states", "ms")):
+        stamps = [stamp_s(m.header) for _, m in p.messages(key)]
         n = sum(1 for s in stamps if t0 <= s < t1)
         bus = {kv.key: kv.value for kv in p.diag["exo_can_driver: bus exo"].values}
         ctl = {kv.key: kv.value for kv in p.diag["exo_control: controller"].values}
@@ -157,12 +112,13 @@ def test_rates_are_at_least_95_percent_of_nominal(walking):
 def test_tracking_after_the_ramp_in(walking):
     _, p = walking
     time.sleep(3.0)
-    now = time.monotonic()
+    now = time.time()
     js = [r for r in p.js if r[0] > now - 2.8]
-    ref_t = np.array([r[1] for r in p.ref])
-    ref_q = np.array([r[2] for r in p.ref])
-    t = np.array([r[1] for r in js])
-    q = np.array([r[2] for r in js])
+    ref = p.ref
+    ref_t = np.array([r[0] for r in ref])
+    ref_q = np.array([r[1] for r in ref])
+    t = np.array([r[0] for r in js])
+    q = np.array([r[1] for r in js])
     err = np.rad2deg(q - np.stack([np.interp(t, ref_t, ref_q[:, i]) for i in range(4)], axis=1))
     rms = np.sqrt(np.mean(err**2, axis=0))
     assert np.all(rms < TRACKING_RMS_DEG), (dict(zip(JOINTS, rms.round(2))), p.diag["exo_control: controller"].message)
@@ -172,20 +128,25 @@ def test_tracking_after_the_ramp_in(walking):
 def test_knee_motor_command_is_the_linkage_map_of_the_knee_reference(walking):
     _, p = walking
     lk = KneeLinkage.default()
+    cmds = p.messages("cmd")[-400:]   # before the references: each of these has its reference in them
+    time.sleep(0.1)
     refs = p.ref[-500:]
-    ref_t = np.array([r[1] for r in refs])
-    ref_k = np.array([[r[2][1], r[2][3]] for r in refs])
-    matched = 0
-    for c in p.cmd[-400:]:
-        # the reference the controller used is one published shortly before its tick
-        knees = ref_k[(ref_t <= c[1] + 1e-3) & (ref_t > c[1] - 0.2)]
+    ref_t = np.array([r[0] for r in refs])
+    ref_k = np.array([[r[1][1], r[1][3]] for r in refs])
+    matched, bad = 0, []
+    for received, c in cmds:
+        # the reference the controller used was published before the command reached this probe
+        # (give or take the two streams' own delivery delays to the probe)
+        knees = ref_k[(ref_t <= received + 0.05) & (ref_t > received - 0.5)]
         if knees.size == 0:
             continue
         want = lk.motor_angle(np.clip(knees, np.deg2rad(-68), 0.0))
-        got = np.array([c[2][1], c[2][3]])
-        assert np.min(np.abs(want - got).max(axis=1)) < 1e-5
-        matched += 1
-    assert matched > 100
+        got = np.array([c.position[1], c.position[3]])
+        if np.min(np.abs(want - got).max(axis=1)) < 1e-5:
+            matched += 1
+        else:
+            bad.append((received, stamp_s(c.header), list(np.round(c.effort, 2)), got, knees[-1]))
+    assert not bad and matched > 100, (matched, len(bad), bad[:5])
 
 
 def _ref_msg(positions):
@@ -194,7 +155,7 @@ def _ref_msg(positions):
 
 
 def _zero_torque_soon(p):
-    wait(lambda: all(abs(e) < 1e-9 for e in p.cmd[-1][3]), 2.0, "zero-torque commands")
+    wait(lambda: all(abs(e) < 1e-9 for e in p.last_command().effort), 2.0, "zero-torque commands")
 
 
 def _reenable(p):
@@ -221,11 +182,13 @@ def test_safety_reactions(walking):
     _reenable(p)
     # a limit violation (a motor state reporting the knee beyond its hard stop)
     lk = KneeLinkage.default()
-    for _ in range(5):
-        p.fake_state.publish(JointState(name=MOTORS, position=[0.0, float(lk.motor_angle(np.deg2rad(-100))), 0.0, 0.0],
-                                        velocity=[0.0] * 4, effort=[0.0] * 4))
-        time.sleep(0.005)
-    wait(lambda: p.controller() == "FAULT", 3, "FAULT on a limit violation")
+    beyond = JointState(name=MOTORS, position=[0.0, float(lk.motor_angle(np.deg2rad(-100))), 0.0, 0.0],
+                        velocity=[0.0] * 4, effort=[0.0] * 4)
+    end = time.monotonic() + 3
+    while p.controller() != "FAULT" and time.monotonic() < end:   # a knee that stays beyond its stop
+        p.fake_state.publish(beyond)
+        time.sleep(0.002)
+    wait(lambda: p.controller() == "FAULT", 1, "FAULT on a limit violation")
     assert "motion range" in p.diag["exo_control: controller"].message
     _reenable(p)
     # a driver fault (EMCY from an emulated module)
