@@ -184,14 +184,17 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
     return out
 
 
-def run(strides: int, speed: float, out: Path, bus: str | None = None) -> dict:
+def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: float | None = None,
+        extra: dict | None = None) -> dict:
+    """The walk; ``rate_hz`` overrides the parameter files' 500 Hz (reference, control and SYNC),
+    ``extra`` adds arguments per process (bringup.node_commands)."""
     bus = bus or ("vcan" if have_vcan() else "virtual")
     env = ros_env()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s; CAN bus: "
           + ("vcan0 (SocketCAN), emulator as its own process" if bus == "vcan"
              else "python-can virtual bus (no vcan on this kernel), emulator in the driver's process"))
-    graph = Graph(node_commands(bus, speed), env, out / "logs")
+    graph = Graph(node_commands(bus, speed, extra, rate_hz=rate_hz), env, out / "logs")
     rclpy.init()
     joints = model_params.load()["joints"]
     c = Collector(joints)
@@ -253,11 +256,12 @@ def main(argv=None) -> int:
     ap.add_argument("--speed", type=float, default=0.8, help="m/s")
     ap.add_argument("--out", type=Path, default=Path("out/demo"))
     ap.add_argument("--bus", choices=("vcan", "virtual"), default=None, help="default: vcan0 if present")
+    ap.add_argument("--rate", type=float, default=None, help="control rate Hz (default: the parameter files' 500)")
     args = ap.parse_args(argv)
     if args.strides < 1:
         ap.error("--strides must be at least 1")
     try:
-        s = run(args.strides, args.speed, args.out, args.bus)
+        s = run(args.strides, args.speed, args.out, args.bus, args.rate)
     except RuntimeError as exc:
         print(f"exo-demo: {exc}", file=sys.stderr)
         return 1

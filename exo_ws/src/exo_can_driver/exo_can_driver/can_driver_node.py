@@ -34,6 +34,8 @@ from .driver import CanDriver, DriverError
 from .emulator import ModuleEmulator
 from .ros_shell import bus_config, declare_bus_parameters
 
+AUTOSTART_TRIES = 3
+
 
 class CanDriverNode(Node):
     def __init__(self):
@@ -80,11 +82,27 @@ class CanDriverNode(Node):
         self.driver.on_cycle = self.publish_states
         self.io.start()  # last: its callbacks use everything above
         self.add_on_set_parameters_callback(self.on_parameters)
-        if self.get_parameter("autostart").value:
-            self.driver.init()
-            self.driver.enable()
+        self._autostart_tries = AUTOSTART_TRIES if self.get_parameter("autostart").value else 0
+        if self._autostart_tries:
+            self._autostart_timer = self.create_timer(0.05, self._autostart)
         self.get_logger().info(f"CAN driver on {self.cfg.interface}:{','.join(self.cfg.channels)}, "
                                f"{len(self.names)} modules, {1 / self.cfg.sync_period_s:.0f} Hz, {self.cfg.mode}")
+
+    def _autostart(self):
+        """init + enable once the node spins; a failure (a module slow to boot, a machine busy
+        starting the graph) is retried, then left to the ~/init and ~/enable services."""
+        self._autostart_timer.cancel()
+        self._autostart_tries -= 1
+        try:
+            self.driver.init()
+            self.driver.enable()
+            self.get_logger().info("modules initialised and enabled")
+        except DriverError as exc:
+            if self._autostart_tries > 0:
+                self.get_logger().warn(f"autostart: {exc}; retrying ({self._autostart_tries} tries left)")
+                self._autostart_timer = self.create_timer(1.0, self._autostart)
+            else:
+                self.get_logger().error(f"autostart gave up: {exc}; call ~/init and ~/enable when fixed")
 
     def on_parameters(self, params):
         """``inject`` = "module:kind" injects a fault into an in-process emulated module (tests)."""

@@ -1,0 +1,38 @@
+"""The main job on a real SocketCAN vcan0: the simulated walk (exo_bringup.demo) with the module
+emulator as its own process, so every command and state crosses the kernel's CAN stack.
+
+In the UML guest all five processes (model, controller, driver, emulator, this probe) share one
+CPU, so the walk runs at 100 Hz there (EXO_HIL_WALK_HZ; at 200 Hz the CPU saturated, the loop's
+delay reached 50 ms and the knees ran away); natively at the parameter files' 500 Hz.
+"""
+import os
+
+from exo_bringup import demo
+
+UML = bool(os.environ.get("UML_GUEST"))
+RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", "100" if UML else "500"))
+# One shared CPU makes the loop's delay 15-30 ms (measured: measurement -> command p50 14.5 ms),
+# about the delay margin of the parameter files' gains: in the guest the PD gains are lowered (the
+# feed-forward of the suspended-leg model carries the walk) and the stale-command limit follows.
+GUEST_ARGS = {"controller_node": ["-p", "kp_Nm_per_rad:=[40.0, 25.0, 40.0, 25.0]",
+                                  "-p", "kd_Nms_per_rad:=[4.0, 1.5, 4.0, 1.5]"],
+              "can_driver_node": ["-p", "stale_command_s:=0.05"]}
+# natively the bound of the walk on the virtual bus (README); in the guest, at 100 Hz with control
+# periods up to ~350 ms (measured), the loop tracks far worse: 5-18 deg RMS measured, bound 25
+TRACKING_RMS_DEG = 25.0 if UML else 8.0
+
+
+def test_walk_on_vcan(tmp_path):
+    try:
+        s = demo.run(strides=3, speed=0.8, out=tmp_path, bus="vcan", rate_hz=RATE_HZ,
+                     extra=GUEST_ARGS if UML else None)
+    finally:
+        for f in sorted((tmp_path / "logs").glob("*.log")):
+            print(f"---- {f.name} (last 3000 chars)\n{f.read_text()[-3000:]}")
+    print(demo.format_table(s))
+    assert s["bus"] == "vcan"
+    assert s["faults"] == [], s["faults"]
+    assert all(v < TRACKING_RMS_DEG for v in s["tracking_rms_deg"].values()), s["tracking_rms_deg"]
+    # the modules really were driven: the knee modules carried the swing
+    assert all(s["peak_motor_torque_Nm"][j] > 5.0 for j in ("left_knee", "right_knee")), s["peak_motor_torque_Nm"]
+    assert (tmp_path / "summary.json").exists() and (tmp_path / "walk_angles.png").exists()
