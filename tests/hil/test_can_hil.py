@@ -71,7 +71,9 @@ def test_closed_loop_torque_commands_move_the_plant(graph_factory):
     ("statusword_fault", "0x5530", True), ("heartbeat_stop", "heartbeat", False),
     ("pdo_silence", "no TPDO1", False), ("bad_frame", "malformed", False)])
 def test_injected_fault_ends_in_the_documented_state(graph_factory, kind, code, module_faults):
-    g = graph_factory(emulator_args=["-p", f"faults:=['right_knee_motor:{kind}:1.0']"])
+    # the fault comes 3 s after NMT start: init + enable must be over by then (at 1 s a busy
+    # one-CPU guest sometimes was still enabling, and the enable itself then failed)
+    g = graph_factory(emulator_args=["-p", f"faults:=['right_knee_motor:{kind}:3.0']"])
     boot(g)
     assert g.wait(lambda: g.diag.get(drv("right_knee_motor")) is not None
                   and g.diag[drv("right_knee_motor")].level == b"\x02", 8.0), g.diag.get(drv("right_knee_motor"))

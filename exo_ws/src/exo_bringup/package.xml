@@ -17,6 +17,8 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <!-- rosbag2 writer (pip: rosbags); the tests read bags back with mcap + mcap-ros2-support -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -8,10 +8,12 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["config/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/launch", glob("launch/*.py")),
+        ("share/" + package_name + "/config", glob("exo_bringup/config/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
@@ -23,5 +25,6 @@ setup(
     entry_points={"console_scripts": [
         "exo-bringup = exo_bringup.bringup:main",
         "exo-demo = exo_bringup.demo:main",
+        "recorder = exo_bringup.recorder_node:main",
     ]},
 )

@@ -66,15 +66,17 @@ class FastSubscriptions:
     def __init__(self, name: str, context=None):
         self.node = rclpy.create_node(name, context=context, start_parameter_services=False,
                                       enable_rosout=False)
-        self._subs: list[tuple[object, object, bool]] = []
+        self._subs: list[tuple[object, object, bool, bool]] = []
         self.callback_errors = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, name=f"{name}-io", daemon=True)
 
-    def subscribe(self, msg_type, topic, callback, qos, raw: bool = False):
-        """``callback(msg)``; with ``raw`` it gets the serialized bytes (rclpy.serialization)."""
+    def subscribe(self, msg_type, topic, callback, qos, raw: bool = False, with_info: bool = False):
+        """``callback(msg)``; with ``raw`` it gets the serialized bytes (rclpy.serialization), with
+        ``with_info`` also the middleware's message info (``callback(msg, info)``: a dict with
+        'source_timestamp' and 'received_timestamp' in ns). May be called while running."""
         sub = self.node.create_subscription(msg_type, topic, callback, qos, raw=raw)
-        self._subs.append((sub, callback, raw))
+        self._subs = self._subs + [(sub, callback, raw, with_info)]  # a new list: the loop reads it unlocked
         return sub
 
     def start(self):
@@ -83,20 +85,29 @@ class FastSubscriptions:
 
     def _spin(self):
         ctx = self.node.context
-        ws = _rclpy.WaitSet(len(self._subs), 0, 0, 0, 0, 0, ctx.handle)
+        ws, size = None, -1
         while not self._stop.is_set() and ctx.ok():
+            subs = self._subs
+            if not subs:   # rcl refuses to wait on an empty wait set
+                self._stop.wait(0.05)
+                continue
             try:
+                if len(subs) != size:  # subscriptions added: a wait set of the new size
+                    ws, size = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, ctx.handle), len(subs)
                 ws.clear_entities()
-                for sub, _, _ in self._subs:
+                for sub, *_ in subs:
                     ws.add_subscription(sub.handle)
                 ws.wait(100_000_000)  # ns; wakes up to look at the stop flag
-                for sub, callback, raw in self._subs:
+                for sub, callback, raw, with_info in subs:
                     while not self._stop.is_set():
                         taken = sub.handle.take_message(sub.msg_type, raw)
                         if taken is None:
                             break
                         try:
-                            callback(taken[0])
+                            if with_info:
+                                callback(taken[0], taken[1])
+                            else:
+                                callback(taken[0])
                         except Exception:  # noqa: BLE001 - one bad message must not end the input stream
                             self.callback_errors += 1
                             self.node.get_logger().error(
