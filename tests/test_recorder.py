@@ -71,7 +71,10 @@ def test_bag_holds_every_message_as_published(tmp_path):
         assert not missing, (topic, len(missing), "messages published but missing from the bag")
         if key == "cmd":
             continue   # commands share the stamp of the motor states they used: not a unique key
-        for _, log_time, m in got[:: max(1, len(got) // 50)]:
+        # the two subscribers discover the publishers independently: compare over the probe's span
+        both = [g for g in got if min(seen) <= stamp_s(g[2].header) <= max(seen)]
+        assert len(both) > 400, (topic, len(both))
+        for _, log_time, m in both[:: max(1, len(both) // 50)]:
             ref = seen[stamp_s(m.header)]
             if key == "ref":
                 assert list(m.points[0].positions) == list(ref.points[0].positions)
