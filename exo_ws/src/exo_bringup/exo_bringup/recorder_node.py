@@ -55,9 +55,11 @@ class RecorderNode(Node):
             if self.bag.has(topic) or topic not in types:
                 continue
             type_name = types[topic][0]
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # known by name before its publishers' QoS: look again at the next discovery
             offered = [qos(e.qos_profile.reliability.name.lower(), e.qos_profile.durability.name.lower(),
-                           e.qos_profile.history.name.lower(), e.qos_profile.depth)
-                       for e in self.get_publishers_info_by_topic(topic)]
+                           e.qos_profile.history.name.lower(), e.qos_profile.depth) for e in publishers]
             self.bag.add_topic(topic, type_name, offered)
             self.received[topic] = 0
             # reliable and deep: a recorder that falls behind must queue, not drop
