@@ -9,7 +9,6 @@ rosout), taken by a plain wait-set loop on their own thread.
 """
 from __future__ import annotations
 
-import sys
 import threading
 import traceback
 
@@ -17,8 +16,6 @@ import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-
-SWITCH_INTERVAL_S = 0.005
 
 
 def guarded_tick(node, fn):
@@ -36,9 +33,6 @@ def guarded_tick(node, fn):
 def run(node_cls, args=None) -> None:
     """rclpy.init, spin one node of ``node_cls`` single-threaded, clean shutdown on Ctrl-C/SIGTERM.
     (rclpy's MultiThreadedExecutor alone burnt ~45 % of a CPU idling in the UML guest.)"""
-    # the 500 Hz loop threads share the GIL with the ROS and CAN reception threads: CPython's
-    # default 5 ms switch interval let one of them hold it for 2.5 SYNC periods
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
     rclpy.init(args=args)
     node = None
     try:
