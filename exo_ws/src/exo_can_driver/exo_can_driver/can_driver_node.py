@@ -19,7 +19,6 @@ import math
 import time
 
 import can
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -27,6 +26,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from exo_model.periodic import spread_ms
 from exo_model.ros_io import FastSubscriptions, run
 
 from . import cia402
@@ -214,7 +214,7 @@ class CanDriverNode(Node):
                 ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
                 ("commands_rejected", self.rejected), ("commands_silent", self.commands_silent),
                 ("expired_command_cycles", self.driver.expired_cycles),
-                *_percentiles("command_age", self.command_ages))]
+                *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(self.command_ages).items()))]
             arr.status.append(d)
         self.diag_pub.publish(arr)
 
@@ -225,13 +225,6 @@ class CanDriverNode(Node):
             emu.close()
             ebus.shutdown()
         super().destroy_node()
-
-
-def _percentiles(name: str, samples) -> list[tuple[str, str]]:
-    """(key, value) pairs of p50/p99/max in ms of a window of samples in s (empty: 'nan')."""
-    a = np.array(samples, dtype=float)
-    vals = np.percentile(a, [50, 99, 100]) * 1e3 if a.size else [math.nan] * 3
-    return [(f"{name}_{k}_ms", f"{v:.3f}") for k, v in zip(("p50", "p99", "max"), vals)]
 
 
 def main(args=None):

@@ -53,9 +53,14 @@ class PeriodicLoop:
 
     def timing(self, last: int = 5000) -> dict:
         """Period p50/p99/max (ms) over the last cycles, overruns and missed cycles."""
-        t = np.diff(np.array(self.starts[-last:]))
-        if t.size == 0:
-            return {"p50_ms": float("nan"), "p99_ms": float("nan"), "max_ms": float("nan"),
-                    "overruns": self.overruns, "missed": self.missed}
-        return {"p50_ms": float(np.percentile(t, 50) * 1e3), "p99_ms": float(np.percentile(t, 99) * 1e3),
-                "max_ms": float(t.max() * 1e3), "overruns": self.overruns, "missed": self.missed}
+        return {**spread_ms(np.diff(np.array(self.starts[-last:]))),
+                "overruns": self.overruns, "missed": self.missed}
+
+
+def spread_ms(samples_s) -> dict:
+    """{'p50_ms', 'p99_ms', 'max_ms'} of durations in s (NaN for no samples)."""
+    t = np.asarray(samples_s, dtype=float)
+    if t.size == 0:
+        return {"p50_ms": float("nan"), "p99_ms": float("nan"), "max_ms": float("nan")}
+    p50, p99, top = np.percentile(t, [50, 99, 100]) * 1e3
+    return {"p50_ms": float(p50), "p99_ms": float(p99), "max_ms": float(top)}
