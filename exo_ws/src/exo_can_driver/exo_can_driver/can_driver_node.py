@@ -75,7 +75,6 @@ class CanDriverNode(Node):
                          ("recover", self.driver.recover)):
             self.create_service(Trigger, f"~/{name}", self._service(name, fn))
         self.create_timer(self.get_parameter("diagnostics_period_s").value, self.publish_diagnostics)
-        self.command_expires = None   # monotonic time the last valid command stops applying
         self.command_ages = collections.deque(maxlen=5000)  # s, measurement -> command at this node
         self._silent_logged = False
         self.create_timer(0.05, self.check_command_stream)
@@ -154,12 +153,11 @@ class CanDriverNode(Node):
         valid_for = self.stale_s - max(age, 0.0)
         for name, p, e in zip(msg.name, pos, eff):
             self.driver.set_command(name, position=p, torque=e, valid_for=valid_for)
-        self.command_expires = time.monotonic() + valid_for
         self._silent_logged = False
 
     @property
     def commands_silent(self) -> bool:
-        return self.command_expires is not None and time.monotonic() > self.command_expires
+        return self.driver.commands_expired()
 
     def check_command_stream(self):
         """Log once when the commands stopped (the cycle itself already applies zero torque)."""

@@ -401,6 +401,12 @@ class CanDriver:
         return faulted
 
     # ------------------------------------------------------------------ status
+    def commands_expired(self) -> bool:
+        """True once every module's last command is past its validity (no command yet: False)."""
+        with self._lock:
+            valid = [c.valid_until for c in self._cmd.values()]
+        return all(self.syncs > v for v in valid)
+
     def faults(self) -> list[dict]:
         with self._lock:
             return list(self._faults)
