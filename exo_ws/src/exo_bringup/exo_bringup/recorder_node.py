@@ -15,7 +15,6 @@ import sys
 import threading
 from pathlib import Path
 
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
