@@ -18,13 +18,14 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 BIN = Path(sys.executable).parent
-# This machine stalls processes for up to ~170 ms now and then; the HIL graph runs every process on
+# This machine stalls processes for up to ~170 ms now and then (and a CiA 402 state walk in the
+# busy one-CPU guest took over the 1 s the driver gives it, in CI); the HIL graph runs every process on
 # one CPU inside UML. Timeouts with margin over that (the YAML keeps the real-time values).
 # In the UML guest every process shares one CPU: three Python processes cannot hold 500 Hz there
 # (measured: ~310 Hz with the CPU saturated), so the cycle runs at 250 Hz; natively at the YAML's.
 RATE = ["-p", f"sync_period_s:={os.environ.get('EXO_HIL_SYNC_PERIOD', '0.004' if os.environ.get('UML_GUEST') else '0.002')}"]
 TOLERANT = ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
-            "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.5"]
+            "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.5", "-p", "state_change_timeout_s:=3.0"]
 
 
 def vcan_available(channel: str = "vcan0") -> bool:
@@ -39,7 +40,7 @@ class Graph:
                     "PYTHONUNBUFFERED": "1"}
         self.log_dir = log_dir or Path("/tmp")
         self.procs = {}
-        self.start("module_emulator", RATE + TOLERANT[:-2] + list(emulator_args))
+        self.start("module_emulator", RATE + TOLERANT[:-4] + list(emulator_args))
         self.start("can_driver_node", RATE + TOLERANT + list(driver_args))
         os.environ.update({k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
         rclpy.init()

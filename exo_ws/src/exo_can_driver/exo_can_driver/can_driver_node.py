@@ -41,7 +41,8 @@ class CanDriverNode(Node):
     def __init__(self):
         super().__init__("can_driver")
         declare_bus_parameters(self, {"autostart": False, "stale_command_s": 0.02, "diagnostics_period_s": 0.5,
-                                      "emulate_modules": False, "emulator_seed": 0, "inject": ""})
+                                      "emulate_modules": False, "emulator_seed": 0, "inject": "",
+                                      "state_change_timeout_s": 1.0})
         self.cfg = bus_config(self)
         self.stale_s = self.get_parameter("stale_command_s").value
         self.emulators = []
@@ -70,8 +71,9 @@ class CanDriverNode(Node):
         self.io = FastSubscriptions("can_driver_io")  # the 500 Hz commands, on their own thread
         self.io.subscribe(JointState, "/exo/motor_commands", self.on_command,
                           QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        for name, fn in (("init", self.driver.init), ("enable", self.driver.enable),
-                         ("disable", self.driver.disable), ("halt", self.driver.halt),
+        walk_s = self.get_parameter("state_change_timeout_s").value   # CiA 402 state walks
+        for name, fn in (("init", self.driver.init), ("enable", lambda: self.driver.enable(walk_s)),
+                         ("disable", lambda: self.driver.disable(walk_s)), ("halt", self.driver.halt),
                          ("recover", self.driver.recover)):
             self.create_service(Trigger, f"~/{name}", self._service(name, fn))
         self.create_timer(self.get_parameter("diagnostics_period_s").value, self.publish_diagnostics)
@@ -94,7 +96,7 @@ class CanDriverNode(Node):
         self._autostart_tries -= 1
         try:
             self.driver.init()
-            self.driver.enable()
+            self.driver.enable(self.get_parameter("state_change_timeout_s").value)
             self.get_logger().info("modules initialised and enabled")
         except DriverError as exc:
             if self._autostart_tries > 0:
