@@ -26,5 +26,6 @@ setup(
         "exo-bringup = exo_bringup.bringup:main",
         "exo-demo = exo_bringup.demo:main",
         "recorder = exo_bringup.recorder_node:main",
+        "exo-bag = exo_bringup.bag_cli:main",
     ]},
 )

@@ -1,19 +1,37 @@
-"""rosbag2 bags of a walk, written with rosbags (rclpy-free).
+"""rosbag2 bags of a walk, written with rosbags and recovered with mcap (rclpy-free).
 
-MCAP storage, metadata version 9 (what ROS 2 Jazzy's rosbag2 writes and reads); the messages are
-stored as received (serialized CDR) with their type's definition and hash from rosbags' Jazzy
-typestore, the receive time in ns since the epoch as the log time, and the offered QoS of each
-topic's publishers. Counts per topic what was handed in (received) and what was written.
+Layout (what ROS 2 Jazzy's ``ros2 bag record -s mcap -b/-d`` writes): a bag directory ``BAG/`` with
+the storage files ``BAG_0.mcap``, ``BAG_1.mcap``, ... (one per split) and ``metadata.yaml``
+(version 9) listing them. The messages are stored as received (serialized CDR) with their type's
+definition and hash from rosbags' Jazzy typestore, the receive time in ns since the epoch as the
+log time, and the offered QoS of each topic's publishers.
+
+Each split is written by one rosbags ``Writer`` in ``BAG/BAG_i/`` (rosbags writes one file per bag)
+and moved up to ``BAG/BAG_i.mcap`` when it is closed; metadata.yaml is rewritten after every split,
+from the rosbag2 metadata record that rosbags puts into each MCAP file (the record rosbag2's own
+reindex reads). The open split's pending chunk is flushed to disk every ``flush_period_s``, so a
+recorder killed by SIGKILL or a power loss loses at most that span: ``recover`` rewrites the
+readable part of an unclosed split into a complete file and rebuilds metadata.yaml.
 """
 from __future__ import annotations
 
+import os
+import shutil
+import time
+from io import StringIO
 from pathlib import Path
 
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_typestore
+from ruamel.yaml import YAML
 
 BAG_VERSION = 9   # rosbag2 metadata version of ROS 2 Jazzy
+MCAP_MESSAGE_OVERHEAD = 31   # bytes of an MCAP message record besides its data (opcode, length, header)
 
 _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -27,33 +45,192 @@ def qos(reliability: str = "reliable", durability: str = "volatile", history: st
 
 
 class BagWriter:
-    """One bag directory; ``add_topic`` then ``write``; ``close`` writes metadata.yaml."""
+    """One bag directory; ``add_topic`` then ``write``; ``close`` writes the last split and metadata.yaml.
 
-    def __init__(self, path: Path | str):
+    ``max_bytes`` / ``max_duration_s``: start a new storage file when the current one holds that many
+    bytes of messages / that span of log time (0: never), as ``ros2 bag record -b / -d``.
+    ``flush_period_s``: longest span of received messages held only in memory.
+    """
+
+    def __init__(self, path: Path | str, max_bytes: int = 0, max_duration_s: float = 0.0,
+                 flush_period_s: float = 1.0):
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f"{self.path} exists: rosbag2 writes into a new directory; choose another "
                                   "output or remove it")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
-        self._conn: dict[str, object] = {}
+        self.path.mkdir(parents=True)
+        self.max_bytes, self.max_ns = int(max_bytes), int(max_duration_s * 1e9)
+        self.flush_period_s = flush_period_s
+        self._topics: dict[str, tuple[str, list[Qos]]] = {}
         self.written: dict[str, int] = {}
+        self.files: list[Path] = []   # closed storage files
+        self._open_split()
 
+    # -- splits --------------------------------------------------------------------------------
+    def _open_split(self) -> None:
+        self._split_dir = self.path / f"{self.path.name}_{len(self.files)}"
+        self._writer = Writer(self._split_dir, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._conn = {}
+        for topic, (msgtype, offered) in self._topics.items():
+            self._connect(topic, msgtype, offered)
+        self._split_bytes, self._split_t0 = 0, None
+        self._last_flush = time.monotonic()
+
+    def _close_split(self) -> None:
+        self._writer.close()
+        self.files.append(_move_up(self._split_dir))
+        write_metadata(self.path, self.files)
+
+    def _connect(self, topic: str, msgtype: str, offered: list[Qos]) -> None:
+        self._conn[topic] = self._writer.add_connection(topic, msgtype, typestore=_TYPESTORE,
+                                                        offered_qos_profiles=offered)
+
+    # -- recording -----------------------------------------------------------------------------
     def add_topic(self, topic: str, msgtype: str, offered_qos: list[Qos] = ()) -> None:
         """``msgtype`` as ROS names it, e.g. 'sensor_msgs/msg/JointState'."""
         if msgtype not in _TYPESTORE.types:
             raise ValueError(f"{topic}: type {msgtype} is not in the ROS 2 Jazzy typestore; cannot record it")
-        self._conn[topic] = self._writer.add_connection(topic, msgtype, typestore=_TYPESTORE,
-                                                        offered_qos_profiles=list(offered_qos))
+        self._topics[topic] = (msgtype, list(offered_qos))
+        self._connect(topic, msgtype, list(offered_qos))
         self.written[topic] = 0
 
     def has(self, topic: str) -> bool:
-        return topic in self._conn
+        return topic in self._topics
 
     def write(self, topic: str, t_ns: int, data: bytes) -> None:
-        self._writer.write(self._conn[topic], int(t_ns), data)
+        """``t_ns``: receive time, ns since the epoch (the bag's log time)."""
+        t_ns = int(t_ns)
+        if self._split_t0 is not None and (
+                (self.max_bytes and self._split_bytes >= self.max_bytes)
+                or (self.max_ns and t_ns - self._split_t0 >= self.max_ns)):
+            self._close_split()
+            self._open_split()
+        if self._split_t0 is None:
+            self._split_t0 = t_ns
+        self._writer.write(self._conn[topic], t_ns, data)
+        self._split_bytes += len(data) + MCAP_MESSAGE_OVERHEAD
         self.written[topic] += 1
+        if time.monotonic() - self._last_flush >= self.flush_period_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the pending chunk and push it to the disk (rosbags keeps up to 1 MiB in memory)."""
+        storage = self._writer.storage
+        if storage.chunk.msgs:
+            storage.close_chunk()
+        storage.bio.flush()
+        os.fsync(storage.bio.fileno())
+        self._last_flush = time.monotonic()
 
     def close(self) -> None:
-        self._writer.close()
+        self._close_split()
+
+
+def _move_up(split_dir: Path) -> Path:
+    """A closed rosbags bag BAG/BAG_i/ -> its storage file BAG/BAG_i.mcap."""
+    dst = split_dir.parent / f"{split_dir.name}.mcap"
+    (split_dir / dst.name).replace(dst)
+    shutil.rmtree(split_dir)
+    return dst
+
+
+# -- metadata ----------------------------------------------------------------------------------
+def file_info(mcap_file: Path) -> dict:
+    """The rosbag2 metadata of one storage file, from its 'rosbag2' metadata record."""
+    with open(mcap_file, "rb") as fh:
+        for record in make_reader(fh).iter_metadata():
+            if record.name == "rosbag2":
+                return YAML(typ="safe").load(record.metadata["serialized_metadata"])
+    raise ValueError(f"{mcap_file}: no rosbag2 metadata record; not a closed rosbag2 MCAP file "
+                     f"(run `exo-bag recover {mcap_file.parent}`)")
+
+
+def merge_info(infos: list[dict]) -> dict:
+    """One bag's rosbag2_bagfile_information from its files' (in split order)."""
+    used = [i for i in infos if i["message_count"]]
+    start = min((i["starting_time"]["nanoseconds_since_epoch"] for i in used), default=0)
+    end = max((i["starting_time"]["nanoseconds_since_epoch"] + i["duration"]["nanoseconds"] for i in used),
+              default=0)
+    topics: dict[str, dict] = {}
+    for info in infos:
+        for t in info["topics_with_message_count"]:
+            name = t["topic_metadata"]["name"]
+            entry = topics.setdefault(name, {"topic_metadata": t["topic_metadata"], "message_count": 0})
+            entry["message_count"] += t["message_count"]
+    return {
+        "version": BAG_VERSION,
+        "storage_identifier": "mcap",
+        "relative_file_paths": [f["path"] for i in infos for f in i["files"]],
+        "duration": {"nanoseconds": end - start},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": sum(i["message_count"] for i in infos),
+        "topics_with_message_count": list(topics.values()),
+        "compression_format": "",
+        "compression_mode": "",
+        "files": [f for i in infos for f in i["files"]],
+        "custom_data": None,
+        "ros_distro": infos[0]["ros_distro"] if infos else "rosbags",
+    }
+
+
+def write_metadata(bag: Path, files: list[Path]) -> dict:
+    """(Re)write BAG/metadata.yaml from the storage files; returns the information written."""
+    info = merge_info([file_info(f) for f in files])
+    yaml = YAML(typ="safe")
+    yaml.default_flow_style = False
+    text = StringIO()
+    yaml.dump({"rosbag2_bagfile_information": info}, text)
+    tmp = bag / "metadata.yaml.tmp"
+    tmp.write_text(text.getvalue())
+    tmp.replace(bag / "metadata.yaml")   # atomic: a crash leaves the previous metadata, never half of it
+    return info
+
+
+# -- recovery ----------------------------------------------------------------------------------
+def _readable_records(mcap_file: Path) -> tuple[list, str]:
+    """Schemas, channels and messages of a possibly truncated MCAP file, in file order, up to the
+    first record that cannot be read; and why reading stopped ('' at a proper end)."""
+    out = []
+    with open(mcap_file, "rb") as fh:
+        try:
+            for record in StreamReader(fh, validate_crcs=True).records:
+                if isinstance(record, (Schema, Channel, Message)):
+                    out.append(record)
+        except Exception as exc:   # truncated or torn record: everything before it is kept
+            return out, f"{type(exc).__name__}: {exc}"
+    return out, ""
+
+
+def recover(bag: Path | str) -> dict:
+    """Make a bag whose recorder was killed readable: each unclosed split (BAG/BAG_i/BAG_i.mcap) is
+    rewritten with what can be read of it into BAG/BAG_i.mcap, then metadata.yaml is rebuilt from
+    all storage files. Returns {'recovered': {file: (messages, why reading stopped)}, 'info': ...}."""
+    bag = Path(bag)
+    if not bag.is_dir():
+        raise FileNotFoundError(f"{bag}: no such bag directory")
+    recovered = {}
+    for split_dir in sorted(p for p in bag.iterdir() if p.is_dir() and (p / f"{p.name}.mcap").exists()):
+        broken = split_dir.with_name(split_dir.name + ".broken")
+        split_dir.rename(broken)
+        records, why = _readable_records(broken / f"{split_dir.name}.mcap")
+        schemas = {r.id: r for r in records if isinstance(r, Schema)}
+        writer = Writer(split_dir, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        writer.open()
+        conns, n = {}, 0
+        for r in records:
+            if isinstance(r, Channel):
+                conns[r.id] = writer.add_connection(
+                    r.topic, schemas[r.schema_id].name, typestore=_TYPESTORE,
+                    offered_qos_profiles=parse_qos(r.metadata.get("offered_qos_profiles", "[]")))
+            elif isinstance(r, Message):
+                writer.write(conns[r.channel_id], r.log_time, r.data)
+                n += 1
+        writer.close()
+        recovered[f"{split_dir.name}.mcap"] = (n, why)
+        _move_up(split_dir)
+        shutil.rmtree(broken)
+    files = sorted(bag.glob(f"{bag.name}_*.mcap"), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+    if not files:
+        raise FileNotFoundError(f"{bag}: no storage files {bag.name}_N.mcap; nothing to recover")
+    return {"recovered": recovered, "info": write_metadata(bag, files)}

@@ -30,6 +30,7 @@ from exo_model.periodic import spread_ms
 from exo_model.ros_io import FastSubscriptions, run
 
 from . import cia402
+from .can_log import CanLog
 from .driver import CanDriver, DriverError
 from .emulator import ModuleEmulator
 from .ros_shell import bus_config, declare_bus_parameters
@@ -40,9 +41,8 @@ AUTOSTART_TRIES = 3
 class CanDriverNode(Node):
     def __init__(self):
         super().__init__("can_driver")
-        declare_bus_parameters(self, {"autostart": False, "stale_command_s": 0.02, "diagnostics_period_s": 0.5,
-                                      "emulate_modules": False, "emulator_seed": 0, "inject": "",
-                                      "state_change_timeout_s": 1.0})
+        # beside the parameter file's: the in-process emulated modules of a simulated walk (no vcan)
+        declare_bus_parameters(self, {"emulate_modules": False, "emulator_seed": 0, "inject": ""})
         self.cfg = bus_config(self)
         self.stale_s = self.get_parameter("stale_command_s").value
         self.emulators = []
@@ -57,8 +57,9 @@ class CanDriverNode(Node):
                 ebus = can.Bus(interface="virtual", channel=ch)
                 self.emulators.append((ebus, ModuleEmulator(ebus, self.cfg, seed=self.get_parameter(
                     "emulator_seed").value, bus_index=b)))
+        log_path = self.get_parameter("can_log").value
         try:
-            self.driver = CanDriver(self.cfg, buses=buses)
+            self.driver = CanDriver(self.cfg, buses=buses, can_log=CanLog(log_path) if log_path else None)
         except (ValueError, OSError) as exc:
             raise SystemExit(f"can_driver: {exc}") from None
         self.names = [m.name for m in self.cfg.modules]
@@ -217,6 +218,8 @@ class CanDriverNode(Node):
                 *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(self.command_ages).items()))]
             arr.status.append(d)
         self.diag_pub.publish(arr)
+        if self.driver.can_log is not None:
+            self.driver.can_log.flush()   # a killed driver loses at most one diagnostics period of log
 
     def destroy_node(self):
         self.io.close()

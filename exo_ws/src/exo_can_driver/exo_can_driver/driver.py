@@ -37,6 +37,7 @@ from exo_model.periodic import PeriodicLoop
 from . import cia402
 from .bus_load import CyclicTraffic
 from .config import BusConfig, ModuleConfig
+from .can_log import CanLog
 from .network import GuardedNetwork, PdoCodec
 
 log = logging.getLogger(__name__)
@@ -99,8 +100,11 @@ def check_rate(config: BusConfig) -> list[CyclicTraffic]:
 
 
 class CanDriver:
-    def __init__(self, config: BusConfig, buses=None):
+    def __init__(self, config: BusConfig, buses=None, can_log: CanLog | None = None):
+        """``buses``: python-can buses, one per ``config.channels`` entry (default: opened here);
+        ``can_log``: where every frame sent and received goes (None: nowhere)."""
         self.cfg = config
+        self.can_log = can_log
         self.traffic = check_rate(config)
         self._own_buses = buses is None
         if buses is None:
@@ -118,7 +122,8 @@ class CanDriver:
         self.expired_cycles = 0   # module-cycles sent with zero torque because the command had expired
         self.syncs = 0            # SYNCs sent (the cycle count)
         for b, bus in enumerate(buses):
-            net = GuardedNetwork(bus, config.bitrate, on_malformed=self._on_malformed)
+            net = GuardedNetwork(bus, config.bitrate, on_malformed=self._on_malformed, frame_log=can_log,
+                                 channel=config.channels[b])
             entry = _Bus(net)
             for m in (m for m in config.modules if m.bus == b):
                 node = BaseNode402(m.node_id, str(config.eds))
@@ -437,3 +442,5 @@ class CanDriver:
             entry.network.notifier.stop(1.0)
             if self._own_buses:
                 entry.network.bus.shutdown()
+        if self.can_log is not None:
+            self.can_log.stop()

@@ -19,10 +19,14 @@ log = logging.getLogger(__name__)
 
 
 class GuardedNetwork(canopen.Network):
-    def __init__(self, bus, bitrate: float, on_malformed=None):
+    def __init__(self, bus, bitrate: float, on_malformed=None, frame_log=None, channel: str = ""):
         super().__init__(bus)
         self.meter = BusLoadMeter(bitrate)
         self.listeners.append(self.meter)
+        self.frame_log = frame_log                  # a can_log.CanLog: every frame sent and received
+        self.channel_name = channel                 # as the log names the frames this host sends
+        if frame_log is not None:
+            self.listeners.append(frame_log)
         self.expected_length: dict[int, int] = {}   # COB-ID -> data length in bytes
         self.on_malformed = on_malformed            # callback(can_id, data)
         self.malformed_frames = 0
@@ -31,6 +35,22 @@ class GuardedNetwork(canopen.Network):
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
         super().send_message(can_id, data, remote)
         self.meter.count_sent(len(data))
+        if self.frame_log is not None:
+            self.frame_log.sent(self.channel_name, can_id, bytes(data), remote)
+
+    def send_periodic(self, can_id: int, data: bytes, period: float, remote: bool = False):
+        """python-can's cyclic task with a callback on every frame (returns the task; ``stop()``).
+
+        The callback makes python-can send from a thread of this process even on SocketCAN (where
+        the kernel's broadcast manager would otherwise send): so the host heartbeat is counted and
+        logged like every other frame, and it stops when this process is frozen (SIGSTOP), not
+        only when it dies -- a heartbeat must mean the host is alive."""
+        return _SeenPeriodicTask(self._periodic_frame, can_id, data, period, self.bus, remote)
+
+    def _periodic_frame(self, msg: can.Message) -> None:
+        self.meter.count_sent(len(msg.data))
+        if self.frame_log is not None:
+            self.frame_log.sent(self.channel_name, msg.arbitration_id, bytes(msg.data), msg.is_remote_frame)
 
     def notify(self, can_id: int, data: bytearray, timestamp: float) -> None:
         want = self.expected_length.get(can_id)
@@ -44,6 +64,17 @@ class GuardedNetwork(canopen.Network):
         except Exception:  # noqa: BLE001 - keep receiving whatever one handler did
             self.callback_errors += 1
             log.exception("error handling CAN frame 0x%03X %s", can_id, bytes(data).hex())
+
+
+class _SeenPeriodicTask(canopen.network.PeriodicMessageTask):
+    """canopen's periodic task (``stop``, ``update``) with a callback on each frame sent."""
+
+    def __init__(self, on_frame, *args):
+        self._on_frame = on_frame
+        super().__init__(*args)
+
+    def _start(self):
+        self._task = self.bus.send_periodic(self.msg, self.period, modifier_callback=self._on_frame)
 
 
 class PdoCodec:

@@ -5,6 +5,7 @@ import can
 import pytest
 
 from exo_can_driver import config, driver, emulator
+from exo_can_driver.can_log import CanLog
 
 _channels = itertools.count()
 STALL_TOLERANT = dict(feedback_timeout_s=0.5, module_timeout_s=0.6, heartbeat_timeout_s=0.4,
@@ -12,7 +13,7 @@ STALL_TOLERANT = dict(feedback_timeout_s=0.5, module_timeout_s=0.6, heartbeat_ti
 
 
 @pytest.fixture
-def rig(request):
+def rig(request, tmp_path):
     """Driver and emulated modules on a fresh python-can virtual bus (in one process: the fast unit
     level; the vcan HIL tests in tests/ run them as separate processes over SocketCAN)."""
     logging.getLogger("exo_can_driver").setLevel(logging.CRITICAL)
@@ -25,7 +26,9 @@ def rig(request):
     cfg = config.load(interface="virtual", channels=[ch], **{**STALL_TOLERANT, **(overrides.kwargs if overrides else {})})
     ebus, dbus = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
     emu = emulator.ModuleEmulator(ebus, cfg, faults=faults)
-    drv = driver.CanDriver(cfg, buses=[dbus])
+    log_marker = request.node.get_closest_marker("can_log")
+    log = CanLog(tmp_path / f"bus{log_marker.args[0]}") if log_marker else None
+    drv = driver.CanDriver(cfg, buses=[dbus], can_log=log)
     yield drv, emu
     drv.close()
     emu.close()

@@ -16,6 +16,13 @@
     tpdo2_divider: 10             # TPDO2 (velocity, temperature, error code) every 10th SYNC
     mode: CST                     # CST (cyclic synchronous torque) | CSP (cyclic synchronous position)
     eds_file: exo_module.eds      # in this package's config/
+    # the driver node (can_driver_node) only:
+    autostart: false              # init + enable the modules once the node runs (else ~/init, ~/enable)
+    stale_command_s: 0.02         # a motor command older than this (from the motor states it used) is not
+                                  # applied: zero torque from the next SYNC (loop delay margin ~40 ms)
+    state_change_timeout_s: 1.0   # a CiA 402 state walk (~/enable, ~/disable, autostart) taking longer fails
+    diagnostics_period_s: 0.5     # /diagnostics
+    can_log: ""                   # every frame sent and received to this file: .log (candump) or .asc; "" = none
     modules:
       names: [left_hip_motor, left_knee_motor, right_hip_motor, right_knee_motor]
       node_ids: [1, 2, 3, 4]

@@ -1,0 +1,96 @@
+"""exo_bringup.bag without ROS: splits by size and duration, metadata.yaml that a second reader
+(rosbags' Reader, which follows metadata.yaml's file list) accepts, and recovery of a bag whose
+writer process was SIGKILLed, read back with mcap's reader."""
+import signal
+import subprocess
+import sys
+import textwrap
+
+from mcap.reader import make_reader
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from exo_bringup.bag import BagWriter, qos, recover
+
+TS = get_typestore(Stores.ROS2_JAZZY)
+Float64 = TS.types["std_msgs/msg/Float64"]
+
+
+def cdr(x: float) -> bytes:
+    return bytes(TS.serialize_cdr(Float64(data=x), "std_msgs/msg/Float64"))
+
+
+def read_all(bag):
+    """(topic, log time, value) of every message, through metadata.yaml, with rosbags' Reader."""
+    with Reader(bag) as reader:
+        return [(c.topic, t, TS.deserialize_cdr(raw, c.msgtype).data) for c, t, raw in reader.messages()]
+
+
+def test_split_by_duration_keeps_every_message(tmp_path):
+    w = BagWriter(tmp_path / "walk", max_duration_s=1.0)
+    w.add_topic("/a", "std_msgs/msg/Float64", [qos()])
+    t0 = 1_700_000_000_000_000_000
+    for i in range(350):                       # 3.49 s of 100 Hz
+        w.write("/a", t0 + i * 10_000_000, cdr(i))
+    w.close()
+    files = sorted(p.name for p in (tmp_path / "walk").iterdir())
+    assert files == ["metadata.yaml", "walk_0.mcap", "walk_1.mcap", "walk_2.mcap", "walk_3.mcap"]
+    msgs = read_all(tmp_path / "walk")
+    assert [v for _, _, v in msgs] == list(range(350))
+    assert [t for _, t, _ in msgs] == [t0 + i * 10_000_000 for i in range(350)]
+    with open(tmp_path / "walk" / "walk_1.mcap", "rb") as fh:   # each split 1 s of log time
+        stats = make_reader(fh).get_summary().statistics
+    assert stats.message_count == 100 and stats.message_end_time - stats.message_start_time == 990_000_000
+
+
+def test_split_by_size_and_topic_added_late(tmp_path):
+    w = BagWriter(tmp_path / "b", max_bytes=20_000)
+    w.add_topic("/a", "std_msgs/msg/Float64")
+    for i in range(1000):
+        if i == 500:
+            w.add_topic("/late", "std_msgs/msg/Float64", [qos("best_effort")])
+        w.write("/a" if i < 500 or i % 2 else "/late", 10**18 + i, cdr(i))
+    w.close()
+    sizes = [p.stat().st_size for p in sorted((tmp_path / "b").glob("b_*.mcap"))]
+    assert len(sizes) >= 3, sizes
+    assert all(s < 40_000 for s in sizes), sizes    # 20 kB of messages + index and summary
+    msgs = read_all(tmp_path / "b")
+    assert len(msgs) == 1000 and {t for t, _, _ in msgs} == {"/a", "/late"}
+    with Reader(tmp_path / "b") as reader:
+        late = [c for c in reader.connections if c.topic == "/late"][0]
+        assert late.ext.offered_qos_profiles[0].reliability.name == "BEST_EFFORT"
+
+
+WRITER = textwrap.dedent("""
+    import os, signal, sys, time
+    from rosbags.typesys import Stores, get_typestore
+    from exo_bringup.bag import BagWriter
+    ts = get_typestore(Stores.ROS2_JAZZY); F = ts.types["std_msgs/msg/Float64"]
+    w = BagWriter(sys.argv[1], max_duration_s=2.0, flush_period_s=0.05)
+    w.add_topic("/a", "std_msgs/msg/Float64")
+    for i in range(int(sys.argv[2])):
+        w.write("/a", 10**18 + i * 10_000_000, bytes(ts.serialize_cdr(F(data=float(i)), "std_msgs/msg/Float64")))
+        if i % 25 == 24:
+            time.sleep(0.06)                 # a flush period passes: the next write flushes
+    print(i, flush=True)
+    os.kill(os.getpid(), signal.SIGKILL)   # no close: the last split has no summary, no metadata for it
+""")
+
+
+def test_recover_after_sigkill(tmp_path):
+    bag = tmp_path / "killed"
+    p = subprocess.run([sys.executable, "-c", WRITER, str(bag), "450"], capture_output=True, text=True)
+    assert p.returncode == -signal.SIGKILL, p.stderr
+    # 450 messages at 100 Hz, 2 s per split: walk_0, walk_1 closed; the third (400..449) was open
+    assert (bag / "killed_2" / "killed_2.mcap").exists()
+    assert len(read_all(bag)) == 400   # before recovery: the closed splits, through metadata.yaml
+    report = recover(bag)
+    n, why = report["recovered"]["killed_2.mcap"]
+    assert why, "the killed file was read to a proper end: it was not torn"
+    # everything up to the last flush is there: message 425 was flushed as it was written
+    msgs = read_all(bag)
+    values = [v for _, _, v in msgs]
+    assert values == list(range(len(values))), "messages out of order or missing before the cut"
+    assert 426 <= len(values) <= 450, len(values)
+    assert report["info"]["message_count"] == len(values)
+    assert not [p for p in bag.iterdir() if p.is_dir()], "split directories left behind"
