@@ -1,11 +1,15 @@
-"""The recorder on a real graph run: the bag it writes (rosbags, MCAP) is read back with a
+"""The recorder on a real graph run. The bags it writes (rosbags, MCAP) are read back with a
 different reader -- mcap's own reader with its ROS 2 decoder -- and compared, message by message,
-with what a probe received from the same publishers."""
+with what a probe received from the same publishers: a bag closed by SIGINT, and a split bag
+whose recorder was SIGKILLed, recovered with `exo-bag recover`. exo-plot makes its figures and
+CSV tables from both."""
+import csv
 import os
 import signal
 import subprocess
 import time
 
+import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -17,64 +21,61 @@ JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
 RATE_HZ = 500.0 if (os.cpu_count() or 1) >= 4 else 250.0   # as tests/test_walk_graph.py
 
 
-def read_bag(bag):
-    out = {}
-    with open(bag / f"{bag.name}.mcap", "rb") as fh:
-        for schema, channel, message, decoded in make_reader(fh, decoder_factories=[DecoderFactory()]) \
-                .iter_decoded_messages():
-            out.setdefault(channel.topic, []).append((schema.name, message.log_time, decoded))
-    return out
-
-
-def test_bag_holds_every_message_as_published(tmp_path):
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    """The node graph in its own ROS domain, with a probe subscribed to it."""
+    logs = tmp_path_factory.mktemp("graph")
     env = ros_env(domain=20 + os.getpid() % 30)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    bag = tmp_path / "bag"
-    graph = Graph(node_commands("virtual", 0.8, rate_hz=RATE_HZ), env, tmp_path / "logs")
+    g = Graph(node_commands("virtual", 0.8, rate_hz=RATE_HZ), env, logs)
     import rclpy
     rclpy.init()
     probe = Collector(JOINTS, "bag_probe")
-    rec_log = open(tmp_path / "recorder.log", "w")
-    rec = subprocess.Popen([str(BIN / "recorder"), "--ros-args", "-p", f"output:={bag}"], env=env,
-                           stdout=rec_log, stderr=subprocess.STDOUT)
-    try:
-        end = time.monotonic() + 60
-        while time.monotonic() < end and probe.received("ms") < 500:
-            time.sleep(0.1)
-        time.sleep(4.0)
-        rec.send_signal(signal.SIGINT)
-        assert rec.wait(timeout=30) == 0, (tmp_path / "recorder.log").read_text()
-        time.sleep(0.5)
-    finally:
-        if rec.poll() is None:
-            rec.kill()
-        probe.close()
-        rclpy.shutdown()
-        graph.stop()
-        rec_log.close()
-    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
-    types = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"] for t in meta["topics_with_message_count"]}
-    assert types["/exo/motor_states"] == "sensor_msgs/msg/JointState"
-    assert types["/exo/reference"] == "trajectory_msgs/msg/JointTrajectory"
-    qos = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"] for t in meta["topics_with_message_count"]}
-    assert qos["/exo/motor_states"], "offered QoS of the driver's publisher not stored"
-    msgs = read_bag(bag)
+    end = time.monotonic() + 60
+    while time.monotonic() < end and probe.received("ms") < 500:
+        time.sleep(0.1)
+    yield env, probe
+    probe.close()
+    rclpy.shutdown()
+    g.stop()
+
+
+def record(env, out, seconds, *params):
+    log = open(out.parent / f"{out.name}.log", "w")
+    rec = subprocess.Popen([str(BIN / "recorder"), "--ros-args", "-p", f"output:={out}", *params], env=env,
+                           stdout=log, stderr=subprocess.STDOUT)
+    time.sleep(seconds)
+    return rec, log
+
+
+def read_mcap(files):
+    """topic -> [(type name, log time ns, decoded message)] over the storage files, with mcap."""
+    out = {}
+    for f in files:
+        with open(f, "rb") as fh:
+            for schema, channel, message, decoded in make_reader(fh, decoder_factories=[DecoderFactory()]) \
+                    .iter_decoded_messages():
+                out.setdefault(channel.topic, []).append((schema.name, message.log_time, decoded))
+    return out
+
+
+def metadata(bag):
+    return yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+
+
+def assert_holds_what_was_published(msgs, probe):
+    """Every message the probe got within the bag's span is in the bag, with the same content."""
     for topic, key in (("/exo/motor_states", "ms"), ("/exo/reference", "ref"), ("/exo/motor_commands", "cmd")):
         got = msgs[topic]
         assert len(got) > 400, (topic, len(got))
         stamps = [stamp_s(m.header) for _, _, m in got]
-        # what the probe received over the bag's span (both subscribed well before and stopped after)
         seen = {stamp_s(m.header): m for _, m in probe.messages(key)}
         window = [s for s in seen if stamps[0] <= s <= stamps[-1]]
         missing = set(window) - set(stamps)
         assert not missing, (topic, len(missing), "messages published but missing from the bag")
         if key == "cmd":
             continue   # commands share the stamp of the motor states they used: not a unique key
-        # the two subscribers discover the publishers independently: compare over the probe's span
-        both = [g for g in got if min(seen) <= stamp_s(g[2].header) <= max(seen)]
-        assert len(both) > 400, (topic, len(both))
-        for _, log_time, m in both[:: max(1, len(both) // 50)]:
+        for _, log_time, m in got[:: max(1, len(got) // 50)]:
             ref = seen[stamp_s(m.header)]
             if key == "ref":
                 assert list(m.points[0].positions) == list(ref.points[0].positions)
@@ -83,5 +84,65 @@ def test_bag_holds_every_message_as_published(tmp_path):
                 assert list(m.name) == list(ref.name)
                 assert list(m.position) == list(ref.position) and list(m.effort) == list(ref.effort)
             assert abs(log_time * 1e-9 - stamp_s(m.header)) < 1.0   # receive time in ns since the epoch
-    report = (bag / "exo_recording.json").read_text()
-    assert '"received"' in report
+
+
+def assert_plots(bag, msgs, out):
+    p = subprocess.run([str(BIN / "exo-plot"), str(bag), "--out", str(out)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    for fig in ("walk_angles.png", "walk_torques.png", "module_speeds.png", "loop_timing.png", "modules.png"):
+        assert (out / fig).stat().st_size > 10_000, fig
+    with open(out / "csv" / "exo__motor_states.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    ms = msgs["/exo/motor_states"]
+    assert len(rows) == len(ms)
+    for row, (_, log_time, m) in list(zip(rows, ms))[::97]:
+        assert float(row["t_s"]) == pytest.approx(log_time * 1e-9, abs=1e-6)
+        assert float(row["left_knee_motor/position"]) == pytest.approx(m.position[1], abs=1e-12)
+
+
+def test_bag_holds_every_message_as_published(graph, tmp_path):
+    env, probe = graph
+    bag = tmp_path / "bag"
+    rec, log = record(env, bag, 6.0)
+    rec.send_signal(signal.SIGINT)
+    assert rec.wait(timeout=30) == 0, (tmp_path / "bag.log").read_text()
+    log.close()
+    time.sleep(0.5)   # the probe keeps receiving past the bag's end
+    meta = metadata(bag)
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    assert meta["relative_file_paths"] == ["bag_0.mcap"]
+    topics = {t["topic_metadata"]["name"]: t["topic_metadata"] for t in meta["topics_with_message_count"]}
+    assert topics["/exo/motor_states"]["type"] == "sensor_msgs/msg/JointState"
+    assert topics["/exo/reference"]["type"] == "trajectory_msgs/msg/JointTrajectory"
+    assert topics["/exo/motor_states"]["offered_qos_profiles"], "offered QoS of the driver's publisher not stored"
+    msgs = read_mcap([bag / "bag_0.mcap"])
+    assert {t: len(m) for t, m in msgs.items()} == {t["topic_metadata"]["name"]: t["message_count"]
+                                                   for t in meta["topics_with_message_count"]}
+    assert_holds_what_was_published(msgs, probe)
+    assert "/diagnostics" in msgs and "/joint_states" in msgs
+    assert_plots(bag, msgs, tmp_path / "plots")
+
+
+def test_split_bag_of_a_killed_recorder_is_recovered(graph, tmp_path):
+    env, probe = graph
+    bag = tmp_path / "killed"
+    rec, log = record(env, bag, 6.0, "-p", "max_bag_duration_s:=1.0", "-p", "flush_period_s:=0.2")
+    t_kill = time.time()
+    rec.kill()
+    rec.wait()
+    log.close()
+    time.sleep(0.5)
+    p = subprocess.run([str(BIN / "exo-plot"), str(bag)], capture_output=True, text=True)
+    assert p.returncode == 1 and "exo-bag recover" in p.stderr   # tells what to do
+    p = subprocess.run([str(BIN / "exo-bag"), "recover", str(bag)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    meta = metadata(bag)
+    files = [bag / f for f in meta["relative_file_paths"]]
+    assert len(files) >= 3 and all(f.exists() for f in files), meta["relative_file_paths"]
+    msgs = read_mcap(files)
+    assert sum(len(m) for m in msgs.values()) == meta["message_count"]
+    assert_holds_what_was_published(msgs, probe)
+    last = max(t for m in msgs.values() for _, t, _ in m) * 1e-9
+    # lost: at most the last flush period (0.2 s) before the kill, plus this VM's scheduling
+    assert t_kill - last < 1.0, f"recovered bag ends {t_kill - last:.2f} s before the kill"
+    assert_plots(bag, msgs, tmp_path / "plots")

@@ -27,5 +27,6 @@ setup(
         "exo-demo = exo_bringup.demo:main",
         "recorder = exo_bringup.recorder_node:main",
         "exo-bag = exo_bringup.bag_cli:main",
+        "exo-plot = exo_bringup.bag_plot:main",
     ]},
 )

@@ -202,6 +202,12 @@ def _readable_records(mcap_file: Path) -> tuple[list, str]:
     return out, ""
 
 
+def unclosed(bag: Path | str) -> list[Path]:
+    """The splits of a bag still open (recording) or left open by a killed recorder: BAG/BAG_i/."""
+    bag = Path(bag)
+    return sorted(p for p in bag.iterdir() if p.is_dir() and (p / f"{p.name}.mcap").exists()) if bag.is_dir() else []
+
+
 def recover(bag: Path | str) -> dict:
     """Make a bag whose recorder was killed readable: each unclosed split (BAG/BAG_i/BAG_i.mcap) is
     rewritten with what can be read of it into BAG/BAG_i.mcap, then metadata.yaml is rebuilt from
@@ -210,7 +216,7 @@ def recover(bag: Path | str) -> dict:
     if not bag.is_dir():
         raise FileNotFoundError(f"{bag}: no such bag directory")
     recovered = {}
-    for split_dir in sorted(p for p in bag.iterdir() if p.is_dir() and (p / f"{p.name}.mcap").exists()):
+    for split_dir in unclosed(bag):
         broken = split_dir.with_name(split_dir.name + ".broken")
         split_dir.rename(broken)
         records, why = _readable_records(broken / f"{split_dir.name}.mcap")

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ruamel.yaml import YAML
 
-from .bag import recover
+from .bag import recover, unclosed
 
 
 def info_text(info: dict) -> str:
@@ -46,6 +46,9 @@ def main(argv=None) -> int:
             if not meta.exists():
                 raise FileNotFoundError(f"{meta} missing: if the recorder was killed, run `exo-bag recover {args.bag}`")
             print(info_text(YAML(typ="safe").load(meta.read_text())["rosbag2_bagfile_information"]))
+            for split in unclosed(args.bag):
+                print(f"open split {split.name}/ not in metadata.yaml: recording, or its recorder was killed "
+                      f"(then `exo-bag recover {args.bag}`)")
     except (FileNotFoundError, ValueError) as exc:
         print(f"exo-bag: {exc}", file=sys.stderr)
         return 1

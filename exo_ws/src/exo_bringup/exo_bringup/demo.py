@@ -1,12 +1,14 @@
 """The main job: a simulated walk on the full node graph with emulated modules.
 
-    exo-demo [--strides N] [--speed V] [--out DIR]
+    exo-demo [--strides N] [--speed V] [--out DIR] [--no-record]
 
 Starts the graph (bringup.py: model, controller, CAN driver, emulated modules; vcan0 where the
 kernel has it, else python-can's virtual bus with the emulator in the driver's process), waits
 for the modules to be OPERATION ENABLED, enables the controller, starts walking, prints progress
-per stride, stops after N strides (ramping out), and writes DIR/summary.json and PNG plots of
-reference vs measured angles and of torques. The emulated plant is the exo on a test stand
+per stride, stops after N strides (ramping out), and writes DIR/summary.json. The recorder records
+the walk as a rosbag2 bag in DIR/bag/ and the driver logs the CAN bus to DIR/can.log (candump
+format); the figures and CSV tables (DIR/*.png, DIR/csv/) are made from the bag by exo-plot's code,
+as a user would from any recorded walk. The emulated plant is the exo on a test stand
 (legs in the air), so the feed-forward is the model's "suspended" load.
 Tracking figures are taken after the ramp-in (blend = 1) until the stop request.
 """
@@ -15,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 import threading
 import time
@@ -34,8 +37,8 @@ from trajectory_msgs.msg import JointTrajectory
 from exo_model import params as model_params
 from exo_model.ros_io import FastSubscriptions
 
-from . import plots
-from .bringup import Graph, have_vcan, node_commands, ros_env
+from . import bag_plot
+from .bringup import BIN, Graph, have_vcan, node_commands, ros_env
 
 
 def stamp_s(header) -> float:
@@ -184,17 +187,47 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
     return out
 
 
+def recording(out: Path) -> dict:
+    """What the recorder and the CAN log hold after the graph stopped; a gap is an error."""
+    rec = {"bag": "bag", "can_log": "can.log", "errors": []}
+    report = out / "bag" / "exo_recording.json"
+    if not report.exists():
+        rec["errors"].append(f"the recorder did not close the bag; run `exo-bag recover {out / 'bag'}`")
+    else:
+        rec["topics"] = json.loads(report.read_text())
+        rec["bag_messages"] = sum(c["written"] for c in rec["topics"].values())
+        rec["errors"] += [f"{t}: received {c['received']}, written {c['written']}"
+                          for t, c in rec["topics"].items() if c["received"] != c["written"]]
+        rec["errors"] += [f"{t}: not recorded (no publisher seen)" for t, c in rec["topics"].items() if not c["received"]]
+    log = out / "can.log"
+    rec["can_frames"] = sum(1 for _ in open(log)) if log.exists() else 0
+    if not rec["can_frames"]:
+        rec["errors"].append(f"no CAN frames in {log}")
+    return rec
+
+
 def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: float | None = None,
-        extra: dict | None = None) -> dict:
+        extra: dict | None = None, record: bool = True) -> dict:
     """The walk; ``rate_hz`` overrides the parameter files' 500 Hz (reference, control and SYNC),
-    ``extra`` adds arguments per process (bringup.node_commands)."""
+    ``extra`` adds arguments per process (bringup.node_commands); ``record``: bag, CAN log, figures."""
     bus = bus or ("vcan" if have_vcan() else "virtual")
+    out.mkdir(parents=True, exist_ok=True)
+    extra = dict(extra or {})
+    commands = node_commands(bus, speed, extra, rate_hz=rate_hz)
+    if record:
+        for old in (out / "bag", out / "can.log"):   # this directory is the demo's own output
+            if old.is_dir():
+                shutil.rmtree(old)
+            elif old.exists():
+                old.unlink()
+        commands["can_driver_node"] += ["-p", f"can_log:={out / 'can.log'}"]
+        commands["recorder"] = [str(BIN / "recorder"), "--ros-args", "-p", f"output:={out / 'bag'}"]
     env = ros_env()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s; CAN bus: "
           + ("vcan0 (SocketCAN), emulator as its own process" if bus == "vcan"
              else "python-can virtual bus (no vcan on this kernel), emulator in the driver's process"))
-    graph = Graph(node_commands(bus, speed, extra, rate_hz=rate_hz), env, out / "logs")
+    graph = Graph(commands, env, out / "logs")
     rclpy.init()
     joints = model_params.load()["joints"]
     c = Collector(joints)
@@ -225,14 +258,18 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
         time.sleep(0.6)  # one more diagnostics period of the controller (loop timing)
         c.stop_recording()
         summary = summarize(c, t_from, t_to, strides, bus)
-        out.mkdir(parents=True, exist_ok=True)
-        summary["figures"] = [f.name for f in plots.walk(c, t_from, t_to, out)]
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
-        return summary
     finally:
         c.close()
         rclpy.shutdown()
         graph.stop()
+    summary["figures"] = []
+    if record:
+        summary["recording"] = recording(out)
+        if (out / "bag" / "metadata.yaml").exists():
+            made = bag_plot.plot_bag(out / "bag", out, span=(t_from, t_to))
+            summary["figures"] = [f.name for f in made["figures"]]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
 
 
 def format_table(s: dict) -> str:
@@ -247,6 +284,10 @@ def format_table(s: dict) -> str:
                  f"{s['command_age_ms']['p99']:.1f} ms, max {s['command_age_ms']['max']:.1f} ms\n"
                  f"driver: {s['commands_rejected']} commands rejected, {s['expired_command_cycles']} module-cycles "
                  f"at zero torque because the command had expired; faults: {s['faults'] or 'none'}")
+    rec = s.get("recording")
+    if rec:
+        lines.append(f"recorded: bag/ ({rec.get('bag_messages', 0)} messages), can.log ({rec['can_frames']} frames)"
+                     + ("; ERRORS: " + "; ".join(rec["errors"]) if rec["errors"] else "; nothing lost"))
     return "\n".join(lines)
 
 
@@ -257,17 +298,19 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("out/demo"))
     ap.add_argument("--bus", choices=("vcan", "virtual"), default=None, help="default: vcan0 if present")
     ap.add_argument("--rate", type=float, default=None, help="control rate Hz (default: the parameter files' 500)")
+    ap.add_argument("--no-record", action="store_true", help="no bag, CAN log or figures")
     args = ap.parse_args(argv)
     if args.strides < 1:
         ap.error("--strides must be at least 1")
     try:
-        s = run(args.strides, args.speed, args.out, args.bus, args.rate)
+        s = run(args.strides, args.speed, args.out, args.bus, args.rate, record=not args.no_record)
     except RuntimeError as exc:
         print(f"exo-demo: {exc}", file=sys.stderr)
         return 1
     print(format_table(s))
-    print(f"exo-demo: wrote {args.out}/summary.json and {', '.join(s['figures'])}")
-    return 0
+    print(f"exo-demo: wrote {args.out}/summary.json" + (f", {', '.join(s['figures'])} and csv/ (from the bag)"
+                                                         if s["figures"] else ""))
+    return 1 if s.get("recording", {}).get("errors") else 0
 
 
 if __name__ == "__main__":

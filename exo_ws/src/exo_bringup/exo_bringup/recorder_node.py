@@ -1,10 +1,12 @@
 """ROS 2 shell of the recorder: subscribes the configured topics serialized and hands them, with
 the middleware's receive time (ns), to exo_bringup.bag.BagWriter on a writer thread.
 
-Parameters (config/recorder.yaml): ``output`` (bag directory), ``topics``, ``discovery_period_s``.
+Parameters (config/recorder.yaml): ``output`` (bag directory), ``topics``, ``discovery_period_s``,
+``max_bag_size`` (bytes) and ``max_bag_duration_s`` (splits), ``flush_period_s``.
 A configured topic is subscribed as soon as it appears in the graph, with its publishers' type and
 QoS (the QoS offered is stored in the bag). SIGINT/SIGTERM: stop receiving, write everything
 queued, close the bag (metadata.yaml), print per topic received/written; a gap is an error (exit 1).
+SIGKILL / power loss: ``exo-bag recover BAG`` makes the bag whole (all but the last flush period).
 """
 from __future__ import annotations
 
@@ -38,7 +40,9 @@ class RecorderNode(Node):
         for k, v in p.items():
             self.declare_parameter(k, v)
         self.wanted = list(self.get_parameter("topics").value)
-        self.bag = BagWriter(self.get_parameter("output").value)
+        gp = self.get_parameter
+        self.bag = BagWriter(gp("output").value, max_bytes=gp("max_bag_size").value,
+                             max_duration_s=gp("max_bag_duration_s").value, flush_period_s=gp("flush_period_s").value)
         self.received: dict[str, int] = {}
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self.io = FastSubscriptions("recorder_io").start()
@@ -72,7 +76,11 @@ class RecorderNode(Node):
 
     def _write_loop(self):
         while True:
-            item = self._queue.get()
+            try:
+                item = self._queue.get(timeout=self.bag.flush_period_s)
+            except queue.Empty:
+                self.bag.flush()   # quiet topics: what came in is on the disk within a flush period
+                continue
             if item is None:
                 return
             self.bag.write(*item)
@@ -98,7 +106,8 @@ class RecorderNode(Node):
 
 
 def main(args=None):
-    run(RecorderNode, args)
+    node = run(RecorderNode, args)
+    sys.exit(1 if node is None or node.lost else 0)
 
 
 if __name__ == "__main__":

@@ -30,9 +30,10 @@ def guarded_tick(node, fn):
     return tick
 
 
-def run(node_cls, args=None) -> None:
-    """rclpy.init, spin one node of ``node_cls`` single-threaded, clean shutdown on Ctrl-C/SIGTERM.
-    (rclpy's MultiThreadedExecutor alone burnt ~45 % of a CPU idling in the UML guest.)"""
+def run(node_cls, args=None):
+    """rclpy.init, spin one node of ``node_cls`` single-threaded, clean shutdown on Ctrl-C/SIGTERM;
+    returns the node (destroyed) for its exit status. (rclpy's MultiThreadedExecutor alone burnt
+    ~45 % of a CPU idling in the UML guest.)"""
     rclpy.init(args=args)
     node = None
     try:
@@ -45,6 +46,7 @@ def run(node_cls, args=None) -> None:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+    return node
 
 
 class FastSubscriptions:
