@@ -28,5 +28,6 @@ setup(
         "recorder = exo_bringup.recorder_node:main",
         "exo-bag = exo_bringup.bag_cli:main",
         "exo-plot = exo_bringup.bag_plot:main",
+        "exo-monitor = exo_bringup.monitor:main",
     ]},
 )

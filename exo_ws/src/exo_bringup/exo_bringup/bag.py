@@ -16,7 +16,9 @@ readable part of an unclosed split into a complete file and rebuilds metadata.ya
 from __future__ import annotations
 
 import os
+import re
 import shutil
+import threading
 import time
 from io import StringIO
 from pathlib import Path
@@ -50,6 +52,8 @@ class BagWriter:
     ``max_bytes`` / ``max_duration_s``: start a new storage file when the current one holds that many
     bytes of messages / that span of log time (0: never), as ``ros2 bag record -b / -d``.
     ``flush_period_s``: longest span of received messages held only in memory.
+    Thread-safe: the recorder adds topics from its discovery timer while its writer thread writes
+    (a topic added during a split once met the closed writer).
     """
 
     def __init__(self, path: Path | str, max_bytes: int = 0, max_duration_s: float = 0.0,
@@ -64,6 +68,8 @@ class BagWriter:
         self._topics: dict[str, tuple[str, list[Qos]]] = {}
         self.written: dict[str, int] = {}
         self.files: list[Path] = []   # closed storage files
+        self._infos: list[dict] = []  # their rosbag2 metadata
+        self._lock = threading.Lock()
         self._open_split()
 
     # -- splits --------------------------------------------------------------------------------
@@ -80,7 +86,8 @@ class BagWriter:
     def _close_split(self) -> None:
         self._writer.close()
         self.files.append(_move_up(self._split_dir))
-        write_metadata(self.path, self.files)
+        self._infos.append(file_info(self.files[-1]))
+        write_metadata(self.path, self._infos)
 
     def _connect(self, topic: str, msgtype: str, offered: list[Qos]) -> None:
         self._conn[topic] = self._writer.add_connection(topic, msgtype, typestore=_TYPESTORE,
@@ -91,16 +98,20 @@ class BagWriter:
         """``msgtype`` as ROS names it, e.g. 'sensor_msgs/msg/JointState'."""
         if msgtype not in _TYPESTORE.types:
             raise ValueError(f"{topic}: type {msgtype} is not in the ROS 2 Jazzy typestore; cannot record it")
-        self._topics[topic] = (msgtype, list(offered_qos))
-        self._connect(topic, msgtype, list(offered_qos))
-        self.written[topic] = 0
+        with self._lock:
+            self._topics[topic] = (msgtype, list(offered_qos))
+            self._connect(topic, msgtype, list(offered_qos))
+            self.written[topic] = 0
 
     def has(self, topic: str) -> bool:
         return topic in self._topics
 
     def write(self, topic: str, t_ns: int, data: bytes) -> None:
         """``t_ns``: receive time, ns since the epoch (the bag's log time)."""
-        t_ns = int(t_ns)
+        with self._lock:
+            self._write(topic, int(t_ns), data)
+
+    def _write(self, topic: str, t_ns: int, data: bytes) -> None:
         if self._split_t0 is not None and (
                 (self.max_bytes and self._split_bytes >= self.max_bytes)
                 or (self.max_ns and t_ns - self._split_t0 >= self.max_ns)):
@@ -112,10 +123,14 @@ class BagWriter:
         self._split_bytes += len(data) + MCAP_MESSAGE_OVERHEAD
         self.written[topic] += 1
         if time.monotonic() - self._last_flush >= self.flush_period_s:
-            self.flush()
+            self._flush()
 
     def flush(self) -> None:
         """Write the pending chunk and push it to the disk (rosbags keeps up to 1 MiB in memory)."""
+        with self._lock:
+            self._flush()
+
+    def _flush(self) -> None:
         storage = self._writer.storage
         if storage.chunk.msgs:
             storage.close_chunk()
@@ -124,7 +139,8 @@ class BagWriter:
         self._last_flush = time.monotonic()
 
     def close(self) -> None:
-        self._close_split()
+        with self._lock:
+            self._close_split()
 
 
 def _move_up(split_dir: Path) -> Path:
@@ -174,9 +190,9 @@ def merge_info(infos: list[dict]) -> dict:
     }
 
 
-def write_metadata(bag: Path, files: list[Path]) -> dict:
-    """(Re)write BAG/metadata.yaml from the storage files; returns the information written."""
-    info = merge_info([file_info(f) for f in files])
+def write_metadata(bag: Path, infos: list[dict]) -> dict:
+    """(Re)write BAG/metadata.yaml from the storage files' metadata (file_info); returns what was written."""
+    info = merge_info(infos)
     yaml = YAML(typ="safe")
     yaml.default_flow_style = False
     text = StringIO()
@@ -202,10 +218,25 @@ def _readable_records(mcap_file: Path) -> tuple[list, str]:
     return out, ""
 
 
+def storage_files(bag: Path) -> list[Path]:
+    """BAG/BAG_i.mcap in split order."""
+    files = [p for p in bag.glob(f"{bag.name}_*.mcap") if re.fullmatch(rf"{re.escape(bag.name)}_\d+\.mcap", p.name)]
+    return sorted(files, key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+
+
 def unclosed(bag: Path | str) -> list[Path]:
-    """The splits of a bag still open (recording) or left open by a killed recorder: BAG/BAG_i/."""
+    """What a recorder still running, or killed, has left out of metadata.yaml: open splits
+    (BAG/BAG_i/) and closed storage files that metadata.yaml does not list yet (a kill between a
+    split's close and the metadata's rewrite). Empty for a bag that was closed."""
     bag = Path(bag)
-    return sorted(p for p in bag.iterdir() if p.is_dir() and (p / f"{p.name}.mcap").exists()) if bag.is_dir() else []
+    if not bag.is_dir():
+        return []
+    listed = set()
+    if (bag / "metadata.yaml").exists():
+        meta = YAML(typ="safe").load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        listed = set(meta["relative_file_paths"])
+    open_splits = [p for p in bag.iterdir() if p.is_dir() and re.fullmatch(rf"{re.escape(bag.name)}_\d+", p.name)]
+    return sorted(open_splits) + [f for f in storage_files(bag) if f.name not in listed]
 
 
 def recover(bag: Path | str) -> dict:
@@ -216,7 +247,10 @@ def recover(bag: Path | str) -> dict:
     if not bag.is_dir():
         raise FileNotFoundError(f"{bag}: no such bag directory")
     recovered = {}
-    for split_dir in unclosed(bag):
+    for split_dir in (p for p in unclosed(bag) if p.is_dir()):
+        if not (split_dir / f"{split_dir.name}.mcap").exists():
+            shutil.rmtree(split_dir)   # killed after the split's file was moved up: only rosbags' metadata left
+            continue
         broken = split_dir.with_name(split_dir.name + ".broken")
         split_dir.rename(broken)
         records, why = _readable_records(broken / f"{split_dir.name}.mcap")
@@ -236,7 +270,7 @@ def recover(bag: Path | str) -> dict:
         recovered[f"{split_dir.name}.mcap"] = (n, why)
         _move_up(split_dir)
         shutil.rmtree(broken)
-    files = sorted(bag.glob(f"{bag.name}_*.mcap"), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+    files = storage_files(bag)
     if not files:
         raise FileNotFoundError(f"{bag}: no storage files {bag.name}_N.mcap; nothing to recover")
-    return {"recovered": recovered, "info": write_metadata(bag, files)}
+    return {"recovered": recovered, "info": write_metadata(bag, [file_info(f) for f in files])}

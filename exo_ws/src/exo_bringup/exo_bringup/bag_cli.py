@@ -39,16 +39,16 @@ def main(argv=None) -> int:
             for name, (n, why) in report["recovered"].items():
                 print(f"exo-bag: {name}: {n} messages recovered (reading stopped at: {why or 'end of file'})")
             if not report["recovered"]:
-                print("exo-bag: no unclosed split found; metadata.yaml rebuilt from the storage files")
+                print("exo-bag: no open split found; metadata.yaml rebuilt from the storage files")
             print(info_text(report["info"]))
         else:
             meta = args.bag / "metadata.yaml"
             if not meta.exists():
                 raise FileNotFoundError(f"{meta} missing: if the recorder was killed, run `exo-bag recover {args.bag}`")
             print(info_text(YAML(typ="safe").load(meta.read_text())["rosbag2_bagfile_information"]))
-            for split in unclosed(args.bag):
-                print(f"open split {split.name}/ not in metadata.yaml: recording, or its recorder was killed "
-                      f"(then `exo-bag recover {args.bag}`)")
+            for left in unclosed(args.bag):
+                print(f"{left.name}{'/ (open split)' if left.is_dir() else ''} not in metadata.yaml: recording, "
+                      f"or its recorder was killed (then `exo-bag recover {args.bag}`)")
     except (FileNotFoundError, ValueError) as exc:
         print(f"exo-bag: {exc}", file=sys.stderr)
         return 1

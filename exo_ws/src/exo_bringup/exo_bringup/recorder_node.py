@@ -15,17 +15,23 @@ import json
 import queue
 import sys
 import threading
+import time
 from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from std_msgs.msg import Header
 
+from exo_model import diagnostics
 from exo_model import params as model_params
-from exo_model.ros_io import FastSubscriptions, run
+from exo_model.ros_io import FastSubscriptions, diagnostic_status, run
 
 from .bag import BagWriter, qos
 
 CONFIG = Path(__file__).parent / "config" / "recorder.yaml"
+DISCOVERY_GRACE_S = 5.0   # a configured topic may take this long to appear before it is a warning
+QUEUE_WARN = 1000         # messages received but not yet written
 
 
 def _msg_class(type_name: str):
@@ -44,7 +50,11 @@ class RecorderNode(Node):
         self.bag = BagWriter(gp("output").value, max_bytes=gp("max_bag_size").value,
                              max_duration_s=gp("max_bag_duration_s").value, flush_period_s=gp("flush_period_s").value)
         self.received: dict[str, int] = {}
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._queue: queue.Queue = queue.Queue()
+        self.write_error = ""
+        self._started = time.monotonic()
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(gp("diagnostics_period_s").value, self.publish_diagnostics)
         self.io = FastSubscriptions("recorder_io").start()
         self._writer = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
         self._writer.start()
@@ -54,7 +64,7 @@ class RecorderNode(Node):
 
     def discover(self):
         types = dict(self.get_topic_names_and_types())
-        for topic in self.wanted:
+        for topic in list(self.wanted):
             if self.bag.has(topic) or topic not in types:
                 continue
             type_name = types[topic][0]
@@ -63,7 +73,12 @@ class RecorderNode(Node):
                 continue  # known by name before its publishers' QoS: look again at the next discovery
             offered = [qos(e.qos_profile.reliability.name.lower(), e.qos_profile.durability.name.lower(),
                            e.qos_profile.history.name.lower(), e.qos_profile.depth) for e in publishers]
-            self.bag.add_topic(topic, type_name, offered)
+            try:
+                self.bag.add_topic(topic, type_name, offered)
+            except ValueError as exc:   # a type rosbags' Jazzy typestore lacks: say so once, record the rest
+                self.get_logger().error(f"not recording {topic}: {exc}")
+                self.wanted.remove(topic)
+                continue
             self.received[topic] = 0
             # reliable and deep: a recorder that falls behind must queue, not drop
             self.io.subscribe(_msg_class(type_name), topic, lambda data, info, t=topic: self._on_message(t, data, info),
@@ -75,15 +90,35 @@ class RecorderNode(Node):
         self._queue.put((topic, info["received_timestamp"], data))
 
     def _write_loop(self):
-        while True:
-            try:
-                item = self._queue.get(timeout=self.bag.flush_period_s)
-            except queue.Empty:
-                self.bag.flush()   # quiet topics: what came in is on the disk within a flush period
-                continue
-            if item is None:
-                return
-            self.bag.write(*item)
+        try:
+            while True:
+                try:
+                    item = self._queue.get(timeout=self.bag.flush_period_s)
+                except queue.Empty:
+                    self.bag.flush()   # quiet topics: what came in is on the disk within a flush period
+                    continue
+                if item is None:
+                    return
+                self.bag.write(*item)
+        except Exception as exc:  # noqa: BLE001 - a full disk: say so (received != written reports the loss)
+            self.write_error = f"{type(exc).__name__}: {exc}"
+            self.get_logger().error(f"writing the bag failed, recording stopped: {self.write_error}")
+
+    def publish_diagnostics(self):
+        """ERROR when writing failed, WARN while a configured topic is not recorded (after
+        ``discovery_grace_s``) or the write queue is backing up; values: per topic received/written."""
+        waiting = self._queue.qsize()
+        missing = [t for t in self.wanted if not self.bag.has(t)]
+        level, why = diagnostics.worst(
+            (diagnostics.ERROR, f"writing failed: {self.write_error}") if self.write_error else (diagnostics.OK, ""),
+            (diagnostics.WARN, f"not recorded yet: {', '.join(missing)}")
+            if missing and time.monotonic() - self._started > DISCOVERY_GRACE_S else (diagnostics.OK, ""),
+            (diagnostics.WARN, f"{waiting} messages waiting to be written") if waiting > QUEUE_WARN else (diagnostics.OK, ""))
+        values = [("bag", self.bag.path), ("files", len(self.bag.files) + 1), ("queued", waiting)]
+        for t in self.wanted:
+            values += [(f"{t} received", self.received.get(t, 0)), (f"{t} written", self.bag.written.get(t, 0))]
+        d = diagnostic_status("exo_bringup: recorder", "recorder", level, why or f"recording to {self.bag.path}", values)
+        self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[d]))
 
     def finish(self) -> dict:
         """Stop receiving, drain the queue, close the bag; per-topic counts."""

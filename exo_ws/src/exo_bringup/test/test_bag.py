@@ -10,7 +10,7 @@ from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from exo_bringup.bag import BagWriter, qos, recover
+from exo_bringup.bag import BagWriter, qos, recover, unclosed
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 Float64 = TS.types["std_msgs/msg/Float64"]
@@ -94,3 +94,26 @@ def test_recover_after_sigkill(tmp_path):
     assert 426 <= len(values) <= 450, len(values)
     assert report["info"]["message_count"] == len(values)
     assert not [p for p in bag.iterdir() if p.is_dir()], "split directories left behind"
+
+
+def test_kill_between_split_close_and_metadata_rewrite(tmp_path):
+    w = BagWriter(tmp_path / "k", max_duration_s=1.0)
+    w.add_topic("/a", "std_msgs/msg/Float64")
+    for i in range(300):
+        w.write("/a", 10**18 + i * 10_000_000, cdr(i))
+    w.close()
+    full = (tmp_path / "k" / "metadata.yaml").read_text()
+    # what a kill right after k_2.mcap was moved up, before metadata.yaml was rewritten, leaves
+    w2 = BagWriter(tmp_path / "k2", max_duration_s=1.0)
+    w2.add_topic("/a", "std_msgs/msg/Float64")
+    for i in range(201):
+        w2.write("/a", 10**18 + i * 10_000_000, cdr(i))   # message 200 opened k2_2
+    (tmp_path / "k" / "metadata.yaml").write_text((tmp_path / "k2" / "metadata.yaml").read_text()
+                                                  .replace("k2_", "k_"))
+    assert [p.name for p in unclosed(tmp_path / "k")] == ["k_2.mcap"]
+    assert len(read_all(tmp_path / "k")) == 200
+    report = recover(tmp_path / "k")
+    assert report["recovered"] == {}          # no split was open: only the metadata was behind
+    assert [v for _, _, v in read_all(tmp_path / "k")] == list(range(300))
+    assert (tmp_path / "k" / "metadata.yaml").read_text() == full
+    assert unclosed(tmp_path / "k") == [] and [p.name for p in unclosed(tmp_path / "k2")] == ["k2_2"]

@@ -19,15 +19,16 @@ import math
 import time
 
 import can
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from exo_model import diagnostics
 from exo_model.periodic import spread_ms
-from exo_model.ros_io import FastSubscriptions, run
+from exo_model.ros_io import FastSubscriptions, diagnostic_status, run
 
 from . import cia402
 from .can_log import CanLog
@@ -64,6 +65,7 @@ class CanDriverNode(Node):
             raise SystemExit(f"can_driver: {exc}") from None
         self.names = [m.name for m in self.cfg.modules]
         self.rejected = 0
+        self._since = diagnostics.Delta()   # counters since the last diagnostics report
         self._last_reject_log = 0.0
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.state_pub = self.create_publisher(JointState, "/exo/motor_states", qos)
@@ -182,41 +184,54 @@ class CanDriverNode(Node):
         self.state_pub.publish(msg)
 
     def publish_diagnostics(self):
+        """One status per module and per bus; levels by exo_model.diagnostics' rules. Module: ERROR
+        on a fault, STALE when its heartbeat is older than module_timeout_s (or never came) without a
+        fault yet, WARN when not OPERATION ENABLED. Bus: ERROR on send errors, WARN on load, bad
+        frames, rejected or expired commands or a slow SYNC cycle since the last report."""
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         now = time.monotonic()
         for name in self.names:
             st = self.driver.state[name]
-            d = DiagnosticStatus(name=f"exo_can_driver: {name}", hardware_id=f"node {st.node_id}")
-            if st.fault:
-                d.level, d.message = DiagnosticStatus.ERROR, st.fault
-            elif st.cia402 != cia402.ENABLED:
-                d.level, d.message = DiagnosticStatus.WARN, st.cia402
-            else:
-                d.level, d.message = DiagnosticStatus.OK, st.cia402
-            d.values = [KeyValue(key=k, value=str(v)) for k, v in (
-                ("nmt", st.nmt), ("cia402", st.cia402), ("statusword", f"0x{st.statusword:04X}"),
-                ("error_code", f"0x{st.error_code:04X}"), ("last_emcy", st.last_emcy), ("fault", st.fault),
-                ("heartbeat_age_s", f"{now - st.heartbeat_stamp:.3f}" if st.heartbeat_stamp else "never"),
-                ("temperature_c", f"{st.temperature_c:.1f}"), ("position_rad", f"{st.position:.5f}"),
-                ("torque_Nm", f"{st.torque:.3f}"))]
-            arr.status.append(d)
+            hb_age = now - st.heartbeat_stamp if st.heartbeat_stamp else math.inf
+            level, why = diagnostics.worst(
+                (diagnostics.ERROR, st.fault) if st.fault else (diagnostics.OK, ""),
+                (diagnostics.STALE, "no heartbeat" + ("" if hb_age == math.inf else f" for {hb_age:.2f} s"))
+                if hb_age > self.cfg.module_timeout_s else (diagnostics.OK, ""),
+                (diagnostics.WARN, "") if st.cia402 != cia402.ENABLED else (diagnostics.OK, ""))
+            arr.status.append(diagnostic_status(
+                f"exo_can_driver: {name}", f"node {st.node_id}", level,
+                st.fault if level == diagnostics.ERROR else st.cia402 + (f" ({why})" if why else ""), (
+                    ("nmt", st.nmt), ("cia402", st.cia402), ("statusword", f"0x{st.statusword:04X}"),
+                    ("error_code", f"0x{st.error_code:04X}"), ("last_emcy", st.last_emcy), ("fault", st.fault),
+                    ("heartbeat_age_s", f"{hb_age:.3f}" if st.heartbeat_stamp else "never"),
+                    ("temperature_c", f"{st.temperature_c:.1f}"), ("position_rad", f"{st.position:.5f}"),
+                    ("velocity_rad_s", f"{st.velocity:.4f}"), ("torque_Nm", f"{st.torque:.3f}"))))
         timing = self.driver.cycle_timing()
+        since = self._since
+        slow = diagnostics.loop_finding(timing, self.cfg.sync_period_s, since("missed", timing["missed"]))
+        cmd_bad = {"rejected": since("rejected", self.rejected), "expired": since("expired", self.driver.expired_cycles)}
         for i, b in enumerate(self.driver.bus_stats()):
-            d = DiagnosticStatus(name=f"exo_can_driver: bus {self.cfg.channels[i]}", hardware_id=b["channel"])
-            bad = b["malformed_frames"] or b["error_frames"] or b["send_errors"]
-            d.level = DiagnosticStatus.WARN if bad or b["load"] > 0.7 else DiagnosticStatus.OK
-            d.message = f"load {100 * b['load']:.1f} % (budget {100 * b['budget_load']:.1f} %)"
-            d.values = [KeyValue(key=k, value=str(v)) for k, v in (
-                ("frames_per_s", f"{b['frames_per_s']:.0f}"), ("load", f"{b['load']:.4f}"),
-                ("budget_load", f"{b['budget_load']:.4f}"), ("malformed_frames", b["malformed_frames"]),
-                ("error_frames", b["error_frames"]), ("send_errors", b["send_errors"]),
-                ("cycle_p50_ms", f"{timing['p50_ms']:.3f}"), ("cycle_p99_ms", f"{timing['p99_ms']:.3f}"),
-                ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
-                ("commands_rejected", self.rejected), ("commands_silent", self.commands_silent),
-                ("expired_command_cycles", self.driver.expired_cycles),
-                *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(self.command_ages).items()))]
-            arr.status.append(d)
+            bad = {k: since(f"{k}{i}", b[k]) for k in ("malformed_frames", "error_frames", "send_errors")}
+            level, why = diagnostics.worst(
+                (diagnostics.ERROR, f"{bad['send_errors']} send errors") if bad["send_errors"] else (diagnostics.OK, ""),
+                (diagnostics.WARN, f"load {100 * b['load']:.0f} %") if b["load"] > diagnostics.BUS_LOAD_WARN
+                else (diagnostics.OK, ""),
+                *((diagnostics.WARN, f"{n} {k.replace('_', ' ')}") for k, n in {**bad, **cmd_bad}.items()
+                  if n and k != "send_errors"),
+                slow)
+            arr.status.append(diagnostic_status(
+                f"exo_can_driver: bus {self.cfg.channels[i]}", b["channel"], level,
+                f"load {100 * b['load']:.1f} % (budget {100 * b['budget_load']:.1f} %)" + (f"; {why}" if why else ""), (
+                    ("frames_per_s", f"{b['frames_per_s']:.0f}"), ("load", f"{b['load']:.4f}"),
+                    ("budget_load", f"{b['budget_load']:.4f}"), ("malformed_frames", b["malformed_frames"]),
+                    ("error_frames", b["error_frames"]), ("send_errors", b["send_errors"]),
+                    ("cycle_p50_ms", f"{timing['p50_ms']:.3f}"), ("cycle_p99_ms", f"{timing['p99_ms']:.3f}"),
+                    ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
+                    ("missed", timing["missed"]), ("commands_rejected", self.rejected),
+                    ("commands_silent", self.commands_silent), ("expired_command_cycles", self.driver.expired_cycles),
+                    ("can_log_frames", self.driver.can_log.frames if self.driver.can_log else 0),
+                    *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(self.command_ages).items()))))
         self.diag_pub.publish(arr)
         if self.driver.can_log is not None:
             self.driver.can_log.flush()   # a killed driver loses at most one diagnostics period of log

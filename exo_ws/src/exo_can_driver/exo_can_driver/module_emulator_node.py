@@ -10,12 +10,14 @@ Publishes /diagnostics (the emulated modules' own view: state, output torque, an
 from __future__ import annotations
 
 import can
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from exo_model.ros_io import run
+from exo_model import diagnostics
+from exo_model.ros_io import diagnostic_status, run
 
+from . import cia402
 from .emulator import Fault, ModuleEmulator
 from .ros_shell import bus_config, declare_bus_parameters
 
@@ -60,11 +62,9 @@ class ModuleEmulatorNode(Node):
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         for name, s in self.emu.snapshot().items():
-            d = DiagnosticStatus(name=f"module_emulator: {name}", hardware_id="emulated",
-                                 level=DiagnosticStatus.ERROR if s["state"] == "FAULT" else DiagnosticStatus.OK,
-                                 message=s["state"])
-            d.values = [KeyValue(key=k, value=str(v)) for k, v in s.items()]
-            arr.status.append(d)
+            level = (diagnostics.ERROR if s["state"] == cia402.FAULT else
+                     diagnostics.OK if s["state"] == cia402.ENABLED else diagnostics.WARN)
+            arr.status.append(diagnostic_status(f"module_emulator: {name}", "emulated", level, s["state"], s.items()))
         self.diag_pub.publish(arr)
 
     def destroy_node(self):

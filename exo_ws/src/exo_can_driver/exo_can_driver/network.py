@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import struct
 
+import can
 import canopen
 
 from .bus_load import BusLoadMeter

@@ -17,7 +17,7 @@ import threading
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -26,8 +26,9 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from exo_model import params as model_params
+from exo_model import diagnostics
 from exo_model.periodic import PeriodicLoop
-from exo_model.ros_io import FastSubscriptions, guarded_tick, run
+from exo_model.ros_io import FastSubscriptions, diagnostic_status, guarded_tick, run
 
 from . import params as control_params
 from .control_law import ControlLaw
@@ -62,6 +63,7 @@ class ControllerNode(Node):
         self.state_stamp = None  # header stamp of the motor states in use (builtin_interfaces/Time)
         self.driver_fault = ""
         self.clipped = 0
+        self._since = diagnostics.Delta()   # counters since the last diagnostics report
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
         self.cmd_pub = self.create_publisher(JointState, "/exo/motor_commands", qos)
@@ -189,16 +191,28 @@ class ControllerNode(Node):
         return self._measured(time.monotonic())[3]
 
     def publish_diagnostics(self):
-        t = self.loop.timing()
-        level = {ESTOP: DiagnosticStatus.ERROR, FAULT: DiagnosticStatus.ERROR}.get(self.sm.state, DiagnosticStatus.OK)
-        d = DiagnosticStatus(name="exo_control: controller", hardware_id="controller", level=level,
-                             message=self.sm.state + (f": {self.sm.reason}" if self.sm.reason else ""))
-        d.values = [KeyValue(key=k, value=str(v)) for k, v in (
-            ("state", self.sm.state), ("reason", self.sm.reason), ("period_p50_ms", f"{t['p50_ms']:.3f}"),
+        """Level by exo_model.diagnostics' rules: ERROR in FAULT/ESTOP; STALE when an input has gone
+        quiet beyond its timeout outside a fault (e.g. DISABLED, the model node stopped); WARN for a
+        slow loop or torque clipped since the last report."""
+        t, now = self.loop.timing(), time.monotonic()
+        sm = self.sm
+        quiet = [f"no {what} for {'ever' if t_in is None else f'{now - t_in:.1f} s'}"
+                 for what, t_in, limit in (("reference", self.ref_t, sm.reference_timeout),
+                                           ("motor states", self.state_t, sm.state_timeout))
+                 if t_in is None or now - t_in > limit]
+        clipped = self._since("clipped", self.clipped)
+        level, why = diagnostics.worst(
+            (diagnostics.ERROR, "") if sm.state in (ESTOP, FAULT) else (diagnostics.OK, ""),
+            (diagnostics.STALE, ", ".join(quiet)) if quiet else (diagnostics.OK, ""),
+            diagnostics.loop_finding(t, self.loop.period, self._since("missed", t["missed"])),
+            (diagnostics.WARN, f"torque clipped in {clipped} cycles") if clipped else (diagnostics.OK, ""))
+        message = sm.state + (f": {sm.reason}" if sm.reason else "") + (f" ({why})" if why and level != diagnostics.ERROR else "")
+        d = diagnostic_status("exo_control: controller", "controller", level, message, (
+            ("state", sm.state), ("reason", sm.reason), ("period_p50_ms", f"{t['p50_ms']:.3f}"),
             ("period_p99_ms", f"{t['p99_ms']:.3f}"), ("period_max_ms", f"{t['max_ms']:.3f}"),
             ("overruns", t["overruns"]), ("missed", t["missed"]), ("cycles", self.loop.cycles),
             ("torque_clipped_cycles", self.clipped), ("driver_fault", self.driver_fault),
-            ("nonfinite_references", self.nonfinite["reference"]), ("nonfinite_states", self.nonfinite["state"]))]
+            ("nonfinite_references", self.nonfinite["reference"]), ("nonfinite_states", self.nonfinite["state"])))
         self.diag_pub.publish(DiagnosticArray(header=_header(self.get_clock().now().to_msg()), status=[d]))
 
     def destroy_node(self):

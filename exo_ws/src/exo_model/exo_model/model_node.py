@@ -8,6 +8,7 @@ Publishes at ``model_node.rate_hz`` (own thread, absolute deadlines):
   ``gait_state_divider``-th tick, 100 Hz by default): [phase 0..1 (right
   heel strike = 0), support (0 double, 1 single right, 2 single left), walking (0/1), strides,
   blend 0..1 (standing..walking), speed m/s, assist ratio].
+- /diagnostics (2 Hz): state, speed, strides, loop period p50/p99/max (levels: exo_model.diagnostics).
 Services: ~/start, ~/stop (std_srvs/Trigger). Parameters: speed_m_s and assist_ratio may change at
 run time (applied at the next stride boundary, smoothly); subject_height_m / subject_mass_kg,
 rate_hz, ramp_time_s, load, data_file are read at start.
@@ -17,6 +18,7 @@ from __future__ import annotations
 import copy
 
 from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -24,9 +26,9 @@ from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiAr
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from . import params
+from . import diagnostics, params
 from .periodic import PeriodicLoop
-from .ros_io import guarded_tick, run
+from .ros_io import diagnostic_status, guarded_tick, run
 from .walk import WalkReference
 
 GAIT_STATE_LABELS = ("phase", "support", "walking", "strides", "blend", "speed_m_s", "assist_ratio")
@@ -62,6 +64,10 @@ class ModelNode(Node):
                                                                 size=len(GAIT_STATE_LABELS), stride=1)])
         if v["start_walking"]:
             self.walk.start()
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._since = diagnostics.Delta()
+        self.last = None   # the latest WalkReference step
+        self.create_timer(0.5, self.publish_diagnostics)
         self.loop = PeriodicLoop(self.dt, guarded_tick(self, self.tick), "model").start()
         self.get_logger().info(f"gait reference at {v['rate_hz']:.0f} Hz, {self.walk.speed} m/s, assist "
                                f"{self.walk.assist}, load {self.walk.load}")
@@ -76,9 +82,24 @@ class ModelNode(Node):
                                   time_from_start=Duration())
         self.ref_pub.publish(JointTrajectory(header=header, joint_names=self.walk.joints, points=[pt]))
         self.ticks += 1
+        self.last = s
         if self.ticks % self.state_divider == 0:
             self.state_pub.publish(Float64MultiArray(layout=self.layout, data=[
                 s.phase, float(s.support), float(s.walking), float(s.stride), s.blend, s.speed, s.assist]))
+
+    def publish_diagnostics(self):
+        """OK, or WARN when the reference loop is behind its budget (exo_model.diagnostics)."""
+        t, s = self.loop.timing(), self.last
+        level, why = diagnostics.loop_finding(t, self.dt, self._since("missed", t["missed"]))
+        state = "no step yet" if s is None else ("walking" if s.walking else "standing")
+        values = [("state", state), ("speed_m_s", self.walk.speed), ("assist_ratio", self.walk.assist),
+                  ("load", self.walk.load), ("period_p50_ms", f"{t['p50_ms']:.3f}"),
+                  ("period_p99_ms", f"{t['p99_ms']:.3f}"), ("period_max_ms", f"{t['max_ms']:.3f}"),
+                  ("missed", t["missed"]), ("cycles", self.loop.cycles)]
+        if s is not None:
+            values += [("strides", s.stride), ("phase", f"{s.phase:.3f}"), ("blend", f"{s.blend:.3f}")]
+        d = diagnostic_status("exo_model: model_node", "model", level, state + (f" ({why})" if why else ""), values)
+        self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[d]))
 
     def on_start(self, request, response):
         self.walk.start()

@@ -1,5 +1,5 @@
 """What the suite's ROS 2 shells share (rclpy): ``run`` (a node's main) and high-rate
-subscriptions on a minimal node with its own executor thread.
+subscriptions on a minimal node with its own executor thread; a /diagnostics status builder.
 
 rclpy's executor rebuilds its wait set from every entity of a node (publishers' and subscriptions'
 QoS event handlers, parameter services, timers, services) on each wake-up; a node receiving two
@@ -13,6 +13,7 @@ import threading
 import traceback
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -28,6 +29,13 @@ def guarded_tick(node, fn):
             if node.context.ok():
                 raise
     return tick
+
+
+def diagnostic_status(name: str, hardware_id: str, level: int, message: str, values) -> DiagnosticStatus:
+    """A diagnostic_msgs/DiagnosticStatus; ``level`` one of exo_model.diagnostics' (int),
+    ``values`` (key, value) pairs, values as text."""
+    return DiagnosticStatus(name=name, hardware_id=hardware_id, level=bytes([level]), message=message,
+                            values=[KeyValue(key=k, value=str(v)) for k, v in values])
 
 
 def run(node_cls, args=None):

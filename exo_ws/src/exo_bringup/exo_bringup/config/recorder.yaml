@@ -8,4 +8,5 @@
     discovery_period_s: 0.5          # how often the graph is searched for configured topics not yet recorded
     max_bag_size: 0                  # bytes of messages per storage file before a split (ros2 bag record -b); 0 = no
     max_bag_duration_s: 0.0          # s of log time per storage file before a split (ros2 bag record -d); 0 = no
+    diagnostics_period_s: 1.0        # /diagnostics: per topic received/written, queue, write errors
     flush_period_s: 0.5              # longest span of received messages held only in memory (a SIGKILL loses it)

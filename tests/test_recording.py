@@ -1,8 +1,8 @@
-"""The recorder on a real graph run. The bags it writes (rosbags, MCAP) are read back with a
-different reader -- mcap's own reader with its ROS 2 decoder -- and compared, message by message,
+"""Recording and monitoring on a real graph run. The bags the recorder writes (rosbags, MCAP) are
+read back with a different reader -- mcap's own reader with its ROS 2 decoder -- and compared, message by message,
 with what a probe received from the same publishers: a bag closed by SIGINT, and a split bag
 whose recorder was SIGKILLed, recovered with `exo-bag recover`. exo-plot makes its figures and
-CSV tables from both."""
+CSV tables from both; exo-monitor shows every node and module of the graph."""
 import csv
 import os
 import signal
@@ -100,6 +100,24 @@ def assert_plots(bag, msgs, out):
         assert float(row["left_knee_motor/position"]) == pytest.approx(m.position[1], abs=1e-12)
 
 
+def test_monitor_shows_every_node_and_module(graph):
+    env, probe = graph
+    p = subprocess.run([str(BIN / "exo-monitor"), "--once", "3"], env=env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.splitlines()
+    row = {ln.split()[0]: ln for ln in lines if ln.strip()}
+    for name in ("left_hip_motor", "left_knee_motor", "right_hip_motor", "right_knee_motor"):
+        # the module table shows the state and temperature the driver reports (the probe's view of it)
+        state = probe.value(f"exo_can_driver: {name}", "cia402")
+        assert state and row[name].split()[2:2 + len(state.split())] == state.split(), (state, p.stdout)
+        temperature = float(row[name].split()[2 + len(state.split())])
+        assert temperature == pytest.approx(float(probe.value(f"exo_can_driver: {name}", "temperature_c")), abs=0.5)
+    assert any(ln.startswith("exo_control: controller") for ln in lines), p.stdout
+    assert any(ln.startswith("exo_model: model_node") for ln in lines), p.stdout
+    bus = [ln for ln in lines if ln.startswith("exo_can_driver: bus")]
+    assert bus and "frames/s" in bus[0], p.stdout
+
+
 def test_bag_holds_every_message_as_published(graph, tmp_path):
     env, probe = graph
     bag = tmp_path / "bag"
@@ -146,3 +164,4 @@ def test_split_bag_of_a_killed_recorder_is_recovered(graph, tmp_path):
     # lost: at most the last flush period (0.2 s) before the kill, plus this VM's scheduling
     assert t_kill - last < 1.0, f"recovered bag ends {t_kill - last:.2f} s before the kill"
     assert_plots(bag, msgs, tmp_path / "plots")
+
