@@ -7,6 +7,9 @@ delay reached 50 ms and the knees ran away); natively at the parameter files' 50
 """
 import os
 
+import can
+import yaml
+
 from exo_bringup import demo
 
 UML = bool(os.environ.get("UML_GUEST"))
@@ -37,3 +40,15 @@ def test_walk_on_vcan(tmp_path):
     # the modules really were driven: the knee modules carried the swing
     assert all(s["peak_motor_torque_Nm"][j] > 5.0 for j in ("left_knee", "right_knee")), s["peak_motor_torque_Nm"]
     assert (tmp_path / "summary.json").exists() and (tmp_path / "walk_angles.png").exists()
+    # recorded on the real CAN stack: the bag and the driver's candump log (kernel receive times)
+    rec = s["recording"]
+    assert rec["errors"] == [], rec["errors"]
+    frames = list(can.LogReader(tmp_path / "can.log"))
+    assert {f.channel for f in frames} == {"vcan0"} and len(frames) == rec["can_frames"]
+    meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    t0 = meta["starting_time"]["nanoseconds_since_epoch"] * 1e-9
+    t1 = t0 + meta["duration"]["nanoseconds"] * 1e-9
+    # one clock: the CAN traffic of the walk lies within the bag's span (the driver starts before
+    # the recorder's first message and stops after its last, by the graph's start and stop times)
+    inside = [f for f in frames if t0 <= f.timestamp <= t1]
+    assert len(inside) > 0.8 * len(frames), (len(inside), len(frames), t0, t1, frames[0].timestamp, frames[-1].timestamp)
