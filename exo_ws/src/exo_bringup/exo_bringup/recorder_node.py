@@ -47,7 +47,8 @@ class RecorderNode(Node):
             self.declare_parameter(k, v)
         self.wanted = list(self.get_parameter("topics").value)
         gp = self.get_parameter
-        self.bag = BagWriter(gp("output").value, max_bytes=gp("max_bag_size").value,
+        output = gp("output").value or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        self.bag = BagWriter(output, max_bytes=gp("max_bag_size").value,
                              max_duration_s=gp("max_bag_duration_s").value, flush_period_s=gp("flush_period_s").value)
         self.received: dict[str, int] = {}
         self._queue: queue.Queue = queue.Queue()

@@ -2,6 +2,8 @@
 
     ros2 launch exo_bringup exo.launch.py                 # real modules on can0
     ros2 launch exo_bringup exo.launch.py emulate:=true   # emulated modules on vcan0 (HIL)
+    ros2 launch exo_bringup exo.launch.py bag:=/data/walk_042 can_log:=/data/walk_042.log
+                                                          # recorder on (default; bag "" = rosbag2_<date>)
 
 Each node reads its package's parameter file (installed to share/<pkg>/config); the arguments
 below only choose the bus. Not exercised on the development machine (no launch there): the same
@@ -27,6 +29,9 @@ def generate_launch_description():
     channels = PythonExpression(["\"['vcan0']\" if '", emulate, "' == 'true' else \"['can0']\""])
     return LaunchDescription([
         DeclareLaunchArgument("emulate", default_value="false", description="module emulator on vcan0"),
+        DeclareLaunchArgument("record", default_value="true", description="record the walk (recorder node)"),
+        DeclareLaunchArgument("bag", default_value="", description="bag directory; '' = rosbag2_<date> here"),
+        DeclareLaunchArgument("can_log", default_value="", description="CAN log of the driver (.log / .asc); '' = none"),
         Node(package="exo_model", executable="model_node", name="model_node",
              parameters=[{"load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])}]),
         Node(package="exo_control", executable="controller_node", name="controller",
@@ -35,5 +40,9 @@ def generate_launch_description():
              parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": ["vcan0"]}],
              condition=IfCondition(emulate)),
         Node(package="exo_can_driver", executable="can_driver_node", name="can_driver",
-             parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": channels, "autostart": True}]),
+             parameters=[params("exo_can_driver", "can_driver.yaml"),
+                         {"channels": channels, "autostart": True, "can_log": LaunchConfiguration("can_log")}]),
+        Node(package="exo_bringup", executable="recorder", name="recorder",
+             parameters=[params("exo_bringup", "recorder.yaml"), {"output": LaunchConfiguration("bag")}],
+             condition=IfCondition(LaunchConfiguration("record"))),
     ])
