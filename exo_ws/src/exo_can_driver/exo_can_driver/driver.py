@@ -116,6 +116,8 @@ class CanDriver:
         self._cmd: dict[str, _Cmd] = {}
         self._faults: list[dict] = []
         self._booted: dict[str, threading.Event] = {}
+        self._rebooted: set[str] = set()   # modules that sent a boot-up after init: configuration lost
+        self._tpdo_callbacks: dict[str, list] = {}
         self._codecs: dict[str, tuple] = {}
         self._rpdo_values: dict[str, dict] = {}
         self.bus_errors = 0
@@ -152,6 +154,7 @@ class CanDriver:
     def init(self, boot_timeout: float = 2.0) -> None:
         """NMT reset, configure by SDO, NMT start, start SYNC and the host heartbeat."""
         self.stop_cycle()
+        self._rebooted.clear()   # every module is configured below
         for entry, m, node in self._nodes():
             self._booted[m.name].clear()
             self.state[m.name].stamp = 0.0
@@ -218,8 +221,13 @@ class CanDriver:
         for codec in self._codecs[m.name][1:]:   # a TPDO of another length is malformed
             node.network.expected_length[codec.cob_id] = codec.size
         self._rpdo_values[m.name] = {0x6040: 0, 0x6071: 0, 0x607A: 0}
-        node.tpdo[1].add_callback(lambda pdo, m=m, node=node: self._on_tpdo1(m, node, pdo))
-        node.tpdo[2].add_callback(lambda pdo, m=m: self._on_tpdo2(m, pdo))
+        for pdo, cb in self._tpdo_callbacks.pop(m.name, []):   # configured again (init, recover)
+            pdo.callbacks.remove(cb)
+        cbs = [(node.tpdo[1], lambda pdo, m=m, node=node: self._on_tpdo1(m, node, pdo)),
+               (node.tpdo[2], lambda pdo, m=m: self._on_tpdo2(m, pdo))]
+        for pdo, cb in cbs:
+            pdo.add_callback(cb)
+        self._tpdo_callbacks[m.name] = cbs
 
     # ------------------------------------------------------------------ cyclic
     def start_cycle(self):
@@ -305,6 +313,12 @@ class CanDriver:
         st.heartbeat_stamp = time.monotonic()
         st.nmt = canopen.nmt.NMT_STATES.get(nmt_state, f"0x{nmt_state:02X}")
         if nmt_state == 0:
+            if self._booted[m.name].is_set() and m.name in self._codecs:
+                # a boot-up nobody asked for (power glitch, watchdog reset): the module lost its
+                # configuration and is no longer operational
+                self._rebooted.add(m.name)
+                self._set_fault(m, 0, f"{m.name} rebooted (boot-up frame): configuration lost; "
+                                      "~/recover re-initialises it")
             self._booted[m.name].set()
 
     def _on_emcy(self, m: ModuleConfig, err):
@@ -387,8 +401,25 @@ class CanDriver:
                 node.rpdo[1][0x6040].raw = 0x0002
 
     def recover(self, timeout: float = 1.5):
-        """Fault reset and re-enable every faulted module; positions are kept (no homing)."""
+        """Fault reset and re-enable every faulted module; a module that rebooted is configured
+        again by SDO and started first. Positions are kept (no homing)."""
         faulted = [n for n, s in self.state.items() if s.fault or s.cia402 == cia402.FAULT]
+        for name in sorted(self._rebooted):
+            m, node = self.cfg.module(name), self._node(name)
+            try:
+                self._configure(m, node)
+            except (canopen.SdoAbortedError, canopen.SdoCommunicationError) as exc:
+                raise DriverError(f"{name} (node {m.node_id}): SDO configuration after its reboot failed: {exc}") from None
+            self.state[name].stamp = 0.0
+            node.nmt.state = "OPERATIONAL"
+            # the statusword cached from before the reboot still says OPERATION ENABLED: the CiA 402
+            # walk below must start from a TPDO1 of the restarted module
+            deadline = time.monotonic() + timeout
+            while not self.state[name].stamp and time.monotonic() < deadline:
+                time.sleep(self.cfg.sync_period_s)
+            if not self.state[name].stamp:
+                raise DriverError(f"{name}: no TPDO1 within {timeout} s after its reconfiguration")
+            self._rebooted.discard(name)
         for name in faulted:
             st = self.state[name]
             if st.cia402 == cia402.FAULT:

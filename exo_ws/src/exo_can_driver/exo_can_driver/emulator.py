@@ -36,7 +36,7 @@ EMCY = {"overcurrent": (0x2310, 0x03, "overcurrent at the output stage"),
         "command_timeout": (0x8250, 0x11, "RPDO (command) timeout"),
         "statusword_fault": (0x5530, 0x01, "drive fault (internal)")}
 FAULT_KINDS = ("overcurrent", "overtemperature", "heartbeat_stop", "pdo_silence", "statusword_fault",
-               "bad_frame")
+               "bad_frame", "reboot")   # reboot: a power glitch -- boot-up frame, configuration lost
 OVERTEMP_C = 80.0
 IDLE_AFTER_S = 0.25
 CW_INDEX, SW_INDEX = 0x6040, 0x6041
@@ -353,6 +353,8 @@ class ModuleEmulator:
             mod.tpdo_on = False
         elif kind == "bad_frame":
             mod.bad_frames = True
+        elif kind == "reboot":
+            self._boot(mod)   # the plant (the leg) keeps its position: only the module restarted
 
     def inject(self, module: str, kind: str):
         """Inject a fault now (the emulator node's service)."""

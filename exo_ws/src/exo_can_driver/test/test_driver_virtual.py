@@ -126,3 +126,19 @@ def test_cyclic_synchronous_position_mode(rig):
     drv.set_command("right_hip_motor", position=0.3)
     assert wait_for(lambda: abs(drv.state["right_hip_motor"].position - 0.3) < 0.05, 3.0)
     assert emu.modules[3].mode == 8  # node 3: the mode the driver wrote by SDO
+
+
+def test_module_reboot_is_a_fault_and_recover_reconfigures_it(rig):
+    drv, emu = rig
+    enabled(drv, emu)
+    emu.inject("right_knee_motor", "reboot")       # boot-up frame, object dictionary back to defaults
+    assert wait_for(lambda: "rebooted" in drv.state["right_knee_motor"].fault, 2.0), drv.state["right_knee_motor"]
+    assert emu.snapshot()["right_knee_motor"]["state"] != cia402.ENABLED
+    assert drv.state["left_hip_motor"].fault == ""          # the others carry on
+    assert drv.recover() == ["right_knee_motor"]
+    assert wait_for(lambda: emu.snapshot()["right_knee_motor"]["state"] == cia402.ENABLED, 2.0), (emu.snapshot()["right_knee_motor"], drv.state["right_knee_motor"])
+    assert drv.state["right_knee_motor"].fault == ""
+    # configured again: its TPDOs come (once per SYNC, not twice: callbacks are not stacked) and
+    # a torque command moves it
+    drv.set_command("right_knee_motor", torque=-20.0)
+    assert wait_for(lambda: drv.state["right_knee_motor"].position < -0.2, 3.0), drv.state["right_knee_motor"]
