@@ -25,6 +25,16 @@ class MotorCommand:
     torque_clipped: np.ndarray  # bool per module
 
 
+def soft_start_scale(elapsed_s: float, duration_s: float) -> float:
+    """Torque scale 0 -> 1 over ``duration_s`` after an enable (C1-smooth: 3 x^2 - 2 x^3), so a leg
+    that hangs away from the reference (after a fault, or enabled mid-stride) is taken up without a
+    torque step. 1 for duration 0."""
+    if duration_s <= 0 or elapsed_s >= duration_s:
+        return 1.0
+    x = max(0.0, elapsed_s / duration_s)
+    return x * x * (3.0 - 2.0 * x)
+
+
 class ControlLaw:
     def __init__(self, joint_map: JointMap, limits: Limits, kp, kd):
         self.map, self.limits = joint_map, limits

@@ -8,8 +8,9 @@ absolute deadlines) /exo/motor_commands (JointState, motor side: position and ve
 effort = motor torque) and /joint_states (joint side, measured, through the linkage map), and
 /diagnostics (state, reason, loop period p50/p99/max, overruns). A command's header stamp is the
 stamp of the motor states it was computed from: the driver applies it only while that is fresh. Services: /exo/enable
-(std_srvs/SetBool), /exo/estop and /exo/reset (std_srvs/Trigger). States and safe reactions: see
-exo_control.safety.
+(std_srvs/SetBool), /exo/estop, /exo/reset and /exo/recover (std_srvs/Trigger: the driver's
+~/recover, then reset and enable). After every enable the motor torque ramps in over
+``soft_start_s``. States and safe reactions: see exo_control.safety.
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import threading
 import time
 
 import numpy as np
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -25,13 +27,13 @@ from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from exo_model import params as model_params
 from exo_model import diagnostics
+from exo_model import params as model_params
 from exo_model.periodic import PeriodicLoop
 from exo_model.ros_io import FastSubscriptions, diagnostic_status, guarded_tick, run
 
 from . import params as control_params
-from .control_law import ControlLaw
+from .control_law import ControlLaw, soft_start_scale
 from .joint_map import JointMap
 from .limits import Limits
 from .safety import ESTOP, FAULT, Inputs, SafetyStateMachine
@@ -63,6 +65,10 @@ class ControllerNode(Node):
         self.state_stamp = None  # header stamp of the motor states in use (builtin_interfaces/Time)
         self.driver_fault = ""
         self.clipped = 0
+        self.soft_start_s = float(cp["soft_start_s"])
+        self.recover_timeout_s = float(cp["recover_timeout_s"])
+        self._active_since = None     # monotonic s of the last enable (the soft start counts from it)
+        self._ignore_driver_before = None   # driver /diagnostics older than a recovery are history
         self._since = diagnostics.Delta()   # counters since the last diagnostics report
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -79,6 +85,11 @@ class ControllerNode(Node):
         self.create_service(Trigger, "/exo/estop", self.on_estop)
         self.create_service(Trigger, "/exo/reset", self.on_reset)
         self.halt_client = self.create_client(Trigger, "/can_driver/halt")
+        self.create_service(Trigger, "/exo/recover", self.on_recover)
+        # /exo/recover waits for the driver's ~/recover from inside a service callback: its client
+        # lives on a helper node spun right there (this node's executor is busy with the callback)
+        self._recover_node = rclpy.create_node("controller_recover_client", start_parameter_services=False)
+        self._driver_recover = self._recover_node.create_client(Trigger, "/can_driver/recover")
         self.create_timer(0.5, self.publish_diagnostics)
         self.loop = PeriodicLoop(1.0 / cp["rate_hz"], guarded_tick(self, self.tick), "controller").start()
         self.get_logger().info(f"controller at {cp['rate_hz']:.0f} Hz for {self.joints}")
@@ -121,6 +132,9 @@ class ControllerNode(Node):
             self.state_stamp = msg.header.stamp
 
     def on_diagnostics(self, msg: DiagnosticArray):
+        stamp_ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        if self._ignore_driver_before is not None and stamp_ns < self._ignore_driver_before:
+            return
         faults = [f"{s.name.split(': ', 1)[-1]}: {s.message}" for s in msg.status
                   if s.name.startswith("exo_can_driver: ") and s.level == DiagnosticStatus.ERROR]
         if any(s.name.startswith("exo_can_driver: ") for s in msg.status):
@@ -143,10 +157,15 @@ class ControllerNode(Node):
         self._nonfinite_seen = dict(self.nonfinite)
         if self.sm.state != prev:
             self.get_logger().warn(f"{prev} -> {self.sm.state}: {self.sm.reason}")
+        if not self.sm.torque_enabled:
+            self._active_since = None
+        elif self._active_since is None:
+            self._active_since = now
         if self.sm.torque_enabled and ref is not None and q is not None:
             cmd = self.law.compute(ref[0], ref[1], ref[2], q, qd)
             self.clipped += int(cmd.torque_clipped.any())
-            mpos, mvel, mtau = cmd.position, cmd.velocity, cmd.torque
+            mpos, mvel = cmd.position, cmd.velocity
+            mtau = cmd.torque * soft_start_scale(now - self._active_since, self.soft_start_s)
         else:  # zero torque at the measured position
             n = len(self.joints)
             mpos = state[0] if joint is not None else np.zeros(n)
@@ -176,6 +195,35 @@ class ControllerNode(Node):
     def on_reset(self, request, response):
         response.success, response.message = self.sm.reset(self._current_inputs())
         self.get_logger().info(f"/exo/reset: {response.message}")
+        return response
+
+    def on_recover(self, request, response):
+        """After a fault: the driver's ~/recover (fault reset, faulted or rebooted modules configured
+        again and enabled, positions kept), then reset and enable with the soft start -- back to
+        WALKING if the model still walks, without restarting a process."""
+        was = f"{self.sm.state}: {self.sm.reason}"
+        if self.sm.state == ESTOP:
+            response.success, response.message = False, "in ESTOP: an emergency stop is left by /exo/reset only"
+            return response
+        if not self._driver_recover.wait_for_service(timeout_sec=2.0):
+            response.success, response.message = False, "/can_driver/recover is not available: is the driver running?"
+            return response
+        fut = self._driver_recover.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(self._recover_node, fut, timeout_sec=self.recover_timeout_s)
+        if not fut.done() or not fut.result().success:
+            why = fut.result().message if fut.done() else f"no answer in {self.recover_timeout_s} s"
+            response.success, response.message = False, f"driver recover failed: {why}"
+            return response
+        with self._lock:   # the driver's statuses published before its recovery are history
+            self.driver_fault = ""
+            self._ignore_driver_before = self.get_clock().now().nanoseconds
+        inputs = self._current_inputs()
+        ok, msg = self.sm.reset(inputs)
+        if ok:
+            ok, msg = self.sm.enable(True, inputs)
+        response.success = ok
+        response.message = f"{was} -> driver: {fut.result().message}; controller: {msg}"
+        self.get_logger().warn(f"/exo/recover: {response.message}")
         return response
 
     def _measured(self, now: float):
@@ -218,6 +266,7 @@ class ControllerNode(Node):
     def destroy_node(self):
         self.loop.stop()
         self.io.close()
+        self._recover_node.destroy_node()
         super().destroy_node()
 
 

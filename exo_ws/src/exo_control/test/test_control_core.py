@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from exo_control import params as control_params
-from exo_control.control_law import ControlLaw
+from exo_control.control_law import ControlLaw, soft_start_scale
 from exo_control.joint_map import JointMap
 from exo_control.limits import Limits
 from exo_control.safety import DISABLED, ESTOP, FAULT, STANDING, WALKING, Inputs, SafetyStateMachine
@@ -113,3 +113,16 @@ def test_each_fault_input_leads_to_fault(bad, text):
     sm.enable(True, healthy())
     assert sm.update(healthy(**bad)) == FAULT and text in sm.reason
     assert sm.transitions[-1][:2] == (STANDING, FAULT)
+
+
+def test_soft_start_is_smooth_and_ends_at_one():
+    d = 0.5
+    xs = [soft_start_scale(t, d) for t in np.linspace(-0.1, 0.7, 801)]
+    assert xs[0] == 0.0 and xs[-1] == 1.0 and soft_start_scale(0.25, d) == pytest.approx(0.5)
+    assert all(b >= a for a, b in zip(xs, xs[1:]))                      # monotonic
+    # C1: the slope by finite differences is 0 at both ends and at most 1.5 / d in the middle
+    h = 1e-6
+    slope = [(soft_start_scale(t + h, d) - soft_start_scale(t - h, d)) / (2 * h) for t in (h, 0.25, d - h)]
+    assert slope[0] == pytest.approx(0.0, abs=1e-4) and slope[2] == pytest.approx(0.0, abs=1e-4)
+    assert slope[1] == pytest.approx(1.5 / d, rel=1e-4)
+    assert soft_start_scale(0.0, 0.0) == 1.0

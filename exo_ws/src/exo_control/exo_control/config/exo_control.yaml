@@ -13,3 +13,5 @@
     motion_margin_deg: 3.0                           # measured joint beyond Table 1 motion range + margin -> FAULT
     reference_timeout_s: 0.1                         # /exo/reference older than this -> FAULT
     state_timeout_s: 0.1                             # /exo/motor_states older than this -> FAULT
+    soft_start_s: 0.5                                # after every enable the torque ramps 0 -> 1 over this (smooth)
+    recover_timeout_s: 10.0                          # /exo/recover: the driver's ~/recover must answer within this
