@@ -1,0 +1,44 @@
+"""Shared by the cross-package tests: the fault record of each fault-injection test (written to
+.venv/test-results/faults.jsonl with the test's outcome; tests/fault_table.py makes docs/faults.md
+of it), the tests' helper modules on the import path, and the soak's --soak-minutes flag."""
+import json
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).parent))   # tests/rig.py (importlib import mode)
+FAULT_LOG = Path(os.environ.get("EXO_FAULT_LOG", ROOT / ".venv" / "test-results" / "faults.jsonl"))
+
+
+def pytest_addoption(parser):
+    parser.addoption("--soak-minutes", type=float, default=2.0,
+                     help="duration of tests/test_soak.py (default 2; the long soak: 30)")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    rep = (yield).get_result()
+    if rep.when == "call":
+        item.rep_call = rep
+
+
+@pytest.fixture
+def fault_record(request):
+    """``record(category, fault, injected, reaction, **measured)``: one row of the fault table."""
+    rows = []
+
+    def record(category: str, fault: str, injected: str, reaction: str, **measured):
+        rows.append({"category": category, "fault": fault, "injected": injected, "reaction": reaction,
+                     "measured": measured})
+    yield record
+    rep = getattr(request.node, "rep_call", None)
+    outcome = "passed" if rep is not None and rep.passed else "FAILED"
+    FAULT_LOG.parent.mkdir(parents=True, exist_ok=True)
+    with open(FAULT_LOG, "a") as fh:
+        for r in rows:
+            fh.write(json.dumps({**r, "outcome": outcome, "test": request.node.nodeid,
+                                 "where": "vcan0 (SocketCAN)" if "hil" in request.node.keywords
+                                 else "python-can virtual bus"}) + "\n")

@@ -1,0 +1,304 @@
+"""Fault injection on the full graph walking (model, controller, driver with the emulated modules on
+python-can's virtual bus, recorder), checked on the wire: the modules' own torques in
+/exo/motor_states, the controller's state in /diagnostics, the driver's module statuses, the bag.
+Each fault ends with /exo/recover (where recovery is possible) and the graph walking again, without
+a process restarted; each writes a row of docs/faults.md (tests/conftest.py's fault_record).
+Faults that need the emulated modules outside the driver's process (driver stopped, CAN traffic)
+are in tests/hil/test_faults_hil.py."""
+import math
+import os
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from exo_bringup.bringup import BIN
+from exo_model.knee_linkage import KneeLinkage
+from rig import JOINTS, MOTORS, stamp_s, wait, walking_graph, zero_torque_after
+
+# The graph's timeouts on this VM (exo_bringup.bringup.SIM_TIMEOUTS): reference/state 0.4 s at the
+# controller, 0.03 s command validity at the driver; the modules' heartbeat consumer 0.4 s.
+REFERENCE_TIMEOUT_S, STALE_COMMAND_S = 0.4, 0.03
+TOLERANCE_S = 0.5          # this VM stalls whole processes for up to ~0.3 s now and then (measured)
+RECOVERED_RMS_DEG = 20.0   # tracking over the 2 s after a recovery (soft start included)
+
+
+@pytest.fixture(scope="module")
+def graph_walking(tmp_path_factory):
+    d = tmp_path_factory.mktemp("faults")
+    with walking_graph(d / "logs", 30 + os.getpid() % 30, record_to=d / "bag") as (graph, p):
+        yield graph, p, d / "bag"
+
+
+@pytest.fixture
+def walk(graph_walking):
+    """Each fault starts from WALKING: a test that failed before its recovery is not passed on."""
+    _, p, _ = graph_walking
+    if p.controller() != "WALKING":
+        p.call(Trigger, "/exo/recover", Trigger.Request())
+        wait(lambda: p.controller() == "WALKING", 10, "WALKING before the next fault")
+    return graph_walking
+
+
+def recover(p) -> float:
+    """/exo/recover; seconds until the controller is WALKING again."""
+    t0 = time.monotonic()
+    r = p.call(Trigger, "/exo/recover", Trigger.Request())
+    assert r.success, r.message
+    try:
+        wait(lambda: p.controller() == "WALKING", 5, "WALKING after /exo/recover")
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}; /exo/recover said: {r.message}; controller now: {controller_message(p)}") from None
+    return time.monotonic() - t0
+
+
+def tracking_rms_deg(p, seconds: float) -> np.ndarray:
+    t_from = time.time()
+    time.sleep(seconds)
+    ref = [r for r in p.ref if r[0] > 0 and len(r[1]) == 4]   # the model's (the fakes have no stamp)
+    js = [r for r in p.js if r[0] > t_from]
+    ref_t, ref_q = np.array([r[0] for r in ref]), np.array([r[1] for r in ref])
+    t, q = np.array([r[0] for r in js]), np.array([r[1] for r in js])
+    err = q - np.stack([np.interp(t, ref_t, ref_q[:, i]) for i in range(4)], axis=1)
+    return np.rad2deg(np.sqrt(np.mean(err ** 2, axis=0)))
+
+
+def controller_message(p):
+    return p.diag["exo_control: controller"].message
+
+
+def ref_msg(positions, names=JOINTS):
+    pt = JointTrajectoryPoint(positions=positions, velocities=[0.0] * len(positions), effort=[0.0] * len(positions))
+    return JointTrajectory(joint_names=names, points=[pt])
+
+
+def cmd_msg(p, names, effort, age_s=0.0):
+    m = JointState(name=names, position=[0.0] * len(names), velocity=[0.0] * len(names), effort=effort)
+    t = time.time() - age_s
+    m.header.stamp.sec, m.header.stamp.nanosec = int(t), int((t % 1) * 1e9)
+    return m
+
+
+def rejected(p) -> int:
+    return int(p.value("exo_can_driver: bus exo", "commands_rejected") or 0)
+
+
+# -------------------------------------------------------------------- 1. bad input
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_nonfinite_reference_faults_then_recovers(walk, fault_record, bad):
+    _, p, _ = walk
+    t0 = time.time()
+    for _ in range(3):
+        p.fake_ref.publish(ref_msg([bad, 0.0, 0.0, 0.0]))
+        time.sleep(0.01)
+    wait(lambda: p.controller() == "FAULT", 3, f"FAULT on a {bad} reference")
+    assert "NaN/inf" in controller_message(p)
+    dt = zero_torque_after(p, t0)
+    back = recover(p)
+    rms = tracking_rms_deg(p, 2.0)
+    assert np.all(rms < RECOVERED_RMS_DEG), rms
+    fault_record("bad input", f"{bad} in /exo/reference", "3 messages from a second publisher",
+                 "controller FAULT ('reference contains NaN/inf'), zero torque; /exo/recover -> WALKING",
+                 zero_torque_s=f"{dt:.3f}", walking_again_s=f"{back:.2f}", rms_after_deg=f"{rms.max():.1f}")
+
+
+@pytest.mark.parametrize("label,names,effort,age", [
+    ("inf effort", MOTORS, [math.inf, 0.0, 0.0, 0.0], 0.0),
+    ("NaN effort", MOTORS, [0.0, math.nan, 0.0, 0.0], 0.0),
+    ("unknown joint name", ["left_ankle_motor"], [40.0], 0.0),
+    ("3 efforts for 4 names", MOTORS, [40.0, 40.0, 40.0], 0.0),
+    ("stamp 5 s old", MOTORS, [40.0, 40.0, 40.0, 40.0], 5.0)])
+def test_bad_motor_commands_never_reach_the_modules(walk, fault_record, label, names, effort, age):
+    _, p, _ = walk
+    before, t0 = rejected(p), time.time()
+    for _ in range(20):
+        p.fake_cmd.publish(cmd_msg(p, names, effort, age))
+        time.sleep(0.01)
+    wait(lambda: rejected(p) >= before + 15, 5, f"the driver rejecting '{label}'")
+    torques = np.array([e for _, e in p.module_torques_since(t0)])
+    assert np.all(np.isfinite(torques)) and np.abs(torques).max() < 100.0, torques.max()
+    assert p.controller() == "WALKING"     # the controller's own commands went on
+    fault_record("bad input", f"/exo/motor_commands with {label}", "20 messages from a second publisher",
+                 "driver rejects each (counted in /diagnostics), nothing of it sent; walk goes on",
+                 rejected=rejected(p) - before, max_module_torque_Nm=f"{np.abs(torques).max():.1f}")
+
+
+@pytest.mark.parametrize("label,names,positions", [
+    ("wrong joint names", ["hip", "knee", "ankle", "toe"], [0.3, -0.5, 0.3, -0.5]),
+    ("3 positions for 4 joints", JOINTS[:3], [0.3, -0.5, 0.3])])
+def test_malformed_references_are_ignored(walk, fault_record, label, names, positions):
+    _, p, _ = walk
+    t0 = time.time()
+    for _ in range(50):
+        p.fake_ref.publish(ref_msg(positions, names))
+        time.sleep(0.01)
+    time.sleep(0.5)
+    assert p.controller() == "WALKING", controller_message(p)
+    rms = tracking_rms_deg(p, 1.0)
+    assert np.all(rms < RECOVERED_RMS_DEG), rms
+    fault_record("bad input", f"/exo/reference with {label}", "50 messages from a second publisher",
+                 "ignored (logged); the model's references are used, walk goes on",
+                 rms_deg=f"{rms.max():.1f}", seconds=f"{time.time() - t0:.1f}")
+
+
+def test_out_of_range_reference_is_clipped(walk, fault_record):
+    _, p, _ = walk
+    lk = KneeLinkage.default()
+    n0 = len(p.messages("cmd"))
+    for _ in range(100):    # knees bent to -150 deg and over-extended: beyond the Table 1 assist range
+        p.fake_ref.publish(ref_msg([0.2, math.radians(-150), 0.2, math.radians(20)]))
+        time.sleep(0.004)
+    time.sleep(0.2)
+    knees = np.array([[m.position[1], m.position[3]] for _, m in p.messages("cmd")[n0:]])
+    lo, hi = sorted(float(lk.motor_angle(np.deg2rad(a))) for a in (-68.0, 0.0))
+    assert knees.size and knees.min() >= lo - 1e-9 and knees.max() <= hi + 1e-9, (knees.min(), knees.max(), lo, hi)
+    assert p.controller() in ("WALKING", "FAULT")
+    state = p.controller()
+    if state == "FAULT":    # a clipped target far from the leg may still trip a limit: recover
+        recover(p)
+    fault_record("bad input", "/exo/reference beyond the assist range (knee -150 / +20 deg)",
+                 "100 messages at 250 Hz", "targets clipped to Table 1 (knee motor command within the "
+                 "linkage map of [-68, 0] deg)", knee_motor_cmd_rad=f"[{knees.min():.3f}, {knees.max():.3f}]",
+                 state_after=state)
+
+
+# -------------------------------------------------------------------- 2. stale streams
+def test_model_node_stopped(walk, fault_record):
+    graph, p, _ = walk
+    model = graph.procs["model_node"][0]
+    t0 = time.time()
+    model.send_signal(signal.SIGSTOP)
+    try:
+        wait(lambda: p.controller() == "FAULT", REFERENCE_TIMEOUT_S + 3, "FAULT on a stale reference")
+        t_fault = time.time() - t0
+        assert "reference stream stale" in controller_message(p)
+        dt = zero_torque_after(p, t0)
+    finally:
+        model.send_signal(signal.SIGCONT)
+    assert dt < REFERENCE_TIMEOUT_S + 0.1 + TOLERANCE_S, dt
+    time.sleep(0.5)
+    back = recover(p)
+    fault_record("stale stream", "model node frozen (SIGSTOP), then SIGCONT", "kill -STOP model_node",
+                 f"controller FAULT 'reference stream stale' (timeout {REFERENCE_TIMEOUT_S} s), zero torque; "
+                 "/exo/recover -> WALKING", fault_s=f"{t_fault:.3f}", zero_torque_s=f"{dt:.3f}",
+                 walking_again_s=f"{back:.2f}")
+
+
+def test_controller_stopped(walk, fault_record):
+    graph, p, _ = walk
+    ctl = graph.procs["controller_node"][0]
+    t0 = time.time()
+    ctl.send_signal(signal.SIGSTOP)
+    try:
+        dt = zero_torque_after(p, t0)
+        wait(lambda: p.value("exo_can_driver: bus exo", "commands_silent") == "True", 3, "commands silent")
+    finally:
+        ctl.send_signal(signal.SIGCONT)
+    # the driver applies a command for stale_command_s, the modules report torque every 10th SYNC
+    assert dt < STALE_COMMAND_S + 0.1 + TOLERANCE_S, dt
+    time.sleep(0.5)
+    state = p.controller()
+    back = recover(p)
+    fault_record("stale stream", "controller frozen (SIGSTOP), then SIGCONT", "kill -STOP controller_node",
+                 f"driver: commands expire after {STALE_COMMAND_S} s -> zero torque every SYNC, "
+                 "'commands_silent'; /exo/recover -> WALKING", zero_torque_s=f"{dt:.3f}",
+                 controller_after_sigcont=state, walking_again_s=f"{back:.2f}")
+
+
+# -------------------------------------------------------------------- 3. module faults
+def inject(p, module, kind):
+    p.set_parameter("can_driver", "inject", f"{module}:{kind}")
+
+
+def module_status(p, module):
+    return p.diag[f"exo_can_driver: {module}"]
+
+
+@pytest.mark.parametrize("kind,code", [("overcurrent", "0x2310"), ("statusword_fault", "0x5530"),
+                                       ("overtemperature", "0x4310"), ("reboot", "rebooted"),
+                                       ("heartbeat_stop", "heartbeat"), ("pdo_silence", "TPDO1")])
+def test_module_fault_mid_walk_then_recover(walk, fault_record, kind, code):
+    _, p, _ = walk
+    module = "right_knee_motor"
+    t0 = time.time()
+    inject(p, module, kind)
+    wait(lambda: p.controller() == "FAULT", 5, f"FAULT on {kind}")
+    t_fault = time.time() - t0
+    msg = controller_message(p)
+    assert "driver fault" in msg and module in msg, msg
+    wait(lambda: module_status(p, module).level == b"\x02", 3, "the module's ERROR status")
+    assert code in module_status(p, module).message, module_status(p, module).message
+    # a module that stopped its TPDOs (or is not operational after its reboot) reports nothing: its last
+    # torque stays in /exo/motor_states
+    dt = zero_torque_after(p, t0, exclude=(module,) if kind in ("pdo_silence", "reboot") else ())
+    note = ""
+    if kind in ("heartbeat_stop", "pdo_silence"):
+        # a module that stays silent cannot be recovered: /exo/recover says so and nothing moves
+        r = p.call(Trigger, "/exo/recover", Trigger.Request())
+        time.sleep(1.5)
+        assert p.controller() == "FAULT", (r.message, controller_message(p))
+        note = "recover while silent: still FAULT; module power-cycled (reboot), then "
+        inject(p, module, "reboot")
+        time.sleep(0.5)
+    elif kind == "overtemperature":
+        # the module trips again while hot: recover once it cooled below 80 deg C (60 s time constant)
+        wait(lambda: float(module_status(p, module).values[[kv.key for kv in module_status(p, module).values]
+                                                          .index("temperature_c")].value) < 79.0, 15, "cooling")
+        note = "waited for < 79 deg C, then "
+    back = recover(p)
+    rms = tracking_rms_deg(p, 2.0)
+    assert np.all(rms < RECOVERED_RMS_DEG), rms
+    fault_record("module fault", f"{kind} on {module} mid-walk", f"emulator inject {module}:{kind}",
+                 f"driver ERROR naming the module ({code}), controller FAULT, zero torque; {note}/exo/recover "
+                 "-> WALKING", fault_s=f"{t_fault:.3f}", zero_torque_s=f"{dt:.3f}", walking_again_s=f"{back:.2f}",
+                 rms_after_deg=f"{rms.max():.1f}")
+
+
+# -------------------------------------------------------------------- 5. the recorder killed
+def test_recorder_killed_mid_walk(walk, fault_record):
+    graph, p, bag = walk
+    rec = graph.procs["recorder"][0]
+    time.sleep(1.0)
+    t_kill = time.time()
+    rec.kill()
+    rec.wait()
+    # niced: on a 2-core machine the recovery's CPU would otherwise starve the walking graph
+    r = subprocess.run(["nice", "-n", "19", str(BIN / "exo-bag"), "recover", str(bag)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    log_times, bag_stamps = [], set()
+    for f in sorted(bag.glob("bag_*.mcap")):
+        with open(f, "rb") as fh:
+            for _, _, message, m in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                    topics=["/exo/motor_states"]):
+                log_times.append(message.log_time * 1e-9)
+                bag_stamps.add(stamp_s(m.header))
+    last = max(log_times)
+    # everything the probe received up to 1 s before the kill is in the bag (the flush period is 0.2 s)
+    seen = [stamp_s(m.header) for _, m in p.messages("ms")]
+    window = [s for s in seen if min(log_times) + 1.0 < s < t_kill - 1.0]
+    missing = [s for s in window if s not in bag_stamps]
+    assert not missing, (len(missing), len(window))
+    assert p.controller() == "WALKING"     # the walk does not depend on the recorder
+    fault_record("recorder", "recorder killed mid-walk (SIGKILL)", "kill -KILL recorder; exo-bag recover",
+                 "bag recovered, every /exo/motor_states message up to the kill there; walk goes on",
+                 lost_before_kill_s=f"{t_kill - last:.2f}", checked_messages=len(window))
+
+
+# -------------------------------------------------------------------- 2'. processes killed (last)
+def test_processes_killed(walk, fault_record):
+    graph, p, _ = walk
+    t0 = time.time()
+    graph.procs["controller_node"][0].kill()
+    dt = zero_torque_after(p, t0)
+    assert dt < STALE_COMMAND_S + 0.1 + TOLERANCE_S, dt
+    wait(lambda: p.value("exo_can_driver: bus exo", "commands_silent") == "True", 3, "commands silent")
+    fault_record("stale stream", "controller killed (SIGKILL)", "kill -KILL controller_node",
+                 "driver: commands expire -> zero torque; modules stay enabled holding zero torque",
+                 zero_torque_s=f"{dt:.3f}")
