@@ -82,6 +82,7 @@ class CanDriverNode(Node):
         self.create_timer(self.get_parameter("diagnostics_period_s").value, self.publish_diagnostics)
         self.command_ages = collections.deque(maxlen=5000)  # s, measurement -> command at this node
         self._silent_logged = False
+        self._faults_published = ()
         self.create_timer(0.05, self.check_command_stream)
         self.driver.on_cycle = self.publish_states
         self.io.start()  # last: its callbacks use everything above
@@ -165,10 +166,18 @@ class CanDriverNode(Node):
         return self.driver.commands_expired()
 
     def check_command_stream(self):
-        """Log once when the commands stopped (the cycle itself already applies zero torque)."""
+        """Log once when the commands stopped (the cycle itself already applies zero torque); publish
+        /diagnostics at once when a module fault is new, not at the next period: the controller
+        learns of driver faults from there (measured before: 0.5-0.8 s from an EMCY to the
+        controller's FAULT at a 0.5 s diagnostics period)."""
         if self.commands_silent and not self._silent_logged:
             self._silent_logged = True
             self.get_logger().warn(f"no valid motor command for more than {self.stale_s} s: zero torque")
+        faults = tuple(st.fault for st in self.driver.state.values())
+        if faults != self._faults_published:
+            self._faults_published = faults
+            if any(faults):
+                self.publish_diagnostics()
 
     def publish_states(self):
         if not self.context.ok():  # shutting down: the cycle thread outlives the context briefly
