@@ -83,7 +83,9 @@ class Graph:
         end = time.monotonic() + timeout
         while time.monotonic() < end:  # the first call right after discovery can be lost: retry
             fut = cli.call_async(Trigger.Request())
-            t_try = time.monotonic() + 5.0
+            # long enough for an init (NMT reset, SDO configuration) in the busy one-CPU guest: a
+            # retry re-initialises the modules (found: a fault injected before it never came back)
+            t_try = time.monotonic() + 15.0
             while not fut.done() and time.monotonic() < t_try:
                 time.sleep(0.01)
             if fut.done():
@@ -138,3 +140,32 @@ class Graph:
                 except subprocess.TimeoutExpired:
                     p.kill()
             log.close()
+
+
+ALL = ("left_hip_motor", "left_knee_motor", "right_hip_motor", "right_knee_motor")
+ZERO = {n: 0.0 for n in ALL}
+
+
+def boot(g):
+    r = g.call("init")
+    assert r.success, r.message
+    r = g.call("enable")
+    assert r.success, r.message
+    assert g.wait(lambda: len(g.states) > 10)
+    # both processes' diagnostics have arrived (the checks below read them directly)
+    assert g.wait(lambda: all(g.diag.get(emu(n)) is not None and g.diag.get(drv(n)) is not None for n in ALL)
+                  and g.diag.get("exo_can_driver: bus vcan0") is not None)
+
+
+def drv(name):
+    return f"exo_can_driver: {name}"
+
+
+def emu(name):
+    return f"module_emulator: {name}"
+
+
+def message(g, status_name):
+    """Message of the latest diagnostic status of that name, None before the first one arrived."""
+    st = g.diag.get(status_name)
+    return None if st is None else st.message

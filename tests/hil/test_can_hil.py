@@ -4,34 +4,8 @@ import math
 import time
 
 import pytest
+from graph import ALL, ZERO, boot, drv, emu, message
 
-ALL = ("left_hip_motor", "left_knee_motor", "right_hip_motor", "right_knee_motor")
-ZERO = {n: 0.0 for n in ALL}
-
-
-def boot(g):
-    r = g.call("init")
-    assert r.success, r.message
-    r = g.call("enable")
-    assert r.success, r.message
-    assert g.wait(lambda: len(g.states) > 10)
-    # both processes' diagnostics have arrived (the checks below read them directly)
-    assert g.wait(lambda: all(g.diag.get(emu(n)) is not None and g.diag.get(drv(n)) is not None for n in ALL)
-                  and g.diag.get("exo_can_driver: bus vcan0") is not None)
-
-
-def drv(name):
-    return f"exo_can_driver: {name}"
-
-
-def emu(name):
-    return f"module_emulator: {name}"
-
-
-def message(g, status_name):
-    """Message of the latest diagnostic status of that name, None before the first one arrived."""
-    st = g.diag.get(status_name)
-    return None if st is None else st.message
 
 
 def test_boot_to_operation_enabled(graph_factory):
@@ -83,21 +57,6 @@ def test_injected_fault_ends_in_the_documented_state(graph_factory, kind, code, 
     # the driver commands zero torque to the faulted module; the others carry on
     assert g.wait(lambda: abs(float(g.diag_value(emu("right_knee_motor"), "torque_Nm"))) < 0.05)
     assert message(g, drv("left_hip_motor")) == "OPERATION ENABLED"
-
-
-def test_host_silence_stops_the_emulated_motors(graph_factory):
-    g = graph_factory()
-    boot(g)
-    for _ in range(50):
-        g.command({**ZERO, "left_hip_motor": 15.0})
-        time.sleep(0.01)
-    assert g.wait(lambda: float(g.diag_value(emu("left_hip_motor"), "torque_Nm")) > 14.0)
-    g.kill("can_driver_node")  # SIGKILL: no goodbye, SYNC, RPDOs and host heartbeat just stop
-    t0 = time.monotonic()
-    assert g.wait(lambda: all(message(g, emu(n)) == "FAULT" for n in ALL), 3.0)
-    assert time.monotonic() - t0 < 2.0
-    assert g.wait(lambda: all(abs(float(g.diag_value(emu(n), "torque_Nm"))) < 0.05 for n in ALL))
-    assert g.diag_value(emu("left_hip_motor"), "error_code") in (str(0x8130), str(0x8250))
 
 
 def test_recover_after_a_fault_keeps_the_position(graph_factory):

@@ -215,19 +215,23 @@ class CanDriverNode(Node):
                     ("error_code", f"0x{st.error_code:04X}"), ("last_emcy", st.last_emcy), ("fault", st.fault),
                     ("heartbeat_age_s", f"{hb_age:.3f}" if st.heartbeat_stamp else "never"),
                     ("temperature_c", f"{st.temperature_c:.1f}"), ("position_rad", f"{st.position:.5f}"),
-                    ("velocity_rad_s", f"{st.velocity:.4f}"), ("torque_Nm", f"{st.torque:.3f}"))))
+                    ("velocity_rad_s", f"{st.velocity:.4f}"), ("torque_Nm", f"{st.torque:.3f}"),
+                    ("tpdo1_frames", st.tpdo1_frames))))
         timing = self.driver.cycle_timing()
         since = self._since
         slow = diagnostics.loop_finding(timing, self.cfg.sync_period_s, since("missed", timing["missed"]))
         cmd_bad = {"rejected": since("rejected", self.rejected), "expired": since("expired", self.driver.expired_cycles)}
         for i, b in enumerate(self.driver.bus_stats()):
-            bad = {k: since(f"{k}{i}", b[k]) for k in ("malformed_frames", "error_frames", "send_errors")}
+            bad = {k: since(f"{k}{i}", b[k]) for k in ("malformed_frames", "error_frames", "send_errors",
+                                                         "receive_errors")}
             level, why = diagnostics.worst(
                 (diagnostics.ERROR, f"{bad['send_errors']} send errors") if bad["send_errors"] else (diagnostics.OK, ""),
+                (diagnostics.ERROR, f"{bad['receive_errors']} receive errors ({b['last_receive_error']})")
+                if bad["receive_errors"] else (diagnostics.OK, ""),
                 (diagnostics.WARN, f"load {100 * b['load']:.0f} %") if b["load"] > diagnostics.BUS_LOAD_WARN
                 else (diagnostics.OK, ""),
                 *((diagnostics.WARN, f"{n} {k.replace('_', ' ')}") for k, n in {**bad, **cmd_bad}.items()
-                  if n and k != "send_errors"),
+                  if n and k not in ("send_errors", "receive_errors")),
                 slow)
             arr.status.append(diagnostic_status(
                 f"exo_can_driver: bus {self.cfg.channels[i]}", b["channel"], level,
@@ -235,9 +239,10 @@ class CanDriverNode(Node):
                     ("frames_per_s", f"{b['frames_per_s']:.0f}"), ("load", f"{b['load']:.4f}"),
                     ("budget_load", f"{b['budget_load']:.4f}"), ("malformed_frames", b["malformed_frames"]),
                     ("error_frames", b["error_frames"]), ("send_errors", b["send_errors"]),
+                    ("receive_errors", b["receive_errors"]),
                     ("cycle_p50_ms", f"{timing['p50_ms']:.3f}"), ("cycle_p99_ms", f"{timing['p99_ms']:.3f}"),
                     ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
-                    ("missed", timing["missed"]), ("commands_rejected", self.rejected),
+                    ("missed", timing["missed"]), ("syncs", self.driver.syncs), ("commands_rejected", self.rejected),
                     ("commands_silent", self.commands_silent), ("expired_command_cycles", self.driver.expired_cycles),
                     ("can_log_frames", self.driver.can_log.frames if self.driver.can_log else 0),
                     *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(self.command_ages).items()))))

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import logging
 import math
+import struct
 import threading
 import time
 from dataclasses import dataclass, field
@@ -67,6 +68,7 @@ class ModuleState:
     fault: str = ""                 # "" = no driver fault
     stamp: float = 0.0              # monotonic time of the last TPDO1
     heartbeat_stamp: float = 0.0
+    tpdo1_frames: int = 0           # TPDO1 received (one per SYNC expected: syncs - this = frames lost)
 
 
 @dataclass
@@ -212,6 +214,11 @@ class CanDriver:
         node.rpdo.save()
         node.tpdo.save()
         node.setup_402_state_machine(read_pdos=False)
+        # the host sends the RPDOs and never takes them, but canopen subscribes every map to its
+        # COB-ID (save() and setup_402_state_machine() both do): a foreign frame with an RPDO's COB-ID
+        # (a second master, a fault) then overwrote the command buffer -- one of 3 bytes stopped the
+        # SYNC cycle (found by tests/hil/test_faults_hil.py)
+        node.network.unsubscribe(node.rpdo[1].cob_id)
         # decode with one struct per map; BaseNode402's own per-variable TPDO cache callback is
         # replaced by ours, which keeps its statusword entry (tpdo_values) current for the 402 walk
         for pdo in (node.tpdo[1], node.tpdo[2]):
@@ -249,7 +256,11 @@ class CanDriver:
                 entry.network.sync.transmit()
                 with self._lock:
                     for m, node in entry.modules:
-                        self._send_rpdo(m, node)
+                        try:
+                            self._send_rpdo(m, node)
+                        except (struct.error, ValueError, KeyError) as exc:   # never stop the cycle
+                            if not self.state[m.name].fault:
+                                self._set_fault(m, 0, f"{m.name}: command not encodable ({exc}); zero torque")
             except (can.CanError, OSError) as exc:
                 self.bus_errors += 1
                 if self.bus_errors in (1, 10, 100) or self.bus_errors % 1000 == 0:
@@ -266,7 +277,8 @@ class CanDriver:
         values = self._rpdo_values[m.name]
         # the controlword is what BaseNode402's state walk last set (it writes the RPDO variable)
         codec = self._codecs[m.name][0]
-        values[0x6040] = codec.decode(node.rpdo[1].data)[0x6040]
+        if len(node.rpdo[1].data) == codec.size:   # else: not ours; keep the last controlword
+            values[0x6040] = codec.decode(node.rpdo[1].data)[0x6040]
         live = st.cia402 == cia402.ENABLED and not st.fault
         if live and self.syncs > cmd.valid_until:
             live = False
@@ -297,6 +309,7 @@ class CanDriver:
         st.position = m.scaling.position_to_si(vals[0x6064])
         st.velocity = m.scaling.rpm_to_si(vals[0x6044])
         st.stamp = time.monotonic()
+        st.tpdo1_frames += 1
         if st.cia402 == cia402.FAULT and not st.fault:
             self._set_fault(m, st.error_code, f"{m.name} reports FAULT (statusword 0x{st.statusword:04X})"
                             + (f", last EMCY: {st.last_emcy}" if st.last_emcy else ""))
@@ -403,6 +416,13 @@ class CanDriver:
     def recover(self, timeout: float = 1.5):
         """Fault reset and re-enable every faulted module; a module that rebooted is configured
         again by SDO and started first. Positions are kept (no homing)."""
+        # decide on fresh statuswords: after a host stall (a frozen driver, SIGSTOP) the cached one
+        # can still say OPERATION ENABLED for a module that went to FAULT meanwhile
+        asked = time.monotonic()
+        deadline = asked + timeout
+        while time.monotonic() < deadline and not all(
+                s.stamp > asked for n, s in self.state.items() if n not in self._rebooted):
+            time.sleep(self.cfg.sync_period_s)
         faulted = [n for n, s in self.state.items() if s.fault or s.cia402 == cia402.FAULT]
         for name in sorted(self._rebooted):
             m, node = self.cfg.module(name), self._node(name)
@@ -459,7 +479,8 @@ class CanDriver:
             r = entry.network.meter.rates()
             r.update({"channel": str(entry.network.bus.channel_info), "budget_load": tr.load(self.cfg.bitrate),
                       "malformed_frames": entry.network.malformed_frames,
-                      "error_frames": entry.network.meter.error_frames, "send_errors": self.bus_errors})
+                      "error_frames": entry.network.meter.error_frames, "send_errors": self.bus_errors,
+                      "receive_errors": entry.network.receive.errors, "last_receive_error": entry.network.receive.last})
             out.append(r)
         return out
 

@@ -21,6 +21,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
+import can
 import canopen
 
 from . import cia402
@@ -240,7 +241,10 @@ class ModuleEmulator:
         mod.state = cia402.FAULT
         mod.error_code = code
         mod.cmd_torque = 0.0
-        mod.node.emcy.send(code, register)
+        try:
+            mod.node.emcy.send(code, register)
+        except (can.CanError, OSError) as exc:   # bus down: the module faults all the same
+            log.warning("module %s: EMCY not sent: %s", mod.cfg.name, exc)
 
     # --------------------------------------------------------------------- cyclic
     def _on_sync(self, can_id, data, timestamp):

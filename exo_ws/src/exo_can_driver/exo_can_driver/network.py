@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import logging
 import struct
+import threading
+import time
 
 import can
+import can.broadcastmanager
 import canopen
 
 from .bus_load import BusLoadMeter
@@ -24,6 +27,10 @@ class GuardedNetwork(canopen.Network):
         super().__init__(bus)
         self.meter = BusLoadMeter(bitrate)
         self.listeners.append(self.meter)
+        self.receive = _ReceiveErrors()             # keeps python-can's Notifier receiving after an error
+        self.listeners.append(self.receive)
+        self.periodic_lock = threading.Lock()       # the cyclic tasks' sends, one at a time
+        self.periodic_send_errors = 0
         self.frame_log = frame_log                  # a can_log.CanLog: every frame sent and received
         self.channel_name = channel                 # as the log names the frames this host sends
         if frame_log is not None:
@@ -46,9 +53,14 @@ class GuardedNetwork(canopen.Network):
         the kernel's broadcast manager would otherwise send): so the host heartbeat is counted and
         logged like every other frame, and it stops when this process is frozen (SIGSTOP), not
         only when it dies -- a heartbeat must mean the host is alive."""
-        return _SeenPeriodicTask(self._periodic_frame, can_id, data, period, self.bus, remote)
+        return _SeenPeriodicTask(self, can_id, data, period, self.bus, remote)
 
-    def _periodic_frame(self, msg: can.Message) -> None:
+    def periodic_send_failed(self, exc: Exception) -> bool:
+        """A periodic frame could not be sent (bus down): counted; the task keeps trying."""
+        self.periodic_send_errors += 1
+        return True
+
+    def periodic_frame(self, msg: can.Message) -> None:
         self.meter.count_sent(len(msg.data))
         if self.frame_log is not None:
             self.frame_log.sent(self.channel_name, msg.arbitration_id, bytes(msg.data), msg.is_remote_frame)
@@ -67,15 +79,43 @@ class GuardedNetwork(canopen.Network):
             log.exception("error handling CAN frame 0x%03X %s", can_id, bytes(data).hex())
 
 
-class _SeenPeriodicTask(canopen.network.PeriodicMessageTask):
-    """canopen's periodic task (``stop``, ``update``) with a callback on each frame sent."""
+class _ReceiveErrors(can.Listener):
+    """python-can's Notifier ends its receive thread on a bus error ("An error has caused receiving
+    of messages to stop": the interface went down, ip link set vcan0 down) unless a listener handles
+    the error. This one does: counts it, keeps the last, and waits a little so that a bus that stays
+    down is polled, not spun on -- reception resumes by itself when the interface comes back."""
 
-    def __init__(self, on_frame, *args):
-        self._on_frame = on_frame
+    RETRY_S = 0.05
+
+    def __init__(self):
+        self.errors = 0
+        self.last = ""
+
+    def on_message_received(self, msg) -> None:
+        pass
+
+    def on_error(self, exc: Exception) -> None:
+        self.errors += 1
+        self.last = f"{type(exc).__name__}: {exc}"
+        if self.errors in (1, 10, 100) or self.errors % 1000 == 0:
+            log.error("CAN receive error %d: %s (still receiving)", self.errors, self.last)
+        time.sleep(self.RETRY_S)
+
+
+class _SeenPeriodicTask(canopen.network.PeriodicMessageTask):
+    """canopen's periodic task (``stop``, ``update``) on python-can's thread-based cyclic task, with
+    a callback on each frame sent and an error handler that keeps it going: python-can's own task
+    stops for good at the first failed send (the bus down for a moment), and a heartbeat that
+    never comes back makes every module quick-stop after the bus is up again."""
+
+    def __init__(self, network: "GuardedNetwork", *args):
+        self._network = network
         super().__init__(*args)
 
     def _start(self):
-        self._task = self.bus.send_periodic(self.msg, self.period, modifier_callback=self._on_frame)
+        self._task = can.broadcastmanager.ThreadBasedCyclicSendTask(
+            self.bus, self._network.periodic_lock, self.msg, self.period,
+            on_error=self._network.periodic_send_failed, modifier_callback=self._network.periodic_frame)
 
 
 class PdoCodec:

@@ -1,0 +1,185 @@
+"""Faults that need the modules outside the driver's process, over a real SocketCAN vcan0: the
+driver frozen or killed, foreign and malformed CAN traffic, a flood, the bus down and up. Checked
+on the emulated modules themselves (their /diagnostics: state, applied torque, error code) and on
+the driver's. Each writes a row of docs/faults.md (tests/conftest.py's fault_record)."""
+import signal
+import subprocess
+import threading
+import time
+
+import can
+import pytest
+from graph import ALL, ZERO, boot, drv, emu, message
+
+HB_TIMEOUT_S = 0.4   # the HIL graph's module heartbeat consumer timeout (graph.TOLERANT)
+
+
+def applied(g, name) -> float:
+    """The torque the emulated module applies (N m, no sensor noise)."""
+    return float(g.diag_value(emu(name), "torque_Nm"))
+
+
+def hold(g, torques: dict, stop: threading.Event):
+    """Keep commanding ``torques`` every 10 ms until ``stop`` (the host side stays alive)."""
+    while not stop.is_set():
+        g.command({**ZERO, **torques})
+        time.sleep(0.01)
+
+
+def recovered(g, attempts: int = 1):
+    """~/recover (retried up to ``attempts`` times, as an operator would after a timeout) and every
+    module OPERATION ENABLED again, on both sides."""
+    for i in range(attempts):
+        r = g.call("recover")
+        if r.success:
+            break
+        time.sleep(0.5)
+    assert r.success, r.message
+    assert g.wait(lambda: all(message(g, emu(n)) == "OPERATION ENABLED" for n in ALL), 5.0), \
+        {n: message(g, emu(n)) for n in ALL}
+    assert g.wait(lambda: all(message(g, drv(n)) == "OPERATION ENABLED" for n in ALL), 5.0)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGSTOP], ids=["SIGKILL", "SIGSTOP"])
+def test_driver_stopped_stops_every_motor(graph_factory, fault_record, sig):
+    g = graph_factory()
+    boot(g)
+    for _ in range(50):
+        g.command({**ZERO, "left_hip_motor": 15.0})
+        time.sleep(0.01)
+    assert g.wait(lambda: applied(g, "left_hip_motor") > 14.0)
+    proc = g.procs["can_driver_node"][0]
+    t0 = time.monotonic()
+    proc.send_signal(sig)   # no goodbye: SYNC, RPDOs and the host heartbeat just stop
+    assert g.wait(lambda: all(message(g, emu(n)) == "FAULT" for n in ALL), 3.0), {n: message(g, emu(n)) for n in ALL}
+    t_fault = time.monotonic() - t0
+    assert g.wait(lambda: all(abs(applied(g, n)) < 0.05 for n in ALL))
+    codes = {g.diag_value(emu(n), "error_code") for n in ALL}
+    assert codes <= {str(0x8130), str(0x8250)}, codes   # heartbeat lost / RPDO timeout
+    assert t_fault < HB_TIMEOUT_S + 1.6, t_fault         # 0.4 s consumer timeout + this VM's stalls
+    how = "all modules FAULT (heartbeat lost 0x8130 / RPDO timeout 0x8250), zero torque"
+    if sig == signal.SIGSTOP:
+        proc.send_signal(signal.SIGCONT)
+        # thawed, the driver first reads what happened (the modules' EMCYs, FAULT statuswords) ...
+        assert g.wait(lambda: all(g.diag[drv(n)].level == b"\x02" for n in ALL), 5.0), \
+            {n: message(g, drv(n)) for n in ALL}
+        recovered(g)    # ... then ~/recover brings the modules back, the same driver process
+        for _ in range(50):
+            g.command({**ZERO, "left_hip_motor": 15.0})
+            time.sleep(0.01)
+        assert g.wait(lambda: applied(g, "left_hip_motor") > 14.0)
+        how += "; SIGCONT, ~/recover -> OPERATION ENABLED, torque applied again"
+    fault_record("stale stream", f"CAN driver {'frozen' if sig == signal.SIGSTOP else 'killed'} ({sig.name})",
+                 f"kill -{sig.name[3:]} can_driver_node", how, modules_fault_s=f"{t_fault:.3f}",
+                 error_codes="/".join(sorted(f"0x{int(c):04X}" for c in codes)))
+
+
+def test_foreign_and_malformed_traffic(graph_factory, fault_record):
+    g = graph_factory()
+    boot(g)
+    stop = threading.Event()
+    holder = threading.Thread(target=hold, args=(g, {"left_hip_motor": 10.0}, stop), daemon=True)
+    holder.start()
+    bus = can.Bus(interface="socketcan", channel="vcan0")
+    try:
+        assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5)
+        # unknown ids (standard and extended), 500 frames/s for 2 s
+        end = time.monotonic() + 2.0
+        n = 0
+        while time.monotonic() < end:
+            for arb, ext in ((0x123, False), (0x6E5, False), (0x18FF1234, True)):
+                bus.send(can.Message(arbitration_id=arb, is_extended_id=ext, data=bytes(8)))
+                n += 1
+            time.sleep(0.006)
+        time.sleep(0.3)
+        assert all(message(g, drv(m)) == "OPERATION ENABLED" for m in ALL), {m: message(g, drv(m)) for m in ALL}
+        assert abs(applied(g, "left_hip_motor") - 10.0) < 0.5     # the commands still get through
+        fault_record("CAN traffic", "unknown CAN ids (0x123, 0x6E5, extended 0x18FF1234)",
+                     f"{n} frames at ~500/s from another socket", "ignored; modules enabled, commands applied",
+                     frames=n, left_hip_applied_Nm=f"{applied(g, 'left_hip_motor'):.2f}")
+        # a command frame (RPDO1 of node 1) of the wrong length: the module drops it
+        for _ in range(20):
+            bus.send(can.Message(arbitration_id=0x201, is_extended_id=False, data=b"\xff\xff\x7f"))
+            time.sleep(0.005)
+        time.sleep(0.3)
+        assert message(g, emu("left_hip_motor")) == "OPERATION ENABLED"
+        assert abs(applied(g, "left_hip_motor") - 10.0) < 0.5
+        fault_record("CAN traffic", "RPDO1 of node 1 with 3 bytes (expects 8)", "20 frames from another socket",
+                     "the module drops them (never decoded); its command stays the host's",
+                     left_hip_applied_Nm=f"{applied(g, 'left_hip_motor'):.2f}")
+        # a module's feedback frame (TPDO1 of node 2) of the wrong length: the driver cannot trust
+        # that module's feedback -> that module faults (zero torque), the others carry on
+        bus.send(can.Message(arbitration_id=0x182, is_extended_id=False, data=b"\x01\x02"))
+        assert g.wait(lambda: g.diag[drv("left_knee_motor")].level == b"\x02", 3.0)
+        assert "malformed" in message(g, drv("left_knee_motor"))
+        assert g.wait(lambda: abs(applied(g, "left_knee_motor")) < 0.05)
+        assert message(g, drv("left_hip_motor")) == "OPERATION ENABLED"
+        fault_record("CAN traffic", "TPDO1 of node 2 with 2 bytes (expects 8)", "1 frame from another socket",
+                     "driver: left_knee_motor ERROR 'malformed frame', zero torque to it; the others carry on",
+                     malformed_frames=g.diag_value("exo_can_driver: bus vcan0", "malformed_frames"))
+        recovered(g)
+        # a flood of the highest-priority id as fast as this process can send, 2 s
+        end, n, warned = time.monotonic() + 2.0, 0, set()
+        while time.monotonic() < end:
+            try:
+                bus.send(can.Message(arbitration_id=0x001, is_extended_id=False, data=bytes(8)), timeout=0.01)
+                n += 1
+            except can.CanError:
+                time.sleep(0.001)   # the socket's queue is full: what a saturated bus does to a sender
+            if n % 200 == 0:
+                st = g.diag.get("exo_can_driver: bus vcan0")
+                if st is not None:
+                    warned.add((st.level, st.message.split(";")[0]))
+        flood_s = 2.0
+        time.sleep(1.0)
+        # safe either way: enabled with the host's command applied, or faulted at zero torque
+        for m in ALL:
+            state = message(g, emu(m))
+            assert state in ("OPERATION ENABLED", "FAULT"), state
+            if state == "FAULT":
+                assert abs(applied(g, m)) < 0.05
+        states = {m: message(g, emu(m)) for m in ALL}
+        if any(s == "FAULT" for s in states.values()):
+            recovered(g)
+        levels = sorted({lvl[0] for lvl, _ in warned})
+        fault_record("CAN traffic", "flood of id 0x001 (highest priority), 8 bytes", f"{n} frames in {flood_s:.0f} s "
+                     "from another socket", "bus status WARN with the load; modules enabled or faulted at zero "
+                     "torque (never an old torque); ~/recover after", frames_per_s=f"{n / flood_s:.0f}",
+                     bus_levels_seen="/".join(str(v) for v in levels), modules_after=";".join(
+                         sorted({s for s in states.values()})))
+    finally:
+        stop.set()
+        holder.join(timeout=2)
+        bus.shutdown()
+
+
+def test_bus_down_and_up(graph_factory, fault_record):
+    g = graph_factory()
+    boot(g)
+    stop = threading.Event()
+    holder = threading.Thread(target=hold, args=(g, {"left_hip_motor": 10.0}, stop), daemon=True)
+    holder.start()
+    try:
+        assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5)
+        t0 = time.monotonic()
+        subprocess.run(["ip", "link", "set", "vcan0", "down"], check=True)
+        # the driver's sends fail: a bus error fault; the modules hear nothing: heartbeat lost
+        assert g.wait(lambda: g.diag["exo_can_driver: bus vcan0"].level == b"\x02"
+                      or any(g.diag[drv(m)].level == b"\x02" for m in ALL), 3.0), \
+            {m: message(g, drv(m)) for m in ALL}
+        t_detect = time.monotonic() - t0
+        assert g.wait(lambda: all(message(g, emu(m)) == "FAULT" for m in ALL), 3.0)
+        assert all(abs(applied(g, m)) < 0.05 for m in ALL)
+        time.sleep(1.0)
+        subprocess.run(["ip", "link", "set", "vcan0", "up"], check=True)
+        time.sleep(1.0)  # the host heartbeat and the SYNCs flow again before the fault reset
+        recovered(g, attempts=2)   # the same processes: reception resumed after the interface came back
+        assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5, 3.0)
+        fault_record("CAN traffic", "bus down 1 s, then up (ip link set vcan0 down/up)", "ip link",
+                     "driver ERROR (send errors / module timeouts), all modules FAULT at zero torque; after up: "
+                     "~/recover -> OPERATION ENABLED, commands applied, no process restarted",
+                     detected_s=f"{t_detect:.3f}", bus_message=message(g, "exo_can_driver: bus vcan0"))
+    finally:
+        stop.set()
+        holder.join(timeout=2)
+        subprocess.run(["ip", "link", "set", "vcan0", "up"], check=False)
