@@ -20,6 +20,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from exo_bringup.bringup import BIN
+from exo_can_driver import config as can_config
 from exo_model.knee_linkage import KneeLinkage
 from rig import JOINTS, MOTORS, stamp_s, wait, walking_graph, zero_torque_after
 
@@ -28,6 +29,7 @@ from rig import JOINTS, MOTORS, stamp_s, wait, walking_graph, zero_torque_after
 REFERENCE_TIMEOUT_S, STALE_COMMAND_S = 0.4, 0.03
 TOLERANCE_S = 0.5          # this VM stalls whole processes for up to ~0.3 s now and then (measured)
 RECOVERED_RMS_DEG = 20.0   # tracking over the 2 s after a recovery (soft start included)
+MODULE_MAX_NM = np.array([m.max_torque_Nm for m in can_config.load().modules])   # in MOTORS order
 
 
 @pytest.fixture(scope="module")
@@ -123,7 +125,9 @@ def test_bad_motor_commands_never_reach_the_modules(walk, fault_record, label, n
         time.sleep(0.01)
     wait(lambda: rejected(p) >= before + 15, 5, f"the driver rejecting '{label}'")
     torques = np.array([e for _, e in p.module_torques_since(t0)])
-    assert np.all(np.isfinite(torques)) and np.abs(torques).max() < 100.0, torques.max()
+    # what the modules applied stays finite and within their limits (exo_can_driver's max_torque_Nm);
+    # the HIL suite checks on the emulated modules themselves that a rejected command never arrives
+    assert np.all(np.isfinite(torques)) and np.all(np.abs(torques) <= MODULE_MAX_NM), np.abs(torques).max(axis=0)
     assert p.controller() == "WALKING"     # the controller's own commands went on
     fault_record("bad input", f"/exo/motor_commands with {label}", "20 messages from a second publisher",
                  "driver rejects each (counted in /diagnostics), nothing of it sent; walk goes on",

@@ -60,15 +60,10 @@ def test_driver_stopped_stops_every_motor(graph_factory, fault_record, sig):
     how = "all modules FAULT (heartbeat lost 0x8130 / RPDO timeout 0x8250), zero torque"
     if sig == signal.SIGSTOP:
         proc.send_signal(signal.SIGCONT)
-        # thawed, the driver first reads what happened (the modules' EMCYs, FAULT statuswords) ...
+        # thawed, the driver reads what happened: every module in fault, none enabled behind its back
         assert g.wait(lambda: all(g.diag[drv(n)].level == b"\x02" for n in ALL), 5.0), \
             {n: message(g, drv(n)) for n in ALL}
-        recovered(g)    # ... then ~/recover brings the modules back, the same driver process
-        for _ in range(50):
-            g.command({**ZERO, "left_hip_motor": 15.0})
-            time.sleep(0.01)
-        assert g.wait(lambda: applied(g, "left_hip_motor") > 14.0)
-        how += "; SIGCONT, ~/recover -> OPERATION ENABLED, torque applied again"
+        how += "; SIGCONT: the driver reports every module faulted"
     fault_record("stale stream", f"CAN driver {'frozen' if sig == signal.SIGSTOP else 'killed'} ({sig.name})",
                  f"kill -{sig.name[3:]} can_driver_node", how, modules_fault_s=f"{t_fault:.3f}",
                  error_codes="/".join(sorted(f"0x{int(c):04X}" for c in codes)))

@@ -77,7 +77,7 @@ class CanDriverNode(Node):
         walk_s = self.get_parameter("state_change_timeout_s").value   # CiA 402 state walks
         for name, fn in (("init", self.driver.init), ("enable", lambda: self.driver.enable(walk_s)),
                          ("disable", lambda: self.driver.disable(walk_s)), ("halt", self.driver.halt),
-                         ("recover", self.driver.recover)):
+                         ("recover", lambda: self.driver.recover(walk_s))):
             self.create_service(Trigger, f"~/{name}", self._service(name, fn))
         self.create_timer(self.get_parameter("diagnostics_period_s").value, self.publish_diagnostics)
         self.command_ages = collections.deque(maxlen=5000)  # s, measurement -> command at this node

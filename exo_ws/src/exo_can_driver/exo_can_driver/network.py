@@ -16,6 +16,7 @@ import time
 import can
 import can.broadcastmanager
 import canopen
+from can.interfaces.socketcan import SocketcanBus
 
 from .bus_load import BusLoadMeter
 
@@ -47,12 +48,16 @@ class GuardedNetwork(canopen.Network):
             self.frame_log.sent(self.channel_name, can_id, bytes(data), remote)
 
     def send_periodic(self, can_id: int, data: bytes, period: float, remote: bool = False):
-        """python-can's cyclic task with a callback on every frame (returns the task; ``stop()``).
+        """canopen's periodic frame (the heartbeats); returns the task (``stop``, ``update``).
 
-        The callback makes python-can send from a thread of this process even on SocketCAN (where
-        the kernel's broadcast manager would otherwise send): so the host heartbeat is counted and
-        logged like every other frame, and it stops when this process is frozen (SIGSTOP), not
-        only when it dies -- a heartbeat must mean the host is alive."""
+        On SocketCAN the kernel's broadcast manager sends it, as canopen does by default: no
+        Python thread per frame, and this network's own socket receives it like any other frame
+        of the host (the CAN log and the bus meter see it as received). Elsewhere (python-can's
+        virtual bus) python-can sends from a thread anyway: that task gets a callback on each frame
+        (counted and logged as sent) and an error handler that keeps it going -- python-can's own
+        task stops for good at the first failed send."""
+        if isinstance(self.bus, SocketcanBus):
+            return super().send_periodic(can_id, data, period, remote)
         return _SeenPeriodicTask(self, can_id, data, period, self.bus, remote)
 
     def periodic_send_failed(self, exc: Exception) -> bool:
@@ -104,9 +109,8 @@ class _ReceiveErrors(can.Listener):
 
 class _SeenPeriodicTask(canopen.network.PeriodicMessageTask):
     """canopen's periodic task (``stop``, ``update``) on python-can's thread-based cyclic task, with
-    a callback on each frame sent and an error handler that keeps it going: python-can's own task
-    stops for good at the first failed send (the bus down for a moment), and a heartbeat that
-    never comes back makes every module quick-stop after the bus is up again."""
+    a callback on each frame sent and an error handler that keeps it going (a heartbeat that never
+    came back after a failed send made every module quick-stop)."""
 
     def __init__(self, network: "GuardedNetwork", *args):
         self._network = network

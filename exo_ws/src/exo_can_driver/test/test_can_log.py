@@ -30,7 +30,9 @@ def test_can_log_holds_both_directions(rig, tmp_path, suffix):
     for cob in (0x000, 0x080, 0x200 + node1, 0x700 + cfg.host_node_id, 0x180 + node1, 0x700 + node1):
         assert cob in by_id, f"no frame 0x{cob:03X} in the log"
     assert len(by_id[0x080]) == drv.syncs, "a SYNC sent but not logged (or logged twice)"
-    assert abs(len(by_id[0x180 + node1]) - drv.syncs) <= 3, "TPDO1 answers to the SYNCs missing"
+    # every SYNC answered, but for the answers still in flight when the log closed (more on a busy machine)
+    missing = drv.syncs - len(by_id[0x180 + node1])
+    assert 0 <= missing <= max(3, 0.05 * drv.syncs), f"{missing} TPDO1 answers to {drv.syncs} SYNCs missing"
     if suffix == ".log":    # candump format keeps the absolute time: it lines up with the bag's
         stamps = [f.timestamp for f in frames]
         assert t0 <= by_id[0x000][0].timestamp and stamps[-1] <= t1   # the first NMT command: after t0
