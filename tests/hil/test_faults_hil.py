@@ -167,13 +167,17 @@ def test_bus_down_and_up(graph_factory, fault_record):
         assert all(abs(applied(g, m)) < 0.05 for m in ALL)
         time.sleep(1.0)
         subprocess.run(["ip", "link", "set", "vcan0", "up"], check=True)
-        time.sleep(1.0)  # the host heartbeat and the SYNCs flow again before the fault reset
-        recovered(g, attempts=2)   # the same processes: reception resumed after the interface came back
+        t_up = time.monotonic()
+        # the same processes hear each other again: fresh heartbeats at the driver, and the modules
+        # take the fault reset of ~/recover (they leave FAULT)
+        assert g.wait(lambda: all(float(g.diag_value(drv(m), "heartbeat_age_s")) < 0.3 for m in ALL), 5.0)
+        heard = time.monotonic() - t_up
+        recovered(g, attempts=2)   # then ~/recover: every module enabled again, the host's command applied
         assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5, 3.0)
         fault_record("CAN traffic", "bus down 1 s, then up (ip link set vcan0 down/up)", "ip link",
                      "driver ERROR (send errors / module timeouts), all modules FAULT at zero torque; after up: "
-                     "~/recover -> OPERATION ENABLED, commands applied, no process restarted",
-                     detected_s=f"{t_detect:.3f}", bus_message=message(g, "exo_can_driver: bus vcan0"))
+                     "reception and heartbeats resume in the same processes, ~/recover -> OPERATION ENABLED, "
+                     "commands applied", detected_s=f"{t_detect:.3f}", heard_again_s=f"{heard:.2f}")
     finally:
         stop.set()
         holder.join(timeout=2)

@@ -388,6 +388,9 @@ class CanDriver:
         for name in names:
             node = self._node(name)
             node.TIMEOUT_SWITCH_STATE_FINAL = timeout
+            # canopen waits 0.2 s for the TPDO answering each controlword step, 0.4 s per step:
+            # a busy host (the one-CPU HIL guest) misses that; the walk's own timeout bounds it all
+            node.TIMEOUT_CHECK_TPDO = node.TIMEOUT_SWITCH_STATE_SINGLE = max(0.4, timeout / 2)
             try:
                 node.state = target
             except (RuntimeError, ValueError) as exc:

@@ -41,6 +41,13 @@ class GuardedNetwork(canopen.Network):
         self.malformed_frames = 0
         self.callback_errors = 0
 
+    def check(self) -> None:
+        """canopen raises the receive thread's last exception on every later send (it assumes the
+        thread died): with _ReceiveErrors handling it the thread goes on, so one bus error made every
+        send fail forever after the interface was back (found by tests/hil/test_faults_hil.py)."""
+        if self.notifier is not None and self.notifier.exception is not None:
+            self.notifier.exception = None   # counted in self.receive; reception continues
+
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
         super().send_message(can_id, data, remote)
         self.meter.count_sent(len(data))

@@ -72,16 +72,18 @@ class ControllerNode(Node):
         self._since = diagnostics.Delta()   # counters since the last diagnostics report
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-        # the two inputs: every message is looked at (the newest is used), so a NaN one between two
-        # valid ones cannot be overwritten in a depth-1 queue before it is seen (found by
-        # tests/test_faults.py: a burst of NaN references missed under load)
+        # references: every message is looked at (the newest is used), so a NaN one between two valid
+        # ones cannot be overwritten in a depth-1 queue before it is seen (found by tests/test_faults.py:
+        # a burst of NaN references missed under load). Motor states come from the driver alone and
+        # only the newest matters: depth 1 (a deeper queue made a CPU-starved controller work through
+        # a backlog of old states)
         inspect_all = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
         self.cmd_pub = self.create_publisher(JointState, "/exo/motor_commands", qos)
         self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.io = FastSubscriptions("controller_io")   # the two 500 Hz inputs, on their own thread
         self.io.subscribe(JointTrajectory, "/exo/reference", self.on_reference, inspect_all)
-        self.io.subscribe(JointState, "/exo/motor_states", self.on_motor_states, inspect_all)
+        self.io.subscribe(JointState, "/exo/motor_states", self.on_motor_states, latest)
         self.io.start()
         self.create_subscription(Float64MultiArray, "/exo/gait_state", self.on_gait_state, latest)
         self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 50)
