@@ -48,7 +48,9 @@ def test_walk_on_vcan(tmp_path):
     meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     t0 = meta["starting_time"]["nanoseconds_since_epoch"] * 1e-9
     t1 = t0 + meta["duration"]["nanoseconds"] * 1e-9
-    # one clock: the CAN traffic of the walk lies within the bag's span (the driver starts before
-    # the recorder's first message and stops after its last, by the graph's start and stop times)
-    inside = [f for f in frames if t0 <= f.timestamp <= t1]
-    assert len(inside) > 0.8 * len(frames), (len(inside), len(frames), t0, t1, frames[0].timestamp, frames[-1].timestamp)
+    # one clock (s since the epoch): over the bag's span the CAN log holds the walk's SYNCs at about
+    # the cycle rate, and the two end together when the graph stops (the recorder, niced, may start
+    # seconds after the driver in the busy guest)
+    syncs = [f for f in frames if f.arbitration_id == 0x080 and t0 <= f.timestamp <= t1]
+    assert len(syncs) > 0.5 * (t1 - t0) * RATE_HZ, (len(syncs), t1 - t0)
+    assert abs(frames[-1].timestamp - t1) < 5.0, (frames[-1].timestamp, t1)

@@ -221,7 +221,10 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
             elif old.exists():
                 old.unlink()
         commands["can_driver_node"] += ["-p", f"can_log:={out / 'can.log'}"]
-        commands["recorder"] = [str(BIN / "recorder"), "--ros-args", "-p", f"output:={out / 'bag'}"]
+        # below the control loops in CPU priority (as on the exo computer): it only has to keep up on
+        # average (its subscriptions queue 1000 messages); a starved 500 Hz loop faults. In the one-CPU
+        # HIL guest the recorder at equal priority stalled the driver past its feedback timeout.
+        commands["recorder"] = ["nice", "-n", "10", str(BIN / "recorder"), "--ros-args", "-p", f"output:={out / 'bag'}"]
     env = ros_env()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s; CAN bus: "
