@@ -17,9 +17,16 @@ RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", "100" if UML else "500"))
 # One shared CPU makes the loop's delay 15-30 ms (measured: measurement -> command p50 14.5 ms),
 # about the delay margin of the parameter files' gains: in the guest the PD gains are lowered (the
 # feed-forward of the suspended-leg model carries the walk) and the stale-command limit follows.
+# Six processes starting and running on the guest's one CPU stall each other for up to ~0.5 s
+# (measured: all modules' RPDO watchdogs (0.4 s) tripped before the walk started, the driver's 0.5 s
+# feedback timeout during it): in the guest the watchdogs get 1-1.2 s. Natively: the YAML's / SIM_TIMEOUTS.
+GUEST_TIMEOUTS = ["-p", "feedback_timeout_s:=1.0", "-p", "module_timeout_s:=1.2", "-p", "heartbeat_timeout_s:=1.0",
+                  "-p", "command_timeout_s:=1.0"]
 GUEST_ARGS = {"controller_node": ["-p", "kp_Nm_per_rad:=[40.0, 25.0, 40.0, 25.0]",
-                                  "-p", "kd_Nms_per_rad:=[4.0, 1.5, 4.0, 1.5]"],
-              "can_driver_node": ["-p", "stale_command_s:=0.05"]}
+                                  "-p", "kd_Nms_per_rad:=[4.0, 1.5, 4.0, 1.5]",
+                                  "-p", "reference_timeout_s:=1.0", "-p", "state_timeout_s:=1.0"],
+              "can_driver_node": ["-p", "stale_command_s:=0.05", *GUEST_TIMEOUTS],
+              "module_emulator": ["-p", "heartbeat_timeout_s:=1.0", "-p", "command_timeout_s:=1.0"]}
 # natively the bound of the walk on the virtual bus (README); in the guest, at 100 Hz with control
 # periods up to ~350 ms (measured), tracking is 5-27 deg RMS: printed there, not bounded
 TRACKING_RMS_DEG = None if UML else 8.0

@@ -187,6 +187,15 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
     return out
 
 
+def recording_every_topic(c: Collector) -> bool:
+    """The recorder's /diagnostics say every topic it records has received messages."""
+    st = c.diag.get("exo_bringup: recorder")
+    if st is None:
+        return False
+    counts = [int(kv.value) for kv in st.values if kv.key.endswith(" received")]
+    return bool(counts) and all(n > 0 for n in counts)
+
+
 def recording(out: Path) -> dict:
     """What the recorder and the CAN log hold after the graph stopped; a gap is an error."""
     rec = {"bag": "bag", "can_log": "can.log", "errors": []}
@@ -239,6 +248,8 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
         wait(lambda: all(c.diag.get(n) is not None and c.diag[n].message == "OPERATION ENABLED" for n in drv),
              60, "the modules to be OPERATION ENABLED", graph)
         wait(lambda: c.received("ref") > 10 and c.received("js") > 10, 30, "references and joint states", graph)
+        if record:   # no walk before its recording is on: every configured topic has reached the bag
+            wait(lambda: recording_every_topic(c), 60, "the recorder to record every topic", graph)
         r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))
         if not r.success:
             raise RuntimeError(f"/exo/enable refused: {r.message}")
