@@ -252,10 +252,11 @@ def test_module_fault_mid_walk_then_recover(walk, fault_record, kind, code):
         inject(p, module, "reboot")
         time.sleep(0.5)
     elif kind == "overtemperature":
-        # the module trips again while hot: recover once it cooled below 80 deg C (60 s time constant)
+        # the module trips again while hot (at 80 deg C; walking heats it): recover once it cooled to
+        # 77 deg C, 3 K below the trip (60 s time constant: ~9 s from 85 deg C). 79 deg C re-tripped once.
         wait(lambda: float(module_status(p, module).values[[kv.key for kv in module_status(p, module).values]
-                                                          .index("temperature_c")].value) < 79.0, 15, "cooling")
-        note = "waited for < 79 deg C, then "
+                                                          .index("temperature_c")].value) < 77.0, 25, "cooling")
+        note = "waited for < 77 deg C, then "
     back = recover(p)
     rms = tracking_rms_deg(p, 2.0)
     assert np.all(rms < RECOVERED_RMS_DEG), rms
