@@ -5,6 +5,7 @@ Each fault ends with /exo/recover (where recovery is possible) and the graph wal
 a process restarted; each writes a row of docs/faults.md (tests/conftest.py's fault_record).
 Faults that need the emulated modules outside the driver's process (driver stopped, CAN traffic)
 are in tests/hil/test_faults_hil.py."""
+import contextlib
 import math
 import os
 import signal
@@ -174,18 +175,24 @@ def test_out_of_range_reference_is_clipped(walk, fault_record):
 
 
 # -------------------------------------------------------------------- 2. stale streams
+@contextlib.contextmanager
+def frozen(proc):
+    """The process stopped (SIGSTOP) while inside, continued (SIGCONT) on the way out."""
+    proc.send_signal(signal.SIGSTOP)
+    try:
+        yield
+    finally:
+        proc.send_signal(signal.SIGCONT)
+
+
 def test_model_node_stopped(walk, fault_record):
     graph, p, _ = walk
-    model = graph.procs["model_node"][0]
     t0 = time.time()
-    model.send_signal(signal.SIGSTOP)
-    try:
+    with frozen(graph.procs["model_node"][0]):
         wait(lambda: p.controller() == "FAULT", REFERENCE_TIMEOUT_S + 3, "FAULT on a stale reference")
         t_fault = time.time() - t0
         assert "reference stream stale" in controller_message(p)
         dt = zero_torque_after(p, t0)
-    finally:
-        model.send_signal(signal.SIGCONT)
     assert dt < REFERENCE_TIMEOUT_S + 0.1 + TOLERANCE_S, dt
     time.sleep(0.5)
     back = recover(p)
@@ -197,14 +204,10 @@ def test_model_node_stopped(walk, fault_record):
 
 def test_controller_stopped(walk, fault_record):
     graph, p, _ = walk
-    ctl = graph.procs["controller_node"][0]
     t0 = time.time()
-    ctl.send_signal(signal.SIGSTOP)
-    try:
+    with frozen(graph.procs["controller_node"][0]):
         dt = zero_torque_after(p, t0)
         wait(lambda: p.value("exo_can_driver: bus exo", "commands_silent") == "True", 3, "commands silent")
-    finally:
-        ctl.send_signal(signal.SIGCONT)
     # the driver applies a command for stale_command_s, the modules report torque every 10th SYNC
     assert dt < STALE_COMMAND_S + 0.1 + TOLERANCE_S, dt
     time.sleep(0.5)

@@ -2,6 +2,7 @@
 driver frozen or killed, foreign and malformed CAN traffic, a flood, the bus down and up. Checked
 on the emulated modules themselves (their /diagnostics: state, applied torque, error code) and on
 the driver's. Each writes a row of docs/faults.md (tests/conftest.py's fault_record)."""
+import contextlib
 import signal
 import subprocess
 import threading
@@ -19,11 +20,22 @@ def applied(g, name) -> float:
     return float(g.diag_value(emu(name), "torque_Nm"))
 
 
-def hold(g, torques: dict, stop: threading.Event):
-    """Keep commanding ``torques`` every 10 ms until ``stop`` (the host side stays alive)."""
-    while not stop.is_set():
-        g.command({**ZERO, **torques})
-        time.sleep(0.01)
+@contextlib.contextmanager
+def holding(g, torques: dict):
+    """Keep commanding ``torques`` every 10 ms while inside (the host side stays alive)."""
+    stop = threading.Event()
+
+    def hold():
+        while not stop.is_set():
+            g.command({**ZERO, **torques})
+            time.sleep(0.01)
+    holder = threading.Thread(target=hold, daemon=True)
+    holder.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        holder.join(timeout=2)
 
 
 def recovered(g, attempts: int = 1):
@@ -72,11 +84,7 @@ def test_driver_stopped_stops_every_motor(graph_factory, fault_record, sig):
 def test_foreign_and_malformed_traffic(graph_factory, fault_record):
     g = graph_factory()
     boot(g)
-    stop = threading.Event()
-    holder = threading.Thread(target=hold, args=(g, {"left_hip_motor": 10.0}, stop), daemon=True)
-    holder.start()
-    bus = can.Bus(interface="socketcan", channel="vcan0")
-    try:
+    with can.Bus(interface="socketcan", channel="vcan0") as bus, holding(g, {"left_hip_motor": 10.0}):
         assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5)
         # unknown ids (standard and extended), 500 frames/s for 2 s
         end = time.monotonic() + 2.0
@@ -142,43 +150,35 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
                      "torque (never an old torque); ~/recover after", frames_per_s=f"{n / flood_s:.0f}",
                      bus_levels_seen="/".join(str(v) for v in levels), modules_after=";".join(
                          sorted({s for s in states.values()})))
-    finally:
-        stop.set()
-        holder.join(timeout=2)
-        bus.shutdown()
 
 
 def test_bus_down_and_up(graph_factory, fault_record):
     g = graph_factory()
     boot(g)
-    stop = threading.Event()
-    holder = threading.Thread(target=hold, args=(g, {"left_hip_motor": 10.0}, stop), daemon=True)
-    holder.start()
-    try:
-        assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5)
-        t0 = time.monotonic()
-        subprocess.run(["ip", "link", "set", "vcan0", "down"], check=True)
-        # the driver's sends fail: a bus error fault; the modules hear nothing: heartbeat lost
-        assert g.wait(lambda: g.diag["exo_can_driver: bus vcan0"].level == b"\x02"
-                      or any(g.diag[drv(m)].level == b"\x02" for m in ALL), 3.0), \
-            {m: message(g, drv(m)) for m in ALL}
-        t_detect = time.monotonic() - t0
-        assert g.wait(lambda: all(message(g, emu(m)) == "FAULT" for m in ALL), 3.0)
-        assert all(abs(applied(g, m)) < 0.05 for m in ALL)
-        time.sleep(1.0)
-        subprocess.run(["ip", "link", "set", "vcan0", "up"], check=True)
-        t_up = time.monotonic()
-        # the same processes hear each other again: fresh heartbeats at the driver, and the modules
-        # take the fault reset of ~/recover (they leave FAULT)
-        assert g.wait(lambda: all(float(g.diag_value(drv(m), "heartbeat_age_s")) < 0.3 for m in ALL), 5.0)
-        heard = time.monotonic() - t_up
-        recovered(g, attempts=2)   # then ~/recover: every module enabled again, the host's command applied
-        assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5, 3.0)
-        fault_record("CAN traffic", "bus down 1 s, then up (ip link set vcan0 down/up)", "ip link",
-                     "driver ERROR (send errors / module timeouts), all modules FAULT at zero torque; after up: "
-                     "reception and heartbeats resume in the same processes, ~/recover -> OPERATION ENABLED, "
-                     "commands applied", detected_s=f"{t_detect:.3f}", heard_again_s=f"{heard:.2f}")
-    finally:
-        stop.set()
-        holder.join(timeout=2)
-        subprocess.run(["ip", "link", "set", "vcan0", "up"], check=False)
+    with holding(g, {"left_hip_motor": 10.0}):
+        try:
+            assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5)
+            t0 = time.monotonic()
+            subprocess.run(["ip", "link", "set", "vcan0", "down"], check=True)
+            # the driver's sends fail: a bus error fault; the modules hear nothing: heartbeat lost
+            assert g.wait(lambda: g.diag["exo_can_driver: bus vcan0"].level == b"\x02"
+                          or any(g.diag[drv(m)].level == b"\x02" for m in ALL), 3.0), \
+                {m: message(g, drv(m)) for m in ALL}
+            t_detect = time.monotonic() - t0
+            assert g.wait(lambda: all(message(g, emu(m)) == "FAULT" for m in ALL), 3.0)
+            assert all(abs(applied(g, m)) < 0.05 for m in ALL)
+            time.sleep(1.0)
+            subprocess.run(["ip", "link", "set", "vcan0", "up"], check=True)
+            t_up = time.monotonic()
+            # the same processes hear each other again: fresh heartbeats at the driver, and the modules
+            # take the fault reset of ~/recover (they leave FAULT)
+            assert g.wait(lambda: all(float(g.diag_value(drv(m), "heartbeat_age_s")) < 0.3 for m in ALL), 5.0)
+            heard = time.monotonic() - t_up
+            recovered(g, attempts=2)   # then ~/recover: every module enabled again, the host's command applied
+            assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5, 3.0)
+            fault_record("CAN traffic", "bus down 1 s, then up (ip link set vcan0 down/up)", "ip link",
+                         "driver ERROR (send errors / module timeouts), all modules FAULT at zero torque; after up: "
+                         "reception and heartbeats resume in the same processes, ~/recover -> OPERATION ENABLED, "
+                         "commands applied", detected_s=f"{t_detect:.3f}", heard_again_s=f"{heard:.2f}")
+        finally:
+            subprocess.run(["ip", "link", "set", "vcan0", "up"], check=False)
