@@ -36,6 +36,7 @@ LEVEL_COLORS = {0: "tab:green", 1: "gold", 2: "tab:red", 3: "0.6"}
 
 
 def stamp_s(header) -> float:
+    """A std_msgs/Header's stamp in s since the epoch."""
     return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 

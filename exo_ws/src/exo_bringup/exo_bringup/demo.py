@@ -38,11 +38,8 @@ from exo_model import params as model_params
 from exo_model.ros_io import FastSubscriptions
 
 from . import bag_plot
+from .bag_plot import stamp_s
 from .bringup import BIN, Graph, have_vcan, node_commands, ros_env
-
-
-def stamp_s(header) -> float:
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 
 class Collector:
