@@ -1,9 +1,12 @@
 """The main job on a real SocketCAN vcan0: the simulated walk (exo_bringup.demo) with the module
 emulator as its own process, so every command and state crosses the kernel's CAN stack.
 
-In the UML guest all five processes (model, controller, driver, emulator, this probe) share one
-CPU, so the walk runs at 100 Hz there (EXO_HIL_WALK_HZ; at 200 Hz the CPU saturated, the loop's
-delay reached 50 ms and the knees ran away); natively at the parameter files' 500 Hz.
+In the UML guest all six processes (model, controller, driver, emulator, recorder, this probe)
+share one CPU, so the walk runs at 50 Hz there (EXO_HIL_WALK_HZ); natively at the parameter files'
+500 Hz. Measured in the guest (top, 3 s samples, 3 runs each): at 100 Hz the six took the whole CPU
+through the walk; stalls of 0.3 s let commands expire (up to 2,287 module-cycles at zero torque),
+knee tracking was 7-27 deg RMS and one run in four faulted on knee overspeed. At 50 Hz they take
+0.4-0.8 of the CPU after start-up, no cycle was missed, knee tracking 9.7-14.7 deg RMS.
 """
 import os
 
@@ -13,23 +16,25 @@ import yaml
 from exo_bringup import demo
 
 UML = bool(os.environ.get("UML_GUEST"))
-RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", "100" if UML else "500"))
-# One shared CPU makes the loop's delay 15-30 ms (measured: measurement -> command p50 14.5 ms),
-# about the delay margin of the parameter files' gains: in the guest the PD gains are lowered (the
-# feed-forward of the suspended-leg model carries the walk) and the stale-command limit follows.
-# Six processes starting and running on the guest's one CPU stall each other for up to ~0.5 s
-# (measured: all modules' RPDO watchdogs (0.4 s) tripped before the walk started, the driver's 0.5 s
-# feedback timeout during it): in the guest the watchdogs get 1-1.2 s. Natively: the YAML's / SIM_TIMEOUTS.
+RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", "50" if UML else "500"))
+# One shared CPU makes the loop's delay 8-20 ms (measured: measurement -> command p50), about the
+# delay margin of the parameter files' gains: in the guest the PD gains are lowered (the feed-forward
+# of the suspended-leg model carries the walk; kp 60/50 at 50 Hz ran a knee away in 3 of 3 runs) and
+# a command stays valid for 5 control periods. Six processes starting on the guest's one CPU stall
+# each other for up to ~0.5 s (measured: all modules' RPDO watchdogs (0.4 s) tripped before the walk
+# started, the driver's 0.5 s feedback timeout during it): in the guest the watchdogs get 1-1.2 s.
+# Natively: the YAML's / SIM_TIMEOUTS.
 GUEST_TIMEOUTS = ["-p", "feedback_timeout_s:=1.0", "-p", "module_timeout_s:=1.2", "-p", "heartbeat_timeout_s:=1.0",
                   "-p", "command_timeout_s:=1.0"]
 GUEST_ARGS = {"controller_node": ["-p", "kp_Nm_per_rad:=[40.0, 25.0, 40.0, 25.0]",
                                   "-p", "kd_Nms_per_rad:=[4.0, 1.5, 4.0, 1.5]",
                                   "-p", "reference_timeout_s:=1.0", "-p", "state_timeout_s:=1.0"],
-              "can_driver_node": ["-p", "stale_command_s:=0.05", *GUEST_TIMEOUTS],
+              "can_driver_node": ["-p", f"stale_command_s:={5.0 / RATE_HZ}", *GUEST_TIMEOUTS],
               "module_emulator": ["-p", "heartbeat_timeout_s:=1.0", "-p", "command_timeout_s:=1.0"]}
-# natively the bound of the walk on the virtual bus (README); in the guest, at 100 Hz with control
-# periods up to ~350 ms (measured), tracking is 5-27 deg RMS: printed there, not bounded
-TRACKING_RMS_DEG = None if UML else 8.0
+# per joint RMS after the ramp-in (deg): natively the bound of the walk on the virtual bus (README);
+# in the guest, gain-limited at 50 Hz (hips 2.7-4.3, knees 9.7-14.7 measured), the bound has ~35 %
+# margin over the worst run -- a sign or scaling error over the CAN path gives tens of degrees
+TRACKING_RMS_DEG = ({"hip": 8.0, "knee": 20.0} if UML else {"hip": 8.0, "knee": 8.0})
 
 
 def test_walk_on_vcan(tmp_path):
@@ -42,8 +47,8 @@ def test_walk_on_vcan(tmp_path):
     print(demo.format_table(s))
     assert s["bus"] == "vcan"
     assert s["faults"] == [], s["faults"]
-    if TRACKING_RMS_DEG is not None:
-        assert all(v < TRACKING_RMS_DEG for v in s["tracking_rms_deg"].values()), s["tracking_rms_deg"]
+    assert all(v < TRACKING_RMS_DEG[j.split("_")[1]] for j, v in s["tracking_rms_deg"].items()), \
+        (s["tracking_rms_deg"], TRACKING_RMS_DEG)
     # the modules really were driven: the knee modules carried the swing
     assert all(s["peak_motor_torque_Nm"][j] > 5.0 for j in ("left_knee", "right_knee")), s["peak_motor_torque_Nm"]
     assert (tmp_path / "summary.json").exists() and (tmp_path / "walk_angles.png").exists()

@@ -190,7 +190,11 @@ class CanDriverNode(Node):
             msg.position.append(st.position)
             msg.velocity.append(st.velocity)
             msg.effort.append(st.torque)
-        self.state_pub.publish(msg)
+        try:
+            self.state_pub.publish(msg)
+        except Exception:   # noqa: BLE001 - only when Ctrl-C shut the context between check and publish
+            if self.context.ok():
+                raise
 
     def publish_diagnostics(self):
         """One status per module and per bus; levels by exo_model.diagnostics' rules. Module: ERROR
