@@ -152,6 +152,50 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
                          sorted({s for s in states.values()})))
 
 
+def error_frame(cls: int, data1: int = 0) -> can.Message:
+    """An error frame as the host's CAN controller reports one (class bits of Linux can/error.h in
+    the id, controller detail in data[1]): vcan passes those a process sends to every socket."""
+    return can.Message(arbitration_id=cls, is_error_frame=True, data=bytes([0, data1, 0, 0, 0, 0, 0, 0]))
+
+
+def test_error_frames(graph_factory, fault_record):
+    g = graph_factory()
+    boot(g)
+    bus_status = "exo_can_driver: bus vcan0"
+    with can.Bus(interface="socketcan", channel="vcan0") as bus, holding(g, {"left_hip_motor": 10.0}):
+        assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5)
+        # warnings of a degrading bus: TX warning, TX error-passive, protocol violation, no ACK
+        reports = [error_frame(0x004, 0x08), error_frame(0x004, 0x20), error_frame(0x008), error_frame(0x020)]
+        for i in range(100):
+            bus.send(reports[i % 4])
+            time.sleep(0.005)
+        assert g.wait(lambda: int(g.diag_value(bus_status, "error_frames")) == 100, 3.0), \
+            g.diag_value(bus_status, "error_frames")
+        assert g.diag_value(bus_status, "last_error_frame") == "no ACK"
+        warned = g.wait(lambda: g.diag[bus_status].level == b"\x01" and "error frames" in message(g, bus_status), 3.0)
+        assert all(message(g, drv(m)) == "OPERATION ENABLED" for m in ALL), {m: message(g, drv(m)) for m in ALL}
+        assert abs(applied(g, "left_hip_motor") - 10.0) < 0.5     # the walk would go on
+        fault_record("CAN traffic", "error frames: TX warning, TX error-passive, protocol violation, no ACK",
+                     "100 error frames on vcan0 from another socket", "counted and decoded, bus status WARN "
+                     "'N error frames (last: ...)'; modules enabled, commands applied",
+                     error_frames=g.diag_value(bus_status, "error_frames"), bus_warn=warned)
+        assert warned
+        # bus-off: the host's controller stops sending -> the driver faults every module at once
+        t0 = time.monotonic()
+        bus.send(error_frame(0x040))
+        assert g.wait(lambda: all("bus-off" in message(g, drv(m)) for m in ALL), 3.0), \
+            {m: message(g, drv(m)) for m in ALL}
+        t_fault = time.monotonic() - t0
+        assert g.wait(lambda: all(abs(applied(g, m)) < 0.05 for m in ALL), 2.0)
+        t_zero = time.monotonic() - t0
+        fault_record("CAN traffic", "bus-off error frame (the host's controller stopped sending)",
+                     "1 error frame (class 0x040) from another socket", "driver: every module ERROR 'bus-off on "
+                     "vcan0', zero torque commanded; ~/recover -> OPERATION ENABLED, commands applied",
+                     modules_fault_s=f"{t_fault:.3f}", zero_torque_s=f"{t_zero:.3f}")
+        recovered(g)
+        assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5, 3.0)
+
+
 def test_bus_down_and_up(graph_factory, fault_record):
     g = graph_factory()
     boot(g)

@@ -64,7 +64,6 @@ class BusLoadMeter(can.Listener):
         self._bits = [0] * self.nbins
         self._bin = int(time.monotonic() / self.BIN_S)
         self._lock = threading.Lock()
-        self.error_frames = 0
 
     def _advance(self, now_bin: int):
         for b in range(self._bin + 1, min(now_bin, self._bin + self.nbins) + 1):
@@ -80,8 +79,7 @@ class BusLoadMeter(can.Listener):
             self._bits[b % self.nbins] += bits
 
     def on_message_received(self, msg: can.Message) -> None:
-        if msg.is_error_frame:
-            self.error_frames += 1
+        if msg.is_error_frame:   # the controller's report, not traffic (can_errors.ErrorFrames)
             return
         self._add(frame_bits(min(len(msg.data), 8)))
 

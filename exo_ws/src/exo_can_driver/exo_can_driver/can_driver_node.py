@@ -234,15 +234,17 @@ class CanDriverNode(Node):
                 if bad["receive_errors"] else (diagnostics.OK, ""),
                 (diagnostics.WARN, f"load {100 * b['load']:.0f} %") if b["load"] > diagnostics.BUS_LOAD_WARN
                 else (diagnostics.OK, ""),
-                *((diagnostics.WARN, f"{n} {k.replace('_', ' ')}") for k, n in {**bad, **cmd_bad}.items()
-                  if n and k not in ("send_errors", "receive_errors")),
+                *((diagnostics.WARN, f"{n} {k.replace('_', ' ')}" + (f" (last: {b['last_error_frame']})"
+                                                                      if k == "error_frames" else ""))
+                  for k, n in {**bad, **cmd_bad}.items() if n and k not in ("send_errors", "receive_errors")),
                 slow)
             arr.status.append(diagnostic_status(
                 f"exo_can_driver: bus {self.cfg.channels[i]}", b["channel"], level,
                 f"load {100 * b['load']:.1f} % (budget {100 * b['budget_load']:.1f} %)" + (f"; {why}" if why else ""), (
                     ("frames_per_s", f"{b['frames_per_s']:.0f}"), ("load", f"{b['load']:.4f}"),
                     ("budget_load", f"{b['budget_load']:.4f}"), ("malformed_frames", b["malformed_frames"]),
-                    ("error_frames", b["error_frames"]), ("send_errors", b["send_errors"]),
+                    ("error_frames", b["error_frames"]), ("last_error_frame", b["last_error_frame"]),
+                    ("bus_off", b["bus_off"]), ("send_errors", b["send_errors"]),
                     ("receive_errors", b["receive_errors"]),
                     ("cycle_p50_ms", f"{timing['p50_ms']:.3f}"), ("cycle_p99_ms", f"{timing['p99_ms']:.3f}"),
                     ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),

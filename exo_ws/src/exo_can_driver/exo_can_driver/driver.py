@@ -127,7 +127,7 @@ class CanDriver:
         self.syncs = 0            # SYNCs sent (the cycle count)
         for b, bus in enumerate(buses):
             net = GuardedNetwork(bus, config.bitrate, on_malformed=self._on_malformed, frame_log=can_log,
-                                 channel=config.channels[b])
+                                 channel=config.channels[b], on_bus_off=lambda b=b: self._on_bus_off(b))
             entry = _Bus(net)
             for m in (m for m in config.modules if m.bus == b):
                 node = BaseNode402(m.node_id, str(config.eds))
@@ -351,6 +351,15 @@ class CanDriver:
                                     f"{len(data)} bytes, expected 8 ({data.hex()}); frame dropped")
                 return
 
+    def _on_bus_off(self, b: int):
+        """The host's CAN controller reports bus-off (can_errors): it sends nothing until restarted,
+        so no command reaches the modules of that bus -- all of them fault now, not at the timeouts."""
+        channel = self.cfg.channels[b]
+        for m in (m for m in self.cfg.modules if m.bus == b):
+            if not self.state[m.name].fault:
+                self._set_fault(m, 0, f"bus-off on {channel} (the host's CAN controller stopped sending): "
+                                      f"no command reaches {m.name}; ~/recover once the bus is back")
+
     def _set_fault(self, m: ModuleConfig | None, code: int, text: str):
         with self._lock:
             if m is not None:
@@ -482,7 +491,8 @@ class CanDriver:
             r = entry.network.meter.rates()
             r.update({"channel": str(entry.network.bus.channel_info), "budget_load": tr.load(self.cfg.bitrate),
                       "malformed_frames": entry.network.malformed_frames,
-                      "error_frames": entry.network.meter.error_frames, "send_errors": self.bus_errors,
+                      "error_frames": entry.network.errors.count, "last_error_frame": entry.network.errors.last,
+                      "bus_off": entry.network.errors.bus_off, "send_errors": self.bus_errors,
                       "receive_errors": entry.network.receive.errors, "last_receive_error": entry.network.receive.last})
             out.append(r)
         return out

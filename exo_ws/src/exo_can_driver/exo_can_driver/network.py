@@ -19,15 +19,19 @@ import canopen
 from can.interfaces.socketcan import SocketcanBus
 
 from .bus_load import BusLoadMeter
+from .can_errors import ErrorFrames
 
 log = logging.getLogger(__name__)
 
 
 class GuardedNetwork(canopen.Network):
-    def __init__(self, bus, bitrate: float, on_malformed=None, frame_log=None, channel: str = ""):
+    def __init__(self, bus, bitrate: float, on_malformed=None, frame_log=None, channel: str = "",
+                 on_bus_off=None):
         super().__init__(bus)
         self.meter = BusLoadMeter(bitrate)
         self.listeners.append(self.meter)
+        self.errors = ErrorFrames(on_bus_off)       # the controller's error frames (canopen ignores them)
+        self.listeners.append(self.errors)
         self.receive = _ReceiveErrors()             # keeps python-can's Notifier receiving after an error
         self.listeners.append(self.receive)
         self.periodic_lock = threading.Lock()       # the cyclic tasks' sends, one at a time

@@ -2,6 +2,7 @@
 import math
 import time
 
+import can
 import pytest
 
 from exo_can_driver import cia402
@@ -142,3 +143,25 @@ def test_module_reboot_is_a_fault_and_recover_reconfigures_it(rig):
     # a torque command moves it
     drv.set_command("right_knee_motor", torque=-20.0)
     assert wait_for(lambda: drv.state["right_knee_motor"].position < -0.2, 3.0), drv.state["right_knee_motor"]
+
+
+def test_error_frames_are_reported_and_bus_off_faults_every_module(rig):
+    drv, emu = rig
+    enabled(drv, emu)
+    drv.set_command("left_hip_motor", torque=10.0)
+    assert wait_for(lambda: emu.snapshot()["left_hip_motor"]["torque_Nm"] > 9.0)
+    with can.Bus(interface="virtual", channel=drv.cfg.channels[0]) as other:
+        # error-passive: reported, the walk goes on
+        other.send(can.Message(arbitration_id=0x004, is_error_frame=True, data=bytes([0, 0x20, 0, 0, 0, 0, 0, 0])))
+        assert wait_for(lambda: drv.bus_stats()[0]["error_frames"] == 1)
+        assert drv.bus_stats()[0]["last_error_frame"] == "controller (TX error-passive)"
+        time.sleep(0.1)
+        assert not any(s.fault for s in drv.state.values())
+        assert emu.snapshot()["left_hip_motor"]["torque_Nm"] > 9.0
+        # bus-off: the host can no longer command anyone -> every module faults, zero torque sent
+        other.send(can.Message(arbitration_id=0x040, is_error_frame=True, data=bytes(8)))
+        assert wait_for(lambda: all("bus-off" in s.fault for s in drv.state.values()))
+        assert wait_for(lambda: abs(emu.snapshot()["left_hip_motor"]["torque_Nm"]) < 0.05)
+    assert drv.bus_stats()[0]["bus_off"] == 1
+    assert sorted(drv.recover()) == sorted(drv.state)    # the bus is back: recover enables all
+    assert all(s.cia402 == cia402.ENABLED and not s.fault for s in drv.state.values())
