@@ -75,7 +75,11 @@ def test_driver_stopped_stops_every_motor(graph_factory, fault_record, sig):
         # thawed, the driver reads what happened: every module in fault, none enabled behind its back
         assert g.wait(lambda: all(g.diag[drv(n)].level == b"\x02" for n in ALL), 5.0), \
             {n: message(g, drv(n)) for n in ALL}
-        how += "; SIGCONT: the driver reports every module faulted"
+        # and ~/recover brings them back in the same processes, the host's command applied again
+        with holding(g, {"left_hip_motor": 10.0}):
+            recovered(g)
+            assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5, 3.0)
+        how += "; SIGCONT: the driver reports every module faulted, ~/recover -> OPERATION ENABLED, commands applied"
     fault_record("stale stream", f"CAN driver {'frozen' if sig == signal.SIGSTOP else 'killed'} ({sig.name})",
                  f"kill -{sig.name[3:]} can_driver_node", how, modules_fault_s=f"{t_fault:.3f}",
                  error_codes="/".join(sorted(f"0x{int(c):04X}" for c in codes)))
