@@ -4,6 +4,7 @@ of it), the tests' helper modules on the import path, and the soak's --soak-minu
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -11,6 +12,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))   # tests/rig.py (importlib import mode)
 FAULT_LOG = Path(os.environ.get("EXO_FAULT_LOG", ROOT / ".venv" / "test-results" / "faults.jsonl"))
+# the records of the last long soak (run by hand, 30 min): kept in the repository, rows of docs/faults.md
+LONG_SOAK_LOG = ROOT / "docs" / "long-soak.jsonl"
+LONG_SOAK_MIN = 30.0
 
 
 def pytest_addoption(parser):
@@ -36,9 +40,11 @@ def fault_record(request):
     yield record
     rep = getattr(request.node, "rep_call", None)
     outcome = "passed" if rep is not None and rep.passed else "FAILED"
+    lines = [json.dumps({**r, "outcome": outcome, "test": request.node.nodeid, "date": time.strftime("%Y-%m-%d"),
+                         "where": "vcan0 (SocketCAN)" if "hil" in request.node.keywords
+                         else "python-can virtual bus"}) + "\n" for r in rows]
     FAULT_LOG.parent.mkdir(parents=True, exist_ok=True)
     with open(FAULT_LOG, "a") as fh:
-        for r in rows:
-            fh.write(json.dumps({**r, "outcome": outcome, "test": request.node.nodeid,
-                                 "where": "vcan0 (SocketCAN)" if "hil" in request.node.keywords
-                                 else "python-can virtual bus"}) + "\n")
+        fh.writelines(lines)
+    if request.node.name == "test_soak" and request.config.getoption("--soak-minutes") >= LONG_SOAK_MIN:
+        LONG_SOAK_LOG.write_text("".join(lines))
