@@ -66,7 +66,8 @@ class ModuleState:
     error_code: int = 0
     last_emcy: str = ""
     fault: str = ""                 # "" = no driver fault
-    stamp: float = 0.0              # monotonic time of the last TPDO1
+    stamp: float = 0.0              # monotonic time the last TPDO1 was processed here
+    frame_time: float = 0.0         # s since the epoch: the CAN interface's receive time of that TPDO1
     heartbeat_stamp: float = 0.0
     tpdo1_frames: int = 0           # TPDO1 received (one per SYNC expected: syncs - this = frames lost)
 
@@ -299,6 +300,9 @@ class CanDriver:
                                            f"old, timeout {self.cfg.module_timeout_s} s)")
             elif now - st.stamp > self.cfg.feedback_timeout_s:
                 self._set_fault(m, 0x8250, f"no TPDO1 from {m.name} for {now - st.stamp:.3f} s (feedback stale)")
+            elif time.time() - st.frame_time > self.cfg.feedback_timeout_s:   # this host lags its socket
+                self._set_fault(m, 0x8250, f"TPDO1 of {m.name} received {time.time() - st.frame_time:.3f} s ago "
+                                           "and only processed now (feedback stale: the driver lags)")
 
     # ------------------------------------------------------------------ reception
     def _on_tpdo1(self, m: ModuleConfig, node: BaseNode402, pdo):
@@ -309,6 +313,7 @@ class CanDriver:
         st.position = m.scaling.position_to_si(vals[0x6064])
         st.velocity = m.scaling.rpm_to_si(vals[0x6044])
         st.stamp = time.monotonic()
+        st.frame_time = pdo.timestamp or time.time()
         st.tpdo1_frames += 1
         if st.cia402 == cia402.FAULT and not st.fault:
             self._set_fault(m, st.error_code, f"{m.name} reports FAULT (statusword 0x{st.statusword:04X})"
@@ -429,13 +434,18 @@ class CanDriver:
         """Fault reset and re-enable every faulted module; a module that rebooted is configured
         again by SDO and started first. Positions are kept (no homing)."""
         # decide on fresh statuswords: after a host stall (a frozen driver, SIGSTOP) the cached one
-        # can still say OPERATION ENABLED for a module that went to FAULT meanwhile
-        asked = time.monotonic()
-        deadline = asked + timeout
+        # can still say OPERATION ENABLED for a module that went to FAULT meanwhile -- and "fresh"
+        # by the frame's receive time, not by when it was processed: a thawed driver works through
+        # frames queued before its freeze for a while (found: recover decided on those, 2 of 6 runs)
+        asked = time.time()
+        deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and not all(
-                s.stamp > asked for n, s in self.state.items() if n not in self._rebooted):
+                s.frame_time > asked for n, s in self.state.items() if n not in self._rebooted):
             time.sleep(self.cfg.sync_period_s)
         faulted = [n for n, s in self.state.items() if s.fault or s.cia402 == cia402.FAULT]
+        log.warning("recover: %s", ", ".join(f"{n} {self.state[n].cia402} ({self.state[n].fault or 'no fault'}, "
+                                             f"TPDO1 {time.monotonic() - self.state[n].stamp:.3f} s old)"
+                                             for n in faulted) or "nothing to recover")
         for name in sorted(self._rebooted):
             m, node = self.cfg.module(name), self._node(name)
             try:
@@ -462,6 +472,7 @@ class CanDriver:
                 deadline = time.monotonic() + timeout
                 while self.state[name].cia402 == cia402.FAULT and time.monotonic() < deadline:
                     time.sleep(self.cfg.sync_period_s)
+                log.warning("recover: %s fault reset -> %s", name, self.state[name].cia402)
             st.fault = ""
             st.last_emcy = ""
         if faulted:
