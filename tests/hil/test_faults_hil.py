@@ -3,6 +3,7 @@ driver frozen or killed, foreign and malformed CAN traffic, a flood, the bus dow
 on the emulated modules themselves (their /diagnostics: state, applied torque, error code) and on
 the driver's. Each writes a row of docs/faults.md (tests/conftest.py's fault_record)."""
 import contextlib
+import os
 import signal
 import subprocess
 import threading
@@ -10,6 +11,7 @@ import time
 
 import can
 import pytest
+from exo_can_driver import config
 from graph import ALL, ZERO, boot, drv, emu, message
 
 HB_TIMEOUT_S = 0.4   # the HIL graph's module heartbeat consumer timeout (graph.TOLERANT)
@@ -61,14 +63,28 @@ def test_driver_stopped_stops_every_motor(graph_factory, fault_record, sig):
         time.sleep(0.01)
     assert g.wait(lambda: applied(g, "left_hip_motor") > 14.0)
     proc = g.procs["can_driver_node"][0]
-    t0 = time.monotonic()
-    proc.send_signal(sig)   # no goodbye: SYNC, RPDOs and the host heartbeat just stop
-    assert g.wait(lambda: all(message(g, emu(n)) == "FAULT" for n in ALL), 3.0), {n: message(g, emu(n)) for n in ALL}
-    t_fault = time.monotonic() - t0
+    # the modules' EMCYs as the kernel time-stamps them on vcan0 (the socket filters all else)
+    ids = {config.load().module(n).node_id: n for n in ALL}
+    with can.Bus(interface="socketcan", channel="vcan0",
+                 can_filters=[{"can_id": 0x080 + i, "can_mask": 0x7FF} for i in ids]) as wire:
+        t0 = time.time()
+        proc.send_signal(sig)   # no goodbye: SYNC, RPDOs and the host heartbeat just stop
+        assert g.wait(lambda: all(message(g, emu(n)) == "FAULT" for n in ALL), 3.0), \
+            {n: message(g, emu(n)) for n in ALL}
+        emcy = {}
+        while (f := wire.recv(0.2)) is not None:
+            # frames queued between the socket's bind and its filter (python-can sets it after) pass too
+            if f.arbitration_id - 0x080 in ids and f.timestamp >= t0:
+                emcy.setdefault(ids[f.arbitration_id - 0x080], (f.timestamp - t0, int.from_bytes(f.data[:2], "little")))
     assert g.wait(lambda: all(abs(applied(g, n)) < 0.05 for n in ALL))
-    codes = {g.diag_value(emu(n), "error_code") for n in ALL}
-    assert codes <= {str(0x8130), str(0x8250)}, codes   # heartbeat lost / RPDO timeout
-    assert t_fault < HB_TIMEOUT_S + 1.6, t_fault         # 0.4 s consumer timeout + this VM's stalls
+    assert set(emcy) == set(ALL), emcy                    # every module announced its quick stop on the bus
+    codes = {code for _, code in emcy.values()}
+    assert codes <= {0x8130, 0x8250}, codes               # heartbeat lost / RPDO timeout
+    t_fault = max(t for t, _ in emcy.values())
+    # documented: 0.4 s host-heartbeat / RPDO timeout (graph.TOLERANT) + the stalls of the one-CPU
+    # guest (measured there: 0.44-0.61 s, once 1.43 s) or of this 2-core VM
+    assert t_fault < HB_TIMEOUT_S + (1.6 if os.environ.get("UML_GUEST") else 0.4), \
+        {n: f"{t:.3f} s" for n, (t, _) in emcy.items()}
     how = "all modules FAULT (heartbeat lost 0x8130 / RPDO timeout 0x8250), zero torque"
     if sig == signal.SIGSTOP:
         proc.send_signal(signal.SIGCONT)
@@ -81,8 +97,8 @@ def test_driver_stopped_stops_every_motor(graph_factory, fault_record, sig):
             assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5, 3.0)
         how += "; SIGCONT: the driver reports every module faulted, ~/recover -> OPERATION ENABLED, commands applied"
     fault_record("stale stream", f"CAN driver {'frozen' if sig == signal.SIGSTOP else 'killed'} ({sig.name})",
-                 f"kill -{sig.name[3:]} can_driver_node", how, modules_fault_s=f"{t_fault:.3f}",
-                 error_codes="/".join(sorted(f"0x{int(c):04X}" for c in codes)))
+                 f"kill -{sig.name[3:]} can_driver_node", how, last_emcy_on_wire_s=f"{t_fault:.3f}",
+                 error_codes="/".join(sorted(f"0x{c:04X}" for c in codes)))
 
 
 def test_foreign_and_malformed_traffic(graph_factory, fault_record):
