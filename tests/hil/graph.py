@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -17,31 +15,32 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-BIN = Path(sys.executable).parent
+from exo_bringup.bringup import BIN, ros_env
+from exo_bringup.bringup import have_vcan as vcan_available  # noqa: F401 - conftest's
+from exo_bringup.bringup import Graph as Processes
+
 # This machine stalls processes for up to ~170 ms now and then (and a CiA 402 state walk in the
 # busy one-CPU guest took over the 1 s the driver gives it, in CI); the HIL graph runs every process on
 # one CPU inside UML. Timeouts with margin over that (the YAML keeps the real-time values).
 # In the UML guest every process shares one CPU: three Python processes cannot hold 500 Hz there
 # (measured: ~310 Hz with the CPU saturated), so the cycle runs at 250 Hz; natively at the YAML's.
-RATE = ["-p", f"sync_period_s:={os.environ.get('EXO_HIL_SYNC_PERIOD', '0.004' if os.environ.get('UML_GUEST') else '0.002')}"]
+SYNC_PERIOD_S = os.environ.get("EXO_HIL_SYNC_PERIOD", "0.004" if os.environ.get("UML_GUEST") else "0.002")
+RATE = ["-p", f"sync_period_s:={SYNC_PERIOD_S}"]
 TOLERANT = ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
             "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.5", "-p", "state_change_timeout_s:=3.0"]
 
 
-def vcan_available(channel: str = "vcan0") -> bool:
-    return Path(f"/sys/class/net/{channel}").exists()
-
-
 class Graph:
-    """Emulator + driver processes and a test node in ROS domain ``domain``."""
+    """Emulator + driver processes (exo_bringup's Graph) and a test node in ROS domain ``domain``."""
 
     def __init__(self, domain: int, emulator_args=(), driver_args=(), log_dir: Path | None = None):
-        self.env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                    "PYTHONUNBUFFERED": "1"}
+        self.env = {**ros_env(), "ROS_DOMAIN_ID": str(domain)}
         self.log_dir = log_dir or Path("/tmp")
-        self.procs = {}
-        self.start("module_emulator", RATE + TOLERANT[:-4] + list(emulator_args))
-        self.start("can_driver_node", RATE + TOLERANT + list(driver_args))
+        self.processes = Processes({   # in this order: the modules are up before the driver resets them
+            "module_emulator": [str(BIN / "module_emulator"), "--ros-args", *RATE, *TOLERANT[:-4], *emulator_args],
+            "can_driver_node": [str(BIN / "can_driver_node"), "--ros-args", *RATE, *TOLERANT, *driver_args]},
+            self.env, self.log_dir)
+        self.procs = self.processes.procs
         os.environ.update({k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
         rclpy.init()
         self.node = rclpy.create_node("hil_test")
@@ -56,11 +55,6 @@ class Graph:
         self._stop = threading.Event()
         self._spin = threading.Thread(target=self._run, daemon=True)
         self._spin.start()
-
-    def start(self, exe: str, args):
-        log = open(self.log_dir / f"{exe}.log", "w")
-        self.procs[exe] = (subprocess.Popen([str(BIN / exe), "--ros-args", *args], env=self.env,
-                                            stdout=log, stderr=subprocess.STDOUT), log)
 
     def _run(self):
         while not self._stop.is_set():
@@ -132,14 +126,7 @@ class Graph:
         self._spin.join(timeout=2)
         self.node.destroy_node()
         rclpy.shutdown()
-        for exe, (p, log) in self.procs.items():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-            log.close()
+        self.processes.stop()
 
 
 ALL = ("left_hip_motor", "left_knee_motor", "right_hip_motor", "right_knee_motor")
