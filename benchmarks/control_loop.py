@@ -23,13 +23,10 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from exo_bringup.bag_plot import stamp_s
 from exo_bringup.bringup import Graph, have_vcan, node_commands, ros_env
 from exo_bringup.demo import Collector, wait
 from exo_model.periodic import PeriodicLoop
-
-
-def stamp(h):
-    return h.stamp.sec + h.stamp.nanosec * 1e-9
 
 
 def pct(x, q):
@@ -48,8 +45,8 @@ def main():
     c = Collector(["left_hip", "left_knee", "right_hip", "right_knee"])
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     refs, cmds = [], []
-    c.node.create_subscription(JointTrajectory, "/exo/reference", lambda m: refs.append(stamp(m.header)), qos)
-    c.node.create_subscription(JointState, "/exo/motor_commands", lambda m: cmds.append(stamp(m.header)), qos)
+    c.node.create_subscription(JointTrajectory, "/exo/reference", lambda m: refs.append(stamp_s(m.header)), qos)
+    c.node.create_subscription(JointState, "/exo/motor_commands", lambda m: cmds.append(stamp_s(m.header)), qos)
     try:
         wait(lambda: all(c.diag.get(f"exo_can_driver: {m}") is not None
                          and c.diag[f"exo_can_driver: {m}"].message == "OPERATION ENABLED" for m in c.motors),

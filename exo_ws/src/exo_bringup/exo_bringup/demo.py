@@ -212,25 +212,61 @@ def recording(out: Path) -> dict:
     return rec
 
 
+def _record_to(out: Path, commands: dict) -> None:
+    """Add the recorder (bag in out/bag) and the driver's CAN log (out/can.log) to ``commands``."""
+    for old in (out / "bag", out / "can.log"):   # this directory is the demo's own output
+        if old.is_dir():
+            shutil.rmtree(old)
+        elif old.exists():
+            old.unlink()
+    commands["can_driver_node"] += ["-p", f"can_log:={out / 'can.log'}"]
+    # below the control loops in CPU priority (as on the exo computer): it only has to keep up on
+    # average (its subscriptions queue 1000 messages); a starved 500 Hz loop faults. In the one-CPU
+    # HIL guest the recorder at equal priority stalled the driver past its feedback timeout.
+    commands["recorder"] = ["nice", "-n", "10", str(BIN / "recorder"), "--ros-args", "-p", f"output:={out / 'bag'}"]
+
+
+def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float, float]:
+    """Wait for the graph (and its recording), enable, walk ``strides`` strides after the ramp-in,
+    ramp out, disable. Returns the wall-clock span (s since the epoch) of the strides."""
+    drv = [f"exo_can_driver: {m}" for m in c.motors]
+    wait(lambda: all(c.diag.get(n) is not None and c.diag[n].message == "OPERATION ENABLED" for n in drv),
+         60, "the modules to be OPERATION ENABLED", graph)
+    wait(lambda: c.received("ref") > 10 and c.received("js") > 10, 30, "references and joint states", graph)
+    if record:   # no walk before its recording is on: every configured topic has reached the bag
+        wait(lambda: recording_every_topic(c), 60, "the recorder to record every topic", graph)
+    r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))
+    if not r.success:
+        raise RuntimeError(f"/exo/enable refused: {r.message}")
+    print("exo-demo: modules enabled, controller STANDING; walking")
+    c.call(Trigger, "/model_node/start", Trigger.Request())
+    t0 = time.time()
+    wait(lambda: c.gait and c.gait[-1][1][4] >= 1.0, 30, "the ramp-in", graph)
+    t_from = time.time()
+    last = 0
+    while last < strides:
+        wait(lambda: c.gait and int(c.gait[-1][1][3]) > last, 10, f"stride {last + 1}", graph)
+        last = int(c.gait[-1][1][3])
+        st = c.value("exo_control: controller", "state")
+        print(f"  stride {last:3d}/{strides}  t {time.time() - t0:6.1f} s  speed {c.gait[-1][1][5]:.2f} m/s"
+              f"  controller {st}  faults {len(c.transitions)}", flush=True)
+    t_to = time.time()
+    c.call(Trigger, "/model_node/stop", Trigger.Request())
+    wait(lambda: c.gait and c.gait[-1][1][2] == 0.0, 30, "the ramp-out", graph)
+    c.call(SetBool, "/exo/enable", SetBool.Request(data=False))
+    time.sleep(0.6)  # one more diagnostics period of the controller (loop timing)
+    return t_from, t_to
+
+
 def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: float | None = None,
         extra: dict | None = None, record: bool = True) -> dict:
     """The walk; ``rate_hz`` overrides the parameter files' 500 Hz (reference, control and SYNC),
     ``extra`` adds arguments per process (bringup.node_commands); ``record``: bag, CAN log, figures."""
     bus = bus or ("vcan" if have_vcan() else "virtual")
     out.mkdir(parents=True, exist_ok=True)
-    extra = dict(extra or {})
-    commands = node_commands(bus, speed, extra, rate_hz=rate_hz)
+    commands = node_commands(bus, speed, dict(extra or {}), rate_hz=rate_hz)
     if record:
-        for old in (out / "bag", out / "can.log"):   # this directory is the demo's own output
-            if old.is_dir():
-                shutil.rmtree(old)
-            elif old.exists():
-                old.unlink()
-        commands["can_driver_node"] += ["-p", f"can_log:={out / 'can.log'}"]
-        # below the control loops in CPU priority (as on the exo computer): it only has to keep up on
-        # average (its subscriptions queue 1000 messages); a starved 500 Hz loop faults. In the one-CPU
-        # HIL guest the recorder at equal priority stalled the driver past its feedback timeout.
-        commands["recorder"] = ["nice", "-n", "10", str(BIN / "recorder"), "--ros-args", "-p", f"output:={out / 'bag'}"]
+        _record_to(out, commands)
     env = ros_env()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s; CAN bus: "
@@ -238,35 +274,9 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
              else "python-can virtual bus (no vcan on this kernel), emulator in the driver's process"))
     graph = Graph(commands, env, out / "logs")
     rclpy.init()
-    joints = model_params.load()["joints"]
-    c = Collector(joints)
+    c = Collector(model_params.load()["joints"])
     try:
-        drv = [f"exo_can_driver: {m}" for m in c.motors]
-        wait(lambda: all(c.diag.get(n) is not None and c.diag[n].message == "OPERATION ENABLED" for n in drv),
-             60, "the modules to be OPERATION ENABLED", graph)
-        wait(lambda: c.received("ref") > 10 and c.received("js") > 10, 30, "references and joint states", graph)
-        if record:   # no walk before its recording is on: every configured topic has reached the bag
-            wait(lambda: recording_every_topic(c), 60, "the recorder to record every topic", graph)
-        r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))
-        if not r.success:
-            raise RuntimeError(f"/exo/enable refused: {r.message}")
-        print("exo-demo: modules enabled, controller STANDING; walking")
-        c.call(Trigger, "/model_node/start", Trigger.Request())
-        t0 = time.time()
-        wait(lambda: c.gait and c.gait[-1][1][4] >= 1.0, 30, "the ramp-in", graph)
-        t_from = time.time()
-        last = 0
-        while last < strides:
-            wait(lambda: c.gait and int(c.gait[-1][1][3]) > last, 10, f"stride {last + 1}", graph)
-            last = int(c.gait[-1][1][3])
-            st = c.value("exo_control: controller", "state")
-            print(f"  stride {last:3d}/{strides}  t {time.time() - t0:6.1f} s  speed {c.gait[-1][1][5]:.2f} m/s"
-                  f"  controller {st}  faults {len(c.transitions)}", flush=True)
-        t_to = time.time()
-        c.call(Trigger, "/model_node/stop", Trigger.Request())
-        wait(lambda: c.gait and c.gait[-1][1][2] == 0.0, 30, "the ramp-out", graph)
-        c.call(SetBool, "/exo/enable", SetBool.Request(data=False))
-        time.sleep(0.6)  # one more diagnostics period of the controller (loop timing)
+        t_from, t_to = _walk(c, graph, strides, record)
         c.stop_recording()
         summary = summarize(c, t_from, t_to, strides, bus)
     finally:
