@@ -68,6 +68,7 @@ class ModuleState:
     fault: str = ""                 # "" = no driver fault
     stamp: float = 0.0              # monotonic time the last TPDO1 was processed here
     frame_time: float = 0.0         # s since the epoch: the CAN interface's receive time of that TPDO1
+    frame_lag: float = 0.0          # s from that receive time to its processing here
     heartbeat_stamp: float = 0.0
     tpdo1_frames: int = 0           # TPDO1 received (one per SYNC expected: syncs - this = frames lost)
 
@@ -300,9 +301,9 @@ class CanDriver:
                                            f"old, timeout {self.cfg.module_timeout_s} s)")
             elif now - st.stamp > self.cfg.feedback_timeout_s:
                 self._set_fault(m, 0x8250, f"no TPDO1 from {m.name} for {now - st.stamp:.3f} s (feedback stale)")
-            elif time.time() - st.frame_time > self.cfg.feedback_timeout_s:   # this host lags its socket
-                self._set_fault(m, 0x8250, f"TPDO1 of {m.name} received {time.time() - st.frame_time:.3f} s ago "
-                                           "and only processed now (feedback stale: the driver lags)")
+            elif st.frame_lag > self.cfg.feedback_timeout_s:   # this host lags behind its socket
+                self._set_fault(m, 0x8250, f"TPDO1 of {m.name} processed {st.frame_lag:.3f} s after its "
+                                           "reception (feedback stale: the driver lags)")
 
     # ------------------------------------------------------------------ reception
     def _on_tpdo1(self, m: ModuleConfig, node: BaseNode402, pdo):
@@ -313,7 +314,9 @@ class CanDriver:
         st.position = m.scaling.position_to_si(vals[0x6064])
         st.velocity = m.scaling.rpm_to_si(vals[0x6044])
         st.stamp = time.monotonic()
-        st.frame_time = pdo.timestamp or time.time()
+        now = time.time()
+        st.frame_time = pdo.timestamp or now
+        st.frame_lag = now - st.frame_time
         st.tpdo1_frames += 1
         if st.cia402 == cia402.FAULT and not st.fault:
             self._set_fault(m, st.error_code, f"{m.name} reports FAULT (statusword 0x{st.statusword:04X})"

@@ -165,3 +165,17 @@ def test_error_frames_are_reported_and_bus_off_faults_every_module(rig):
     assert drv.bus_stats()[0]["bus_off"] == 1
     assert sorted(drv.recover()) == sorted(drv.state)    # the bus is back: recover enables all
     assert all(s.cia402 == cia402.ENABLED and not s.fault for s in drv.state.values())
+
+
+def test_feedback_processed_late_is_stale(rig):
+    """A TPDO1 the interface received long before the driver got to it (a driver lagging behind
+    its socket, or thawed after a freeze) is stale feedback, however recently it was processed."""
+    drv, emu = rig
+    enabled(drv, emu)
+    drv.stop_cycle()   # no SYNC: the modules send nothing newer meanwhile
+    node = drv._node("left_knee_motor")
+    late = time.time() - 2 * drv.cfg.feedback_timeout_s
+    drv.buses[0].network.notify(node.tpdo[1].cob_id, bytes(node.tpdo[1].data), late)
+    drv._check_timeouts(time.monotonic())
+    assert "driver lags" in drv.state["left_knee_motor"].fault
+    assert not drv.state["left_hip_motor"].fault
