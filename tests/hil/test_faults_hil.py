@@ -12,9 +12,17 @@ import time
 import can
 import pytest
 from exo_can_driver import config
+from exo_can_driver.bus_load import frame_bits
 from graph import ALL, ZERO, boot, drv, emu, message
 
 HB_TIMEOUT_S = 0.4   # the HIL graph's module heartbeat consumer timeout (graph.TOLERANT)
+FLOOD_TASKS = 8   # broadcast-manager tasks sharing the flood (one in the guest reached ~4,800 frames/s)
+
+
+def wire_frames(channel: str = "vcan0") -> int:
+    """Frames the interface has carried (the kernel's counter: vcan counts each frame once as sent)."""
+    with open(f"/sys/class/net/{channel}/statistics/tx_packets") as fh:
+        return int(fh.read())
 
 
 def applied(g, name) -> float:
@@ -141,19 +149,38 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
                      "driver: left_knee_motor ERROR 'malformed frame', zero torque to it; the others carry on",
                      malformed_frames=g.diag_value("exo_can_driver: bus vcan0", "malformed_frames"))
         recovered(g)
-        # a flood of the highest-priority id as fast as this process can send, 2 s
-        end, n, warned = time.monotonic() + 2.0, 0, set()
-        while time.monotonic() < end:
-            try:
-                bus.send(can.Message(arbitration_id=0x001, is_extended_id=False, data=bytes(8)), timeout=0.01)
-                n += 1
-            except can.CanError:
-                time.sleep(0.001)   # the socket's queue is full: what a saturated bus does to a sender
-            if n % 200 == 0:
-                st = g.diag.get("exo_can_driver: bus vcan0")
+        # a flood of the highest-priority id for 2 s that fills what the walk's traffic leaves of the
+        # 1 Mbit/s (its budget, as the driver computes it): sent by the kernel's broadcast manager
+        # (python-can's send_periodic on SocketCAN, FLOOD_TASKS tasks; a Python loop sent only ~1,900
+        # frames/s in the guest). What crossed the bus is read from the interface's own counter.
+        bitrate, bus_status = config.load().bitrate, "exo_can_driver: bus vcan0"
+        walk_load = float(g.diag_value(bus_status, "budget_load"))
+        flood_hz = (1.0 - walk_load) * bitrate / frame_bits(8)
+        tx0, t0 = wire_frames(), time.monotonic()
+        time.sleep(1.0)
+        walk_hz = (wire_frames() - tx0) / (time.monotonic() - t0)
+        warned, processed, flood_s = set(), [], 2.0
+        msg = can.Message(arbitration_id=0x001, is_extended_id=False, data=bytes(8))
+        period = FLOOD_TASKS / flood_hz
+        tx0, t0 = wire_frames(), time.monotonic()
+        tasks = [bus.send_periodic(msg, period) for _ in range(FLOOD_TASKS)]
+        try:
+            time.sleep(0.5)   # a busy host's timers fall short of the period (the guest: by 20-30 %): top up
+            sent_hz = (wire_frames() - tx0) / (time.monotonic() - t0) - walk_hz
+            extra = max(0, round(FLOOD_TASKS * (flood_hz / max(sent_hz, 1.0) - 1.0)))
+            tasks += [bus.send_periodic(msg, period) for _ in range(min(extra, FLOOD_TASKS))]
+            tx0, t0 = wire_frames(), time.monotonic()
+            while time.monotonic() < t0 + flood_s - 0.5:
+                time.sleep(0.05)
+                st = g.diag.get(bus_status)
                 if st is not None:
                     warned.add((st.level, st.message.split(";")[0]))
-        flood_s = 2.0
+                    processed.append(float(g.diag_value(bus_status, "load")))
+            flood_sent_hz = (wire_frames() - tx0) / (time.monotonic() - t0) - walk_hz
+        finally:
+            for task in tasks:
+                task.stop()
+        wire_load = walk_load + flood_sent_hz * frame_bits(8) / bitrate
         time.sleep(1.0)
         # safe either way: enabled with the host's command applied, or faulted at zero torque
         for m in ALL:
@@ -165,11 +192,18 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
         if any(s == "FAULT" for s in states.values()):
             recovered(g)
         levels = sorted({lvl[0] for lvl, _ in warned})
-        fault_record("CAN traffic", "flood of id 0x001 (highest priority), 8 bytes", f"{n} frames in {flood_s:.0f} s "
-                     "from another socket", "bus status WARN with the load; modules enabled or faulted at zero "
-                     "torque (never an old torque); ~/recover after", frames_per_s=f"{n / flood_s:.0f}",
+        fault_record("CAN traffic", "flood of id 0x001 (highest priority), 8 bytes, filling the bus",
+                     f"{flood_hz:.0f} frames/s for {flood_s:.0f} s from the kernel's broadcast manager "
+                     f"({len(tasks)} tasks), on top of the walk's traffic",
+                     "bus status WARN with the load; modules enabled or faulted at zero torque (never an old "
+                     "torque); ~/recover after", flood_frames_per_s=f"{flood_sent_hz:.0f}",
+                     load=f"walk {walk_load:.0%} + flood {wire_load - walk_load:.0%} = {wire_load:.0%}",
+                     driver_processed_load=f"{max(processed, default=0):.0%}",
                      bus_levels_seen="/".join(str(v) for v in levels), modules_after=";".join(
                          sorted({s for s in states.values()})))
+        assert 1 in levels, warned   # the driver said so: WARN (the load) on its bus status
+        # the flood was one: the bus near its capacity (measured in the guest: 92-112 %)
+        assert wire_load > 0.85, (walk_hz, flood_sent_hz, len(tasks))
 
 
 def error_frame(cls: int, data1: int = 0) -> can.Message:
