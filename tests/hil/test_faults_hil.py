@@ -90,7 +90,7 @@ def test_driver_stopped_stops_every_motor(graph_factory, fault_record, sig):
     assert codes <= {0x8130, 0x8250}, codes               # heartbeat lost / RPDO timeout
     t_fault = max(t for t, _ in emcy.values())
     # documented: 0.4 s host-heartbeat / RPDO timeout (graph.TOLERANT) + the stalls of the one-CPU
-    # guest (measured there: 0.44-0.61 s, once 1.43 s) or of this 2-core VM
+    # guest (measured there on the wire: 0.41-0.57 s, once 1.43 s) or of this 2-core VM
     assert t_fault < HB_TIMEOUT_S + (1.6 if os.environ.get("UML_GUEST") else 0.4), \
         {n: f"{t:.3f} s" for n, (t, _) in emcy.items()}
     how = "all modules FAULT (heartbeat lost 0x8130 / RPDO timeout 0x8250), zero torque"
