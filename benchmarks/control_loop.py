@@ -49,7 +49,7 @@ def main():
     c.node.create_subscription(JointState, "/exo/motor_commands", lambda m: cmds.append(stamp_s(m.header)), qos)
     try:
         wait(lambda: all(c.diag.get(f"exo_can_driver: {m}") is not None
-                         and c.diag[f"exo_can_driver: {m}"].message == "OPERATION ENABLED" for m in c.motors),
+                         and c.value(f"exo_can_driver: {m}", "cia402") == "OPERATION ENABLED" for m in c.motors),
              60, "the modules", graph)
         wait(lambda: len(c.js) > 10, 20, "joint states", graph)
         c.call(SetBool, "/exo/enable", SetBool.Request(data=True))

@@ -103,7 +103,7 @@ def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=Non
     rclpy.init()
     p = Probe()
     try:
-        wait(lambda: all(p.diag[f"exo_can_driver: {m}"].message == "OPERATION ENABLED" for m in MOTORS), 60,
+        wait(lambda: all(p.value(f"exo_can_driver: {m}", "cia402") == "OPERATION ENABLED" for m in MOTORS), 60,
              "the modules to be enabled")
         wait(lambda: p.received("ref") > 20 and p.received("js") > 20, 20, "references and joint states")
         assert p.call(SetBool, "/exo/enable", SetBool.Request(data=True)).success

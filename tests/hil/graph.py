@@ -156,3 +156,8 @@ def message(g, status_name):
     """Message of the latest diagnostic status of that name, None before the first one arrived."""
     st = g.diag.get(status_name)
     return None if st is None else st.message
+
+
+def drv_state(g, module):
+    """The driver's CiA 402 state of ``module`` (its status message adds warnings to it)."""
+    return g.diag_value(drv(module), "cia402")

@@ -4,14 +4,14 @@ import math
 import time
 
 import pytest
-from graph import ALL, ZERO, boot, drv, emu, message
+from graph import ALL, ZERO, boot, drv, drv_state, emu, message
 
 
 
 def test_boot_to_operation_enabled(graph_factory):
     g = graph_factory()
     boot(g)
-    assert g.wait(lambda: all(message(g, drv(n)) == "OPERATION ENABLED" for n in ALL))
+    assert g.wait(lambda: all(drv_state(g, n) == "OPERATION ENABLED" for n in ALL))
     assert g.wait(lambda: all(message(g, emu(n)) == "OPERATION ENABLED" for n in ALL))
     assert all(g.diag_value(drv(n), "nmt") == "OPERATIONAL" for n in ALL)
     assert float(g.diag_value("exo_can_driver: bus vcan0", "frames_per_s")) > 500
@@ -56,7 +56,7 @@ def test_injected_fault_ends_in_the_documented_state(graph_factory, kind, code, 
         assert g.wait(lambda: message(g, emu("right_knee_motor")) == "FAULT")
     # the driver commands zero torque to the faulted module; the others carry on
     assert g.wait(lambda: abs(float(g.diag_value(emu("right_knee_motor"), "torque_Nm"))) < 0.05)
-    assert message(g, drv("left_hip_motor")) == "OPERATION ENABLED"
+    assert drv_state(g, "left_hip_motor") == "OPERATION ENABLED"
 
 
 def test_recover_after_a_fault_keeps_the_position(graph_factory):
@@ -67,7 +67,7 @@ def test_recover_after_a_fault_keeps_the_position(graph_factory):
     before = g.latest("left_knee_motor")
     r = g.call("recover")
     assert r.success and "left_knee_motor" in r.message, r.message
-    assert g.wait(lambda: message(g, drv("left_knee_motor")) == "OPERATION ENABLED")
+    assert g.wait(lambda: drv_state(g, "left_knee_motor") == "OPERATION ENABLED")
     assert g.wait(lambda: message(g, emu("left_knee_motor")) == "OPERATION ENABLED")
     # no re-homing: the position is still the plant's (moved only by gravity while unpowered)
     assert g.wait(lambda: abs(g.latest("left_knee_motor") - float(g.diag_value(emu("left_knee_motor"), "angle_rad"))) < 0.02)

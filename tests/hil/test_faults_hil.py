@@ -13,7 +13,7 @@ import can
 import pytest
 from exo_can_driver import config
 from exo_can_driver.bus_load import frame_bits
-from graph import ALL, ZERO, boot, drv, emu, message
+from graph import ALL, ZERO, boot, drv, drv_state, emu, message
 
 HB_TIMEOUT_S = 0.4   # the HIL graph's module heartbeat consumer timeout (graph.TOLERANT)
 FLOOD_TASKS = 8   # broadcast-manager tasks sharing the flood (one in the guest reached ~4,800 frames/s)
@@ -23,6 +23,13 @@ def wire_frames(channel: str = "vcan0") -> int:
     """Frames the interface has carried (the kernel's counter: vcan counts each frame once as sent)."""
     with open(f"/sys/class/net/{channel}/statistics/tx_packets") as fh:
         return int(fh.read())
+
+
+def tpdo1_counts(g) -> dict:
+    """Per module: SYNCs the driver sent minus TPDO1 frames it received (one per SYNC expected), as
+    one /diagnostics report of the driver gives them (counted at about the same moment)."""
+    syncs = int(g.diag_value("exo_can_driver: bus vcan0", "syncs"))
+    return {m: syncs - int(g.diag_value(drv(m), "tpdo1_frames")) for m in ALL}
 
 
 def applied(g, name) -> float:
@@ -59,7 +66,7 @@ def recovered(g, attempts: int = 1):
     assert r.success, r.message
     assert g.wait(lambda: all(message(g, emu(n)) == "OPERATION ENABLED" for n in ALL), 5.0), \
         {n: message(g, emu(n)) for n in ALL}
-    assert g.wait(lambda: all(message(g, drv(n)) == "OPERATION ENABLED" for n in ALL), 5.0)
+    assert g.wait(lambda: all(drv_state(g, n) == "OPERATION ENABLED" for n in ALL), 5.0)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGSTOP], ids=["SIGKILL", "SIGSTOP"])
@@ -114,20 +121,24 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
     boot(g)
     with can.Bus(interface="socketcan", channel="vcan0") as bus, holding(g, {"left_hip_motor": 10.0}):
         assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5)
-        # unknown ids (standard and extended), 500 frames/s for 2 s
-        end = time.monotonic() + 2.0
-        n = 0
+        # unknown ids (standard and extended), ~500 frames/s for 2 s
+        end, n, t0 = time.monotonic() + 2.0, 0, time.monotonic()
+        counted = tpdo1_counts(g)
         while time.monotonic() < end:
             for arb, ext in ((0x123, False), (0x6E5, False), (0x18FF1234, True)):
                 bus.send(can.Message(arbitration_id=arb, is_extended_id=ext, data=bytes(8)))
                 n += 1
             time.sleep(0.006)
+        span = time.monotonic() - t0
         time.sleep(0.3)
-        assert all(message(g, drv(m)) == "OPERATION ENABLED" for m in ALL), {m: message(g, drv(m)) for m in ALL}
+        lost = {m: v - counted[m] for m, v in tpdo1_counts(g).items()}
+        assert all(drv_state(g, m) == "OPERATION ENABLED" for m in ALL), {m: message(g, drv(m)) for m in ALL}
         assert abs(applied(g, "left_hip_motor") - 10.0) < 0.5     # the commands still get through
         fault_record("CAN traffic", "unknown CAN ids (0x123, 0x6E5, extended 0x18FF1234)",
-                     f"{n} frames at ~500/s from another socket", "ignored; modules enabled, commands applied",
-                     frames=n, left_hip_applied_Nm=f"{applied(g, 'left_hip_motor'):.2f}")
+                     f"{n} frames in {span:.1f} s from another socket", "ignored; modules enabled, commands "
+                     "applied; feedback frames lost meanwhile reported (module WARN)", frames_per_s=f"{n / span:.0f}",
+                     tpdo1_not_received=f"{min(lost.values())}-{max(lost.values())} per module",
+                     left_hip_applied_Nm=f"{applied(g, 'left_hip_motor'):.2f}")
         # a command frame (RPDO1 of node 1) of the wrong length: the module drops it
         for _ in range(20):
             bus.send(can.Message(arbitration_id=0x201, is_extended_id=False, data=b"\xff\xff\x7f"))
@@ -144,7 +155,7 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
         assert g.wait(lambda: g.diag[drv("left_knee_motor")].level == b"\x02", 3.0)
         assert "malformed" in message(g, drv("left_knee_motor"))
         assert g.wait(lambda: abs(applied(g, "left_knee_motor")) < 0.05)
-        assert message(g, drv("left_hip_motor")) == "OPERATION ENABLED"
+        assert drv_state(g, "left_hip_motor") == "OPERATION ENABLED"
         fault_record("CAN traffic", "TPDO1 of node 2 with 2 bytes (expects 8)", "1 frame from another socket",
                      "driver: left_knee_motor ERROR 'malformed frame', zero torque to it; the others carry on",
                      malformed_frames=g.diag_value("exo_can_driver: bus vcan0", "malformed_frames"))
@@ -159,7 +170,8 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
         tx0, t0 = wire_frames(), time.monotonic()
         time.sleep(1.0)
         walk_hz = (wire_frames() - tx0) / (time.monotonic() - t0)
-        warned, processed, flood_s = set(), [], 2.0
+        warned, processed, missing_seen, flood_s = set(), [], set(), 2.0
+        counted = tpdo1_counts(g)
         msg = can.Message(arbitration_id=0x001, is_extended_id=False, data=bytes(8))
         period = FLOOD_TASKS / flood_hz
         tx0, t0 = wire_frames(), time.monotonic()
@@ -176,12 +188,18 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
                 if st is not None:
                     warned.add((st.level, st.message.split(";")[0]))
                     processed.append(float(g.diag_value(bus_status, "load")))
+                    missing_seen.update(m for m in ALL if "feedback frames missing" in (message(g, drv(m)) or ""))
             flood_sent_hz = (wire_frames() - tx0) / (time.monotonic() - t0) - walk_hz
         finally:
             for task in tasks:
                 task.stop()
         wire_load = walk_load + flood_sent_hz * frame_bits(8) / bitrate
-        time.sleep(1.0)
+        end = time.monotonic() + 1.5   # a loss is reported once it stays missing one report later
+        while time.monotonic() < end:
+            time.sleep(0.05)
+            missing_seen.update(m for m in ALL if "feedback frames missing" in (message(g, drv(m)) or ""))
+        # TPDO1 frames the driver did not get (its socket's queue overflowed) while SYNCs went out
+        lost = {m: v - counted[m] for m, v in tpdo1_counts(g).items()}
         # safe either way: enabled with the host's command applied, or faulted at zero torque
         for m in ALL:
             state = message(g, emu(m))
@@ -199,9 +217,13 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
                      "torque); ~/recover after", flood_frames_per_s=f"{flood_sent_hz:.0f}",
                      load=f"walk {walk_load:.0%} + flood {wire_load - walk_load:.0%} = {wire_load:.0%}",
                      driver_processed_load=f"{max(processed, default=0):.0%}",
+                     tpdo1_not_received=f"{min(lost.values())}-{max(lost.values())} per module",
+                     modules_warned_missing=len(missing_seen),
                      bus_levels_seen="/".join(str(v) for v in levels), modules_after=";".join(
                          sorted({s for s in states.values()})))
         assert 1 in levels, warned   # the driver said so: WARN (the load) on its bus status
+        # ... and per module when feedback went missing (its socket's queue overflowed)
+        assert {m for m, n in lost.items() if n > 0.05 * flood_s * flood_hz} <= missing_seen, (lost, missing_seen)
         # the flood was one: the bus near its capacity (measured in the guest: 92-112 %)
         assert wire_load > 0.85, (walk_hz, flood_sent_hz, len(tasks))
 
@@ -227,7 +249,7 @@ def test_error_frames(graph_factory, fault_record):
             g.diag_value(bus_status, "error_frames")
         assert g.diag_value(bus_status, "last_error_frame") == "no ACK"
         warned = g.wait(lambda: g.diag[bus_status].level == b"\x01" and "error frames" in message(g, bus_status), 3.0)
-        assert all(message(g, drv(m)) == "OPERATION ENABLED" for m in ALL), {m: message(g, drv(m)) for m in ALL}
+        assert all(drv_state(g, m) == "OPERATION ENABLED" for m in ALL), {m: message(g, drv(m)) for m in ALL}
         assert abs(applied(g, "left_hip_motor") - 10.0) < 0.5     # the walk would go on
         fault_record("CAN traffic", "error frames: TX warning, TX error-passive, protocol violation, no ACK",
                      "100 error frames on vcan0 from another socket", "counted and decoded, bus status WARN "

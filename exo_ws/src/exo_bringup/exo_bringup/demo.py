@@ -230,7 +230,7 @@ def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float
     """Wait for the graph (and its recording), enable, walk ``strides`` strides after the ramp-in,
     ramp out, disable. Returns the wall-clock span (s since the epoch) of the strides."""
     drv = [f"exo_can_driver: {m}" for m in c.motors]
-    wait(lambda: all(c.diag.get(n) is not None and c.diag[n].message == "OPERATION ENABLED" for n in drv),
+    wait(lambda: all(c.value(n, "cia402") == "OPERATION ENABLED" for n in drv),
          60, "the modules to be OPERATION ENABLED", graph)
     wait(lambda: c.received("ref") > 10 and c.received("js") > 10, 30, "references and joint states", graph)
     if record:   # no walk before its recording is on: every configured topic has reached the bag

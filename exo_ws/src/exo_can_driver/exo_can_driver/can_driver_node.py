@@ -66,6 +66,7 @@ class CanDriverNode(Node):
         self.names = [m.name for m in self.cfg.modules]
         self.rejected = 0
         self._since = diagnostics.Delta()   # counters since the last diagnostics report
+        self._tpdo1_lost = diagnostics.Lost()   # per module: TPDO1 frames lost since the last report
         self._last_reject_log = 0.0
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.state_pub = self.create_publisher(JointState, "/exo/motor_states", qos)
@@ -199,18 +200,23 @@ class CanDriverNode(Node):
     def publish_diagnostics(self):
         """One status per module and per bus; levels by exo_model.diagnostics' rules. Module: ERROR
         on a fault, STALE when its heartbeat is older than module_timeout_s (or never came) without a
-        fault yet, WARN when not OPERATION ENABLED. Bus: ERROR on send errors, WARN on load, bad
-        frames, rejected or expired commands or a slow SYNC cycle since the last report."""
+        fault yet, WARN when not OPERATION ENABLED or its feedback frames went missing since the last
+        report. Bus: ERROR on send errors, WARN on load, bad frames, rejected or expired commands or
+        a slow SYNC cycle since the last report."""
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         now = time.monotonic()
+        syncs = self._since("syncs for tpdo1", self.driver.syncs)
         for name in self.names:
             st = self.driver.state[name]
             hb_age = now - st.heartbeat_stamp if st.heartbeat_stamp else math.inf
+            missing = self._tpdo1_lost(name, self.driver.syncs - st.tpdo1_frames)
             level, why = diagnostics.worst(
                 (diagnostics.ERROR, st.fault) if st.fault else (diagnostics.OK, ""),
                 (diagnostics.STALE, "no heartbeat" + ("" if hb_age == math.inf else f" for {hb_age:.2f} s"))
                 if hb_age > self.cfg.module_timeout_s else (diagnostics.OK, ""),
+                (diagnostics.WARN, f"{missing:.0f} of {syncs:.0f} feedback frames missing")
+                if missing > max(2, diagnostics.FRAMES_MISSING_WARN * syncs) else (diagnostics.OK, ""),
                 (diagnostics.WARN, "") if st.cia402 != cia402.ENABLED else (diagnostics.OK, ""))
             arr.status.append(diagnostic_status(
                 f"exo_can_driver: {name}", f"node {st.node_id}", level,
@@ -220,7 +226,7 @@ class CanDriverNode(Node):
                     ("heartbeat_age_s", f"{hb_age:.3f}" if st.heartbeat_stamp else "never"),
                     ("temperature_c", f"{st.temperature_c:.1f}"), ("position_rad", f"{st.position:.5f}"),
                     ("velocity_rad_s", f"{st.velocity:.4f}"), ("torque_Nm", f"{st.torque:.3f}"),
-                    ("tpdo1_frames", st.tpdo1_frames))))
+                    ("tpdo1_frames", st.tpdo1_frames), ("tpdo1_missing", f"{missing:.0f}"))))
         timing = self.driver.cycle_timing()
         since = self._since
         slow = diagnostics.loop_finding(timing, self.cfg.sync_period_s, since("missed", timing["missed"]))
