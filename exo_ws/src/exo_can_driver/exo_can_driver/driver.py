@@ -39,7 +39,7 @@ from . import cia402
 from .bus_load import CyclicTraffic
 from .config import BusConfig, ModuleConfig
 from .can_log import CanLog
-from .network import GuardedNetwork, PdoCodec
+from .network import GuardedNetwork, PdoCodec, worth_reporting
 
 log = logging.getLogger(__name__)
 # BaseNode402 warns that the mode objects are not in a PDO: by design here, the mode is set by SDO
@@ -265,7 +265,7 @@ class CanDriver:
                                 self._set_fault(m, 0, f"{m.name}: command not encodable ({exc}); zero torque")
             except (can.CanError, OSError) as exc:
                 self.bus_errors += 1
-                if self.bus_errors in (1, 10, 100) or self.bus_errors % 1000 == 0:
+                if worth_reporting(self.bus_errors):
                     self._set_fault(None, 0, f"bus error on {entry.network.bus.channel_info}: {exc}")
         self._check_timeouts(now)
         if self.on_cycle is not None:

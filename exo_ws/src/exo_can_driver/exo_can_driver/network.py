@@ -95,6 +95,11 @@ class GuardedNetwork(canopen.Network):
             log.exception("error handling CAN frame 0x%03X %s", can_id, bytes(data).hex())
 
 
+def worth_reporting(n: int) -> bool:
+    """For an error that can repeat at the cycle rate: report the 1st, 10th, 100th and every 1000th."""
+    return n in (1, 10, 100) or n % 1000 == 0
+
+
 class _ReceiveErrors(can.Listener):
     """python-can's Notifier ends its receive thread on a bus error ("An error has caused receiving
     of messages to stop": the interface went down, ip link set vcan0 down) unless a listener handles
@@ -113,7 +118,7 @@ class _ReceiveErrors(can.Listener):
     def on_error(self, exc: Exception) -> None:
         self.errors += 1
         self.last = f"{type(exc).__name__}: {exc}"
-        if self.errors in (1, 10, 100) or self.errors % 1000 == 0:
+        if worth_reporting(self.errors):
             log.error("CAN receive error %d: %s (still receiving)", self.errors, self.last)
         time.sleep(self.RETRY_S)
 
