@@ -12,11 +12,10 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from exo_bringup.bringup import BIN, Graph, node_commands, ros_env
-from exo_bringup.demo import Collector, stamp_s
+from exo_bringup.demo import Collector, stamp_s, start_walking
 
 JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
 MOTORS = [j + "_motor" for j in JOINTS]
@@ -103,12 +102,7 @@ def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=Non
     rclpy.init()
     p = Probe()
     try:
-        wait(lambda: all(p.value(f"exo_can_driver: {m}", "cia402") == "OPERATION ENABLED" for m in MOTORS), 60,
-             "the modules to be enabled")
-        wait(lambda: p.received("ref") > 20 and p.received("js") > 20, 20, "references and joint states")
-        assert p.call(SetBool, "/exo/enable", SetBool.Request(data=True)).success
-        p.call(Trigger, "/model_node/start", Trigger.Request())
-        wait(lambda: p.gait[-1][1][4] >= 1.0, 20, "the ramp-in")
+        start_walking(p, graph, record=record_to is not None)
         yield graph, p
     finally:
         p.close()

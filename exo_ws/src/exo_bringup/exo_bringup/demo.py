@@ -226,13 +226,15 @@ def _record_to(out: Path, commands: dict) -> None:
     commands["recorder"] = ["nice", "-n", "10", str(BIN / "recorder"), "--ros-args", "-p", f"output:={out / 'bag'}"]
 
 
-def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float, float]:
-    """Wait for the graph (and its recording), enable, walk ``strides`` strides after the ramp-in,
-    ramp out, disable. Returns the wall-clock span (s since the epoch) of the strides."""
+def start_walking(c: Collector, graph: Graph, record: bool) -> float:
+    """Wait for the graph (enabled modules, references and joint states, and with ``record`` every
+    topic in the bag), enable the controller, start the model's gait and wait for the ramp-in to end.
+    Returns when the gait was started (time.time()). Used by the demo and by the tests' walking
+    graph (tests/rig.py)."""
     drv = [f"exo_can_driver: {m}" for m in c.motors]
     wait(lambda: all(c.value(n, "cia402") == "OPERATION ENABLED" for n in drv),
          60, "the modules to be OPERATION ENABLED", graph)
-    wait(lambda: c.received("ref") > 10 and c.received("js") > 10, 30, "references and joint states", graph)
+    wait(lambda: c.received("ref") > 20 and c.received("js") > 20, 30, "references and joint states", graph)
     if record:   # no walk before its recording is on: every configured topic has reached the bag
         wait(lambda: recording_every_topic(c), 60, "the recorder to record every topic", graph)
     r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))
@@ -242,6 +244,13 @@ def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float
     c.call(Trigger, "/model_node/start", Trigger.Request())
     t0 = time.time()
     wait(lambda: c.gait and c.gait[-1][1][4] >= 1.0, 30, "the ramp-in", graph)
+    return t0
+
+
+def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float, float]:
+    """start_walking, walk ``strides`` strides after the ramp-in, ramp out, disable. Returns the
+    wall-clock span (s since the epoch) of the strides."""
+    t0 = start_walking(c, graph, record)
     t_from = time.time()
     last = 0
     while last < strides:
