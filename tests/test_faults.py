@@ -82,7 +82,7 @@ def ref_msg(positions, names=JOINTS):
     return JointTrajectory(joint_names=names, points=[pt])
 
 
-def cmd_msg(p, names, effort, age_s=0.0):
+def cmd_msg(names, effort, age_s=0.0):
     m = JointState(name=names, position=[0.0] * len(names), velocity=[0.0] * len(names), effort=effort)
     t = time.time() - age_s
     m.header.stamp.sec, m.header.stamp.nanosec = int(t), int((t % 1) * 1e9)
@@ -122,7 +122,7 @@ def test_bad_motor_commands_never_reach_the_modules(walk, fault_record, label, n
     _, p, _ = walk
     before, t0 = rejected(p), time.time()
     for _ in range(20):
-        p.fake_cmd.publish(cmd_msg(p, names, effort, age))
+        p.fake_cmd.publish(cmd_msg(names, effort, age))
         time.sleep(0.01)
     wait(lambda: rejected(p) >= before + 15, 5, f"the driver rejecting '{label}'")
     torques = np.array([e for _, e in p.module_torques_since(t0)])
@@ -257,8 +257,13 @@ def test_module_fault_mid_walk_then_recover(walk, fault_record, kind, code):
     elif kind == "overtemperature":
         # the module trips again while hot (at 80 deg C; walking heats it): recover once it cooled to
         # 77 deg C, 3 K below the trip (60 s time constant: ~9 s from 85 deg C). 79 deg C re-tripped once.
-        wait(lambda: float(module_status(p, module).values[[kv.key for kv in module_status(p, module).values]
-                                                          .index("temperature_c")].value) < 77.0, 25, "cooling")
+        def temperature():
+            return float(p.value(f"exo_can_driver: {module}", "temperature_c"))
+        # the first status after the fault may be the one published at once with the fault, still
+        # with the temperature from before it: wait for the hot reading first (found: recovered
+        # straight away and re-tripped, 2 of 3 runs)
+        wait(lambda: temperature() >= 80.0, 5, "the module's report of its over-temperature")
+        wait(lambda: temperature() < 77.0, 25, "cooling")
         note = "waited for < 77 deg C, then "
     back = recover(p)
     rms = tracking_rms_deg(p, 2.0)
