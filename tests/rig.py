@@ -31,14 +31,10 @@ class Probe(Collector):
         super().__init__(JOINTS, name)
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.fake_ref = self.node.create_publisher(JointTrajectory, "/exo/reference", qos)
-        self.fake_state = self.node.create_publisher(JointState, "/exo/motor_states", qos)
         self.fake_cmd = self.node.create_publisher(JointState, "/exo/motor_commands", qos)
 
     def controller(self):
         return self.value("exo_control: controller", "state")
-
-    def last_command(self):
-        return self.messages("cmd")[-1][1]
 
     def module_torques_since(self, t: float):
         """(stamp s, module torques N m) of /exo/motor_states stamped after ``t`` (time.time()): the

@@ -3,7 +3,6 @@ in their own ROS domain, and talk to them from the test through a ROS node."""
 from __future__ import annotations
 
 import os
-import signal
 import threading
 import time
 from pathlib import Path
@@ -117,10 +116,6 @@ class Graph:
             time.sleep(step)
         return holds()
 
-    def kill(self, exe: str, sig=signal.SIGKILL):
-        self.procs[exe][0].send_signal(sig)
-        self.procs[exe][0].wait(timeout=10)
-
     def close(self):
         self._stop.set()
         self._spin.join(timeout=2)
@@ -141,11 +136,14 @@ def boot(g):
     assert g.wait(lambda: len(g.states) > 10)
     # both processes' diagnostics have arrived (the checks below read them directly)
     assert g.wait(lambda: all(g.diag.get(emu(n)) is not None and g.diag.get(drv(n)) is not None for n in ALL)
-                  and g.diag.get("exo_can_driver: bus vcan0") is not None)
+                  and g.diag.get(BUS) is not None)
 
 
 def drv(name):
     return f"exo_can_driver: {name}"
+
+
+BUS = drv("bus vcan0")   # the driver's status of the bus
 
 
 def emu(name):

@@ -4,7 +4,7 @@ import math
 import time
 
 import pytest
-from graph import ALL, ZERO, boot, drv, drv_state, emu, message
+from graph import ALL, BUS, ZERO, boot, drv, drv_state, emu, message
 
 
 
@@ -14,7 +14,7 @@ def test_boot_to_operation_enabled(graph_factory):
     assert g.wait(lambda: all(drv_state(g, n) == "OPERATION ENABLED" for n in ALL))
     assert g.wait(lambda: all(message(g, emu(n)) == "OPERATION ENABLED" for n in ALL))
     assert all(g.diag_value(drv(n), "nmt") == "OPERATIONAL" for n in ALL)
-    assert float(g.diag_value("exo_can_driver: bus vcan0", "frames_per_s")) > 500
+    assert float(g.diag_value(BUS, "frames_per_s")) > 500
 
 
 def test_closed_loop_torque_commands_move_the_plant(graph_factory):
@@ -36,7 +36,7 @@ def test_closed_loop_torque_commands_move_the_plant(graph_factory):
     assert max(last) - min(last) < 0.05              # and settled
     assert abs(g.latest("right_hip_motor")) < 0.02
     # the controller stops: the driver zeroes the torque, the leg swings back down
-    assert g.wait(lambda: g.diag_value("exo_can_driver: bus vcan0", "commands_silent") == "True", 3.0)
+    assert g.wait(lambda: g.diag_value(BUS, "commands_silent") == "True", 3.0)
     assert g.wait(lambda: abs(g.latest("left_hip_motor")) < 0.1, 8.0)
 
 
@@ -79,7 +79,7 @@ def test_bad_commands_are_rejected_and_never_sent(graph_factory):
     boot(g)
 
     def rejected():
-        return int(g.diag_value("exo_can_driver: bus vcan0", "commands_rejected") or 0)
+        return int(g.diag_value(BUS, "commands_rejected") or 0)
 
     for torques, age in (({**ZERO, "left_hip_motor": float("nan")}, 0.0),
                          ({**ZERO, "left_hip_motor": 30.0}, 5.0),        # stale stamp

@@ -13,7 +13,7 @@ import can
 import pytest
 from exo_can_driver import config
 from exo_can_driver.bus_load import frame_bits
-from graph import ALL, ZERO, boot, drv, drv_state, emu, message
+from graph import ALL, BUS, ZERO, boot, drv, drv_state, emu, message
 
 HB_TIMEOUT_S = 0.4   # the HIL graph's module heartbeat consumer timeout (graph.TOLERANT)
 FLOOD_TASKS = 8   # broadcast-manager tasks sharing the flood (one in the guest reached ~4,800 frames/s)
@@ -28,7 +28,7 @@ def wire_frames(channel: str = "vcan0") -> int:
 def tpdo1_counts(g) -> dict:
     """Per module: SYNCs the driver sent minus TPDO1 frames it received (one per SYNC expected), as
     one /diagnostics report of the driver gives them (counted at about the same moment)."""
-    syncs = int(g.diag_value("exo_can_driver: bus vcan0", "syncs"))
+    syncs = int(g.diag_value(BUS, "syncs"))
     return {m: syncs - int(g.diag_value(drv(m), "tpdo1_frames")) for m in ALL}
 
 
@@ -158,19 +158,27 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
         assert drv_state(g, "left_hip_motor") == "OPERATION ENABLED"
         fault_record("CAN traffic", "TPDO1 of node 2 with 2 bytes (expects 8)", "1 frame from another socket",
                      "driver: left_knee_motor ERROR 'malformed frame', zero torque to it; the others carry on",
-                     malformed_frames=g.diag_value("exo_can_driver: bus vcan0", "malformed_frames"))
+                     malformed_frames=g.diag_value(BUS, "malformed_frames"))
         recovered(g)
         # a flood of the highest-priority id for 2 s that fills what the walk's traffic leaves of the
         # 1 Mbit/s (its budget, as the driver computes it): sent by the kernel's broadcast manager
         # (python-can's send_periodic on SocketCAN, FLOOD_TASKS tasks; a Python loop sent only ~1,900
         # frames/s in the guest). What crossed the bus is read from the interface's own counter.
-        bitrate, bus_status = config.load().bitrate, "exo_can_driver: bus vcan0"
-        walk_load = float(g.diag_value(bus_status, "budget_load"))
+        bitrate = config.load().bitrate
+        walk_load = float(g.diag_value(BUS, "budget_load"))
         flood_hz = (1.0 - walk_load) * bitrate / frame_bits(8)
         tx0, t0 = wire_frames(), time.monotonic()
         time.sleep(1.0)
         walk_hz = (wire_frames() - tx0) / (time.monotonic() - t0)
         warned, processed, missing_seen, flood_s = set(), [], set(), 2.0
+
+        def look():   # what the driver says meanwhile: its bus status, its modules' missing feedback
+            time.sleep(0.05)
+            st = g.diag.get(BUS)
+            if st is not None:
+                warned.add((st.level, st.message.split(";")[0]))
+                processed.append(float(g.diag_value(BUS, "load")))
+            missing_seen.update(m for m in ALL if "feedback frames missing" in (message(g, drv(m)) or ""))
         counted = tpdo1_counts(g)
         msg = can.Message(arbitration_id=0x001, is_extended_id=False, data=bytes(8))
         period = FLOOD_TASKS / flood_hz
@@ -183,12 +191,7 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
             tasks += [bus.send_periodic(msg, period) for _ in range(min(extra, FLOOD_TASKS))]
             tx0, t0 = wire_frames(), time.monotonic()
             while time.monotonic() < t0 + flood_s - 0.5:
-                time.sleep(0.05)
-                st = g.diag.get(bus_status)
-                if st is not None:
-                    warned.add((st.level, st.message.split(";")[0]))
-                    processed.append(float(g.diag_value(bus_status, "load")))
-                    missing_seen.update(m for m in ALL if "feedback frames missing" in (message(g, drv(m)) or ""))
+                look()
             flood_sent_hz = (wire_frames() - tx0) / (time.monotonic() - t0) - walk_hz
         finally:
             for task in tasks:
@@ -196,8 +199,7 @@ def test_foreign_and_malformed_traffic(graph_factory, fault_record):
         wire_load = walk_load + flood_sent_hz * frame_bits(8) / bitrate
         end = time.monotonic() + 1.5   # a loss is reported once it stays missing one report later
         while time.monotonic() < end:
-            time.sleep(0.05)
-            missing_seen.update(m for m in ALL if "feedback frames missing" in (message(g, drv(m)) or ""))
+            look()
         # TPDO1 frames the driver did not get (its socket's queue overflowed) while SYNCs went out
         lost = {m: v - counted[m] for m, v in tpdo1_counts(g).items()}
         # safe either way: enabled with the host's command applied, or faulted at zero torque
@@ -237,7 +239,6 @@ def error_frame(cls: int, data1: int = 0) -> can.Message:
 def test_error_frames(graph_factory, fault_record):
     g = graph_factory()
     boot(g)
-    bus_status = "exo_can_driver: bus vcan0"
     with can.Bus(interface="socketcan", channel="vcan0") as bus, holding(g, {"left_hip_motor": 10.0}):
         assert g.wait(lambda: abs(applied(g, "left_hip_motor") - 10.0) < 0.5)
         # warnings of a degrading bus: TX warning, TX error-passive, protocol violation, no ACK
@@ -245,16 +246,16 @@ def test_error_frames(graph_factory, fault_record):
         for i in range(100):
             bus.send(reports[i % 4])
             time.sleep(0.005)
-        assert g.wait(lambda: int(g.diag_value(bus_status, "error_frames")) == 100, 3.0), \
-            g.diag_value(bus_status, "error_frames")
-        assert g.diag_value(bus_status, "last_error_frame") == "no ACK"
-        warned = g.wait(lambda: g.diag[bus_status].level == b"\x01" and "error frames" in message(g, bus_status), 3.0)
+        assert g.wait(lambda: int(g.diag_value(BUS, "error_frames")) == 100, 3.0), \
+            g.diag_value(BUS, "error_frames")
+        assert g.diag_value(BUS, "last_error_frame") == "no ACK"
+        warned = g.wait(lambda: g.diag[BUS].level == b"\x01" and "error frames" in message(g, BUS), 3.0)
         assert all(drv_state(g, m) == "OPERATION ENABLED" for m in ALL), {m: message(g, drv(m)) for m in ALL}
         assert abs(applied(g, "left_hip_motor") - 10.0) < 0.5     # the walk would go on
         fault_record("CAN traffic", "error frames: TX warning, TX error-passive, protocol violation, no ACK",
                      "100 error frames on vcan0 from another socket", "counted and decoded, bus status WARN "
                      "'N error frames (last: ...)'; modules enabled, commands applied",
-                     error_frames=g.diag_value(bus_status, "error_frames"), bus_warn=warned)
+                     error_frames=g.diag_value(BUS, "error_frames"), bus_warn=warned)
         assert warned
         # bus-off: the host's controller stops sending -> the driver faults every module at once
         t0 = time.monotonic()
@@ -281,7 +282,7 @@ def test_bus_down_and_up(graph_factory, fault_record):
             t0 = time.monotonic()
             subprocess.run(["ip", "link", "set", "vcan0", "down"], check=True)
             # the driver's sends fail: a bus error fault; the modules hear nothing: heartbeat lost
-            assert g.wait(lambda: g.diag["exo_can_driver: bus vcan0"].level == b"\x02"
+            assert g.wait(lambda: g.diag[BUS].level == b"\x02"
                           or any(g.diag[drv(m)].level == b"\x02" for m in ALL), 3.0), \
                 {m: message(g, drv(m)) for m in ALL}
             t_detect = time.monotonic() - t0
