@@ -10,6 +10,8 @@ from pathlib import Path
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -84,6 +86,15 @@ class Graph:
             if fut.done():
                 return fut.result()
         raise AssertionError(f"/can_driver/{service}: no answer in {timeout} s")
+
+    def inject(self, module: str, kind: str, timeout: float = 10.0):
+        """Make the emulator inject a fault into ``module`` now (its ``inject`` parameter)."""
+        client = AsyncParameterClient(self.node, "module_emulator")
+        if not client.wait_for_services(timeout_sec=timeout):
+            raise AssertionError(f"/module_emulator parameters not available; see {self.log_dir}/module_emulator.log")
+        fut = client.set_parameters([Parameter("inject", value=f"{module}:{kind}")])
+        if not self.wait(fut.done, timeout) or not fut.result().results[0].successful:
+            raise AssertionError(f"injecting {kind} into {module} failed: {fut.result() if fut.done() else 'no answer'}")
 
     def command(self, torques: dict, stamp_age: float = 0.0):
         """Publish a motor command: names and efforts (N m) from ``torques``, stamped now - stamp_age."""

@@ -45,10 +45,11 @@ def test_closed_loop_torque_commands_move_the_plant(graph_factory):
     ("statusword_fault", "0x5530", True), ("heartbeat_stop", "heartbeat", False),
     ("pdo_silence", "no TPDO1", False), ("bad_frame", "malformed", False)])
 def test_injected_fault_ends_in_the_documented_state(graph_factory, kind, code, module_faults):
-    # the fault comes 3 s after NMT start: init + enable must be over by then (at 1 s a busy
-    # one-CPU guest sometimes was still enabling, and the enable itself then failed)
-    g = graph_factory(emulator_args=["-p", f"faults:=['right_knee_motor:{kind}:3.0']"])
+    # injected once boot is over: a fault timed after NMT start (it was 3 s) could still come during
+    # the enable of a busy one-CPU guest, and the enable itself then failed (CI, bad_frame)
+    g = graph_factory()
     boot(g)
+    g.inject("right_knee_motor", kind)
     assert g.wait(lambda: g.diag.get(drv("right_knee_motor")) is not None
                   and g.diag[drv("right_knee_motor")].level == b"\x02", 8.0), g.diag.get(drv("right_knee_motor"))
     assert code in message(g, drv("right_knee_motor"))
@@ -60,8 +61,9 @@ def test_injected_fault_ends_in_the_documented_state(graph_factory, kind, code, 
 
 
 def test_recover_after_a_fault_keeps_the_position(graph_factory):
-    g = graph_factory(emulator_args=["-p", "faults:=['left_knee_motor:overcurrent:1.0']"])
+    g = graph_factory()
     boot(g)
+    g.inject("left_knee_motor", "overcurrent")
     assert g.wait(lambda: g.diag.get(drv("left_knee_motor")) is not None
                   and g.diag[drv("left_knee_motor")].level == b"\x02", 8.0)
     before = g.latest("left_knee_motor")
