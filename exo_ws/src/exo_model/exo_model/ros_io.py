@@ -9,6 +9,7 @@ rosout), taken by a plain wait-set loop on their own thread.
 """
 from __future__ import annotations
 
+import os
 import threading
 import traceback
 
@@ -38,10 +39,25 @@ def diagnostic_status(name: str, hardware_id: str, level: int, message: str, val
                             values=[KeyValue(key=k, value=str(v)) for k, v in values])
 
 
-def run(node_cls, args=None):
+# Fast DDS settings for a node whose loop must never wait on DDS (the CAN driver: its bus cycle
+# publishes /exo/motor_states). With Fast DDS's defaults (synchronous publication, shared-memory
+# transport) a node stopped by SIGSTOP stalled the driver's cycle -- SYNC, commands, their expiry --
+# for as long as it was stopped: 4 of 100 stops of the controller and 4 of 100 of the model node
+# (0.3 s stops on tests/test_faults.py's graph; 1.1 s once in the suite, past the modules' own
+# watchdog). Asynchronous publication alone left 1 full stall in 150 model stops, UDP alone 14 in
+# 150 controller stops; both together none in 200 stops, gaps as in the same run without a stop
+# (p99 0.08-0.09 s on this 2-core VM). Asynchronous publication costs CPU (graph at 250 Hz: 0.91-1.08
+# CPUs with it for all nodes against 0.75-0.87 without) and latency, so it is the driver's alone.
+NEVER_WAIT_ON_DDS = {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+
+
+def run(node_cls, args=None, environment: dict | None = None):
     """rclpy.init, spin one node of ``node_cls`` single-threaded, clean shutdown on Ctrl-C/SIGTERM;
-    returns the node (destroyed) for its exit status. (rclpy's MultiThreadedExecutor alone burnt
-    ~45 % of a CPU idling in the UML guest.)"""
+    returns the node (destroyed) for its exit status. ``environment``: variables set before
+    rclpy.init unless already set (e.g. NEVER_WAIT_ON_DDS). (rclpy's MultiThreadedExecutor alone
+    burnt ~45 % of a CPU idling in the UML guest.)"""
+    for k, v in (environment or {}).items():
+        os.environ.setdefault(k, v)
     rclpy.init(args=args)
     node = None
     try:
