@@ -48,6 +48,20 @@ SIM_TIMEOUTS = {
 }
 
 
+# Four Python processes at 500 Hz plus a probe need ~2.3 CPUs (measured: driver with in-process
+# emulator 0.7, controller 0.45, model 0.2, probe 0.15, plus the virtual bus's copies). Measured on
+# this 2-core VM, demo of 4 strides: at 500 Hz 161-652 control cycles missed and 3 of 4 runs faulted
+# (knee overspeed, hip out of range); at 250 Hz none missed, 1.0-2.9 deg RMS.
+FULL_RATE_MIN_CPUS = 4
+REDUCED_RATE_HZ = 250.0
+
+
+def machine_rate_hz() -> float | None:
+    """The graph's rate on this machine: None (the parameter files' 500 Hz) with at least
+    FULL_RATE_MIN_CPUS cores, else REDUCED_RATE_HZ."""
+    return None if (os.cpu_count() or 1) >= FULL_RATE_MIN_CPUS else REDUCED_RATE_HZ
+
+
 def node_commands(bus: str, speed: float | None = None, extra: dict | None = None,
                   sim_timeouts: bool = True, rate_hz: float | None = None) -> dict[str, list[str]]:
     """name -> argv of each process of the graph; ``rate_hz`` overrides the parameter files'

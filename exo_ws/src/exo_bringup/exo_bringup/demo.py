@@ -39,7 +39,7 @@ from exo_model.ros_io import FastSubscriptions
 
 from . import bag_plot
 from .bag_plot import stamp_s
-from .bringup import BIN, Graph, have_vcan, node_commands, ros_env
+from .bringup import BIN, Graph, have_vcan, machine_rate_hz, node_commands, ros_env
 
 
 class Collector:
@@ -278,7 +278,8 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
         _record_to(out, commands)
     env = ros_env()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s; CAN bus: "
+    hz = rate_hz or model_params.load()["model_node"]["rate_hz"]
+    print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s, {hz:.0f} Hz; CAN bus: "
           + ("vcan0 (SocketCAN), emulator as its own process" if bus == "vcan"
              else "python-can virtual bus (no vcan on this kernel), emulator in the driver's process"))
     graph = Graph(commands, env, out / "logs")
@@ -327,13 +328,15 @@ def main(argv=None) -> int:
     ap.add_argument("--speed", type=float, default=0.8, help="m/s")
     ap.add_argument("--out", type=Path, default=Path("out/demo"))
     ap.add_argument("--bus", choices=("vcan", "virtual"), default=None, help="default: vcan0 if present")
-    ap.add_argument("--rate", type=float, default=None, help="control rate Hz (default: the parameter files' 500)")
+    ap.add_argument("--rate", type=float, default=None,
+                    help="control rate Hz (default: the parameter files' 500 with >= 4 cores, else 250)")
     ap.add_argument("--no-record", action="store_true", help="no bag, CAN log or figures")
     args = ap.parse_args(argv)
     if args.strides < 1:
         ap.error("--strides must be at least 1")
     try:
-        s = run(args.strides, args.speed, args.out, args.bus, args.rate, record=not args.no_record)
+        s = run(args.strides, args.speed, args.out, args.bus, args.rate or machine_rate_hz(),
+                record=not args.no_record)
     except RuntimeError as exc:
         print(f"exo-demo: {exc}", file=sys.stderr)
         return 1
