@@ -7,6 +7,7 @@ import contextlib
 import os
 import time
 
+import numpy as np
 import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -14,16 +15,15 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from exo_bringup.bringup import BIN, Graph, node_commands, ros_env
+from exo_bringup.bringup import BIN, Graph, machine_rate_hz, node_commands, ros_env
 from exo_bringup.demo import Collector, stamp_s, start_walking
 
 JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
 MOTORS = [j + "_motor" for j in JOINTS]
-# The parameter files' 500 Hz where the machine has the cores for it. Four Python processes at
-# 500 Hz plus this probe need ~2.3 CPUs (measured: driver with in-process emulator 0.7, controller
-# 0.45, model 0.2, probe 0.15, plus python-can's virtual bus copying every frame): on a 2-core
-# machine the graph under test runs at 250 Hz (the demo and benchmarks/control_loop.py run 500 Hz).
-RATE_HZ = float(os.environ.get("EXO_TEST_RATE_HZ", 500.0 if (os.cpu_count() or 1) >= 4 else 250.0))
+# The parameter files' 500 Hz where the machine has the cores for it, else 250 Hz (as the demo:
+# exo_bringup.bringup.machine_rate_hz)
+RATE_HZ = float(os.environ.get("EXO_TEST_RATE_HZ", machine_rate_hz() or 500.0))
+TRACKING_RMS_DEG = 8.0   # documented bound of the walk after the ramp-in (README): host stalls of this VM included
 
 
 class Probe(Collector):
@@ -39,7 +39,29 @@ class Probe(Collector):
     def module_torques_since(self, t: float):
         """(stamp s, module torques N m) of /exo/motor_states stamped after ``t`` (time.time()): the
         driver's stamp, so a reaction time measured with it does not include this probe's latency."""
-        return [(s, list(m.effort)) for s, m in ((stamp_s(m.header), m) for _, m in self.messages("ms")) if s > t]
+        return self.since("ms", t, lambda m: list(m.effort))
+
+    def since(self, key: str, t: float, value):
+        """(stamp s, value(message)) of the ``key`` messages stamped after ``t``, oldest first;
+        unstamped ones (the tests' fakes) left out. Read from the newest back (receive order is
+        stamp order within ~1 ms): tests poll this, and a scan of the whole walk (~30,000 messages
+        each 50 ms) took a share of the CPU under test."""
+        out = []
+        for _, m in reversed(self.messages(key)):
+            s = stamp_s(m.header)
+            if s <= 0:
+                continue
+            if s <= t - 1.0:
+                break
+            if s > t:
+                out.append((s, value(m)))
+        return out[::-1]
+
+    def largest_state_gap(self, t0: float, t1: float) -> float:
+        """Longest time (s) between two consecutive /exo/motor_states stamps within [t0, t1]: ~1/RATE_HZ
+        normally; much more means the driver's process (bus cycle and in-process modules) was stalled."""
+        s = [t for t, _ in self.module_torques_since(t0) if t <= t1]
+        return float(max(np.diff([t0, *s, t1]))) if s else t1 - t0
 
     def set_parameter(self, node: str, name: str, value: str):
         cli = self.node.create_client(SetParameters, f"/{node}/set_parameters")

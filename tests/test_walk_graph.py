@@ -10,9 +10,7 @@ import numpy as np
 import pytest
 
 from exo_model.knee_linkage import KneeLinkage
-from rig import JOINTS, RATE_HZ, stamp_s, walking_graph
-
-TRACKING_RMS_DEG = 8.0   # documented bound after the ramp-in (README): host stalls of this VM included
+from rig import JOINTS, RATE_HZ, TRACKING_RMS_DEG, stamp_s, walking_graph
 
 
 @pytest.fixture(scope="module")
