@@ -40,15 +40,15 @@ def diagnostic_status(name: str, hardware_id: str, level: int, message: str, val
 
 
 # Fast DDS settings for a node whose loop must never wait on DDS (the CAN driver: its bus cycle
-# publishes /exo/motor_states). With Fast DDS's defaults (synchronous publication, shared-memory
-# transport) a node stopped by SIGSTOP stalled the driver's cycle -- SYNC, commands, their expiry --
-# for as long as it was stopped: 4 of 100 stops of the controller and 4 of 100 of the model node
-# (0.3 s stops on tests/test_faults.py's graph; 1.1 s once in the suite, past the modules' own
-# watchdog). Asynchronous publication alone left 1 full stall in 150 model stops, UDP alone 14 in
-# 150 controller stops; both together none in 200 stops, gaps as in the same run without a stop
-# (p99 0.08-0.09 s on this 2-core VM). Asynchronous publication costs CPU (graph at 250 Hz: 0.91-1.08
-# CPUs with it for all nodes against 0.75-0.87 without) and latency, so it is the driver's alone.
-NEVER_WAIT_ON_DDS = {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+# publishes /exo/motor_states). With Fast DDS's default synchronous publication a node stopped by
+# SIGSTOP stalled the driver's cycle -- SYNC, commands, their expiry -- for as long as it was
+# stopped: 8 of 200 0.3 s stops of the controller or the model node (tests/test_faults.py's graph;
+# 1.06-1.1 s twice in the suite, past the modules' own watchdog). With the driver's publication
+# asynchronous: none of 200, the driver's stamp gaps as in the same run without a stop (p99 0.06-0.08
+# s on this 2-core VM). UDP-only transport as well (FASTDDS_BUILTIN_TRANSPORTS=UDPv4) also gave none
+# but cost CPU and coalesced the driver's depth-1 command queue; asynchronous publication for every
+# node cost 0.1-0.2 CPU of the graph at 250 Hz and latency: it is the driver's alone.
+NEVER_WAIT_ON_DDS = {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}
 
 
 def run(node_cls, args=None, environment: dict | None = None):
