@@ -23,13 +23,20 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from exo_bringup.bringup import BIN
 from exo_can_driver import config as can_config
 from exo_model.knee_linkage import KneeLinkage
-from rig import JOINTS, MOTORS, stamp_s, wait, walking_graph, zero_torque_after
+from rig import JOINTS, MOTORS, TRACKING_RMS_DEG, stamp_s, wait, walking_graph, zero_torque_after
 
 # The graph's timeouts on this VM (exo_bringup.bringup.SIM_TIMEOUTS): reference/state 0.4 s at the
 # controller, 0.03 s command validity at the driver; the modules' heartbeat consumer 0.4 s.
 REFERENCE_TIMEOUT_S, STALE_COMMAND_S = 0.4, 0.03
 TOLERANCE_S = 0.5          # this VM stalls whole processes for up to ~0.3 s now and then (measured)
-RECOVERED_RMS_DEG = 20.0   # tracking over the 2 s after a recovery (soft start included)
+# After a recovery the torque ramps in over soft_start_s (0.5 s) and takes up a leg that hung during
+# the fault: how far it hung depends on the gait phase. Measured over 0.5 s windows after 12
+# recoveries: up to 30 deg RMS in the first, mostly < 6 deg from 1.0-1.5 s on -- but this 2-core VM
+# drops a leg now and then (commands expire in 2-8 % of module-cycles of a plain walk at 250 Hz,
+# measured) and one recovery showed 9-16 deg windows from 1.5 to 4.5 s. A recovery is judged by
+# the walk coming back: a 2 s window under the walk's own tracking bound within RECOVERED_WITHIN_S;
+# the time until that window ends goes in docs/faults.md.
+TRACKING_WINDOW_S, RECOVERED_WITHIN_S = 2.0, 8.0
 MODULE_MAX_NM = np.array([m.max_torque_Nm for m in can_config.load().modules])   # in MOTORS order
 
 
@@ -62,15 +69,32 @@ def recover(p) -> float:
     return time.monotonic() - t0
 
 
-def tracking_rms_deg(p, seconds: float) -> np.ndarray:
-    t_from = time.time()
-    time.sleep(seconds)
-    ref = [r for r in p.ref if r[0] > 0 and len(r[1]) == 4]   # the model's (the fakes have no stamp)
-    js = [r for r in p.js if r[0] > t_from]
+def rms_between(p, t0: float, t1: float) -> np.ndarray:
+    """Per-joint RMS (deg) of the measured joints against the model's reference, stamps in [t0, t1]."""
+    ref = [r for r in p.since("ref", t0 - 0.5, lambda m: list(m.points[0].positions) if m.points else [])
+           if len(r[1]) == 4]
+    js = [r for r in p.since("js", t0, lambda m: list(m.position)) if r[0] <= t1]
     ref_t, ref_q = np.array([r[0] for r in ref]), np.array([r[1] for r in ref])
     t, q = np.array([r[0] for r in js]), np.array([r[1] for r in js])
     err = q - np.stack([np.interp(t, ref_t, ref_q[:, i]) for i in range(4)], axis=1)
     return np.rad2deg(np.sqrt(np.mean(err ** 2, axis=0)))
+
+
+def walking_again(p) -> dict:
+    """After a recovery: seconds until the last TRACKING_WINDOW_S track under the walk's bound
+    (asserted within RECOVERED_WITHIN_S), with that window's worst joint."""
+    t0 = time.time()
+    while True:
+        time.sleep(0.5)
+        now = time.time()
+        if now - t0 < TRACKING_WINDOW_S:
+            continue
+        rms = rms_between(p, now - TRACKING_WINDOW_S, now)
+        if np.all(rms < TRACKING_RMS_DEG):
+            return {"tracking_back_s": f"{now - t0:.1f}", "rms_then_deg": f"{rms.max():.1f}"}
+        assert now - t0 < RECOVERED_WITHIN_S, (
+            f"no {TRACKING_WINDOW_S} s window under {TRACKING_RMS_DEG} deg RMS within {RECOVERED_WITHIN_S} s "
+            "of the recovery; the last", dict(zip(JOINTS, rms.round(1))))
 
 
 def controller_message(p):
@@ -105,11 +129,10 @@ def test_nonfinite_reference_faults_then_recovers(walk, fault_record, bad):
     assert "NaN/inf" in controller_message(p)
     dt = zero_torque_after(p, t0)
     back = recover(p)
-    rms = tracking_rms_deg(p, 2.0)
-    assert np.all(rms < RECOVERED_RMS_DEG), rms
+    tracking = walking_again(p)
     fault_record("bad input", f"{bad} in /exo/reference", "3 messages from a second publisher",
                  "controller FAULT ('reference contains NaN/inf'), zero torque; /exo/recover -> WALKING",
-                 zero_torque_s=f"{dt:.3f}", walking_again_s=f"{back:.2f}", rms_after_deg=f"{rms.max():.1f}")
+                 zero_torque_s=f"{dt:.3f}", walking_again_s=f"{back:.2f}", **tracking)
 
 
 @pytest.mark.parametrize("label,names,effort,age", [
@@ -129,7 +152,7 @@ def test_bad_motor_commands_never_reach_the_modules(walk, fault_record, label, n
     # what the modules applied stays finite and within their limits (exo_can_driver's max_torque_Nm);
     # the HIL suite checks on the emulated modules themselves that a rejected command never arrives
     assert np.all(np.isfinite(torques)) and np.all(np.abs(torques) <= MODULE_MAX_NM), np.abs(torques).max(axis=0)
-    assert p.controller() == "WALKING"     # the controller's own commands went on
+    assert p.controller() == "WALKING", controller_message(p)   # the controller's own commands went on
     fault_record("bad input", f"/exo/motor_commands with {label}", "20 messages from a second publisher",
                  "driver rejects each (counted in /diagnostics), nothing of it sent; walk goes on",
                  rejected=rejected(p) - before, max_module_torque_Nm=f"{np.abs(torques).max():.1f}")
@@ -140,17 +163,21 @@ def test_bad_motor_commands_never_reach_the_modules(walk, fault_record, label, n
     ("3 positions for 4 joints", JOINTS[:3], [0.3, -0.5, 0.3])])
 def test_malformed_references_are_ignored(walk, fault_record, label, names, positions):
     _, p, _ = walk
-    t0 = time.time()
+    n0 = len(p.messages("cmd"))
     for _ in range(50):
         p.fake_ref.publish(ref_msg(positions, names))
         time.sleep(0.01)
-    time.sleep(0.5)
+    time.sleep(0.2)
+    # the controller went on commanding from the model's references: no position target of the
+    # burst is the fake's (hips: motor = joint; the model's hip passes 0.3 rad within 1e-9 by chance
+    # with a probability of ~2e-6 per crossing)
+    hips = np.array([m.position[0] for _, m in p.messages("cmd")[n0:]])
+    assert hips.size > 50, hips.size
+    assert not np.any(np.abs(hips - positions[0]) < 1e-9), hips
     assert p.controller() == "WALKING", controller_message(p)
-    rms = tracking_rms_deg(p, 1.0)
-    assert np.all(rms < RECOVERED_RMS_DEG), rms
     fault_record("bad input", f"/exo/reference with {label}", "50 messages from a second publisher",
                  "ignored (logged); the model's references are used, walk goes on",
-                 rms_deg=f"{rms.max():.1f}", seconds=f"{time.time() - t0:.1f}")
+                 commands_meanwhile=hips.size, with_the_fake_target=0)
 
 
 def test_out_of_range_reference_is_clipped(walk, fault_record):
@@ -209,7 +236,8 @@ def test_controller_stopped(walk, fault_record):
         dt = zero_torque_after(p, t0)
         wait(lambda: p.value("exo_can_driver: bus exo", "commands_silent") == "True", 3, "commands silent")
     # the driver applies a command for stale_command_s, the modules report torque every 10th SYNC
-    assert dt < STALE_COMMAND_S + 0.1 + TOLERANCE_S, dt
+    assert dt < STALE_COMMAND_S + 0.1 + TOLERANCE_S, (
+        dt, f"longest gap between the driver's motor states meanwhile: {p.largest_state_gap(t0, t0 + dt):.3f} s")
     time.sleep(0.5)
     state = p.controller()
     back = recover(p)
@@ -266,12 +294,11 @@ def test_module_fault_mid_walk_then_recover(walk, fault_record, kind, code):
         wait(lambda: temperature() < 77.0, 25, "cooling")
         note = "waited for < 77 deg C, then "
     back = recover(p)
-    rms = tracking_rms_deg(p, 2.0)
-    assert np.all(rms < RECOVERED_RMS_DEG), rms
+    tracking = walking_again(p)
     fault_record("module fault", f"{kind} on {module} mid-walk", f"emulator inject {module}:{kind}",
                  f"driver ERROR naming the module ({code}), controller FAULT, zero torque; {note}/exo/recover "
                  "-> WALKING", fault_s=f"{t_fault:.3f}", zero_torque_s=f"{dt:.3f}", walking_again_s=f"{back:.2f}",
-                 rms_after_deg=f"{rms.max():.1f}")
+                 **tracking)
 
 
 # -------------------------------------------------------------------- 5. the recorder killed
@@ -298,7 +325,7 @@ def test_recorder_killed_mid_walk(walk, fault_record):
     window = [s for s in seen if min(log_times) + 1.0 < s < t_kill - 1.0]
     missing = [s for s in window if s not in bag_stamps]
     assert not missing, (len(missing), len(window))
-    assert p.controller() == "WALKING"     # the walk does not depend on the recorder
+    assert p.controller() == "WALKING", controller_message(p)   # the walk does not depend on the recorder
     fault_record("recorder", "recorder killed mid-walk (SIGKILL)", "kill -KILL recorder; exo-bag recover",
                  "bag recovered, every /exo/motor_states message up to the kill there; walk goes on",
                  lost_before_kill_s=f"{t_kill - last:.2f}", checked_messages=len(window))
@@ -310,7 +337,8 @@ def test_processes_killed(walk, fault_record):
     t0 = time.time()
     graph.procs["controller_node"][0].kill()
     dt = zero_torque_after(p, t0)
-    assert dt < STALE_COMMAND_S + 0.1 + TOLERANCE_S, dt
+    assert dt < STALE_COMMAND_S + 0.1 + TOLERANCE_S, (
+        dt, f"longest gap between the driver's motor states meanwhile: {p.largest_state_gap(t0, t0 + dt):.3f} s")
     wait(lambda: p.value("exo_can_driver: bus exo", "commands_silent") == "True", 3, "commands silent")
     fault_record("stale stream", "controller killed (SIGKILL)", "kill -KILL controller_node",
                  "driver: commands expire -> zero torque; modules stay enabled holding zero torque",
