@@ -19,21 +19,28 @@ def test_boot_to_operation_enabled(graph_factory):
 
 def test_closed_loop_torque_commands_move_the_plant(graph_factory):
     """A PD loop in the test, closed over /exo/motor_states -> /exo/motor_commands: the hip rises
-    towards the target and settles below it by the gravity sag of a PD without feed-forward."""
+    towards the target and settles below it by the gravity sag of a PD without feed-forward. Run
+    until the last 1.5 s stay within 0.05 rad, at most 15 s: in the one-CPU guest this loop (100 Hz
+    nominal) was starved at times and still rising after 6 s (2 CI runs of one day); a wrong torque
+    sign or scale over the CAN path ends at a hard stop or far from the band."""
     g = graph_factory()
     boot(g)
     target, trace = 0.4, []
-    end = time.monotonic() + 6.0
-    while time.monotonic() < end:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 15.0:
         m = g.states[-1]
         i = list(m.name).index("left_hip_motor")
         v = 0.0 if math.isnan(m.velocity[i]) else m.velocity[i]
         g.command({**ZERO, "left_hip_motor": max(-60.0, min(60.0, 40.0 * (target - m.position[i]) - 10.0 * v))})
-        trace.append((time.monotonic(), m.position[i]))
+        now = time.monotonic()
+        trace.append((now, m.position[i]))
+        last = [p for t, p in trace if t > now - 1.5]
+        if now - t0 > 3.0 and max(last) - min(last) < 0.05:
+            break
         time.sleep(0.01)
-    last = [p for t, p in trace if t > end - 1.5]
-    assert 0.1 < sum(last) / len(last) < target     # lifted, short of the target by the sag
-    assert max(last) - min(last) < 0.05              # and settled
+    took = f"{now - t0:.1f} s, {len(trace) / (now - t0):.0f} loop cycles/s"
+    assert max(last) - min(last) < 0.05, (took, min(last), max(last))   # settled
+    assert 0.1 < sum(last) / len(last) < target, (took, sum(last) / len(last))   # lifted, short by the sag
     assert abs(g.latest("right_hip_motor")) < 0.02
     # the controller stops: the driver zeroes the torque, the leg swings back down
     assert g.wait(lambda: g.diag_value(BUS, "commands_silent") == "True", 3.0)
