@@ -28,7 +28,7 @@ from std_srvs.srv import Trigger
 
 from exo_model import diagnostics
 from exo_model.periodic import spread_ms
-from exo_model.ros_io import NEVER_WAIT_ON_DDS, FastSubscriptions, diagnostic_status, run
+from exo_model.ros_io import FastSubscriptions, diagnostic_status, run
 
 from . import cia402
 from .can_log import CanLog
@@ -272,7 +272,7 @@ class CanDriverNode(Node):
 
 
 def main(args=None):
-    run(CanDriverNode, args, environment=NEVER_WAIT_ON_DDS)
+    run(CanDriverNode, args)
 
 
 if __name__ == "__main__":

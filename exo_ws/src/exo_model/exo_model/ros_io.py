@@ -9,7 +9,6 @@ rosout), taken by a plain wait-set loop on their own thread.
 """
 from __future__ import annotations
 
-import os
 import threading
 import traceback
 
@@ -39,25 +38,10 @@ def diagnostic_status(name: str, hardware_id: str, level: int, message: str, val
                             values=[KeyValue(key=k, value=str(v)) for k, v in values])
 
 
-# Fast DDS settings for a node whose loop must never wait on DDS (the CAN driver: its bus cycle
-# publishes /exo/motor_states). With Fast DDS's default synchronous publication a node stopped by
-# SIGSTOP stalled the driver's cycle -- SYNC, commands, their expiry -- for as long as it was
-# stopped: 8 of 200 0.3 s stops of the controller or the model node (tests/test_faults.py's graph;
-# 1.06-1.1 s twice in the suite, past the modules' own watchdog). With the driver's publication
-# asynchronous: none of 200, the driver's stamp gaps as in the same run without a stop (p99 0.06-0.08
-# s on this 2-core VM). UDP-only transport as well (FASTDDS_BUILTIN_TRANSPORTS=UDPv4) also gave none
-# but cost CPU and coalesced the driver's depth-1 command queue; asynchronous publication for every
-# node cost 0.1-0.2 CPU of the graph at 250 Hz and latency: it is the driver's alone.
-NEVER_WAIT_ON_DDS = {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}
-
-
-def run(node_cls, args=None, environment: dict | None = None):
+def run(node_cls, args=None):
     """rclpy.init, spin one node of ``node_cls`` single-threaded, clean shutdown on Ctrl-C/SIGTERM;
-    returns the node (destroyed) for its exit status. ``environment``: variables set before
-    rclpy.init unless already set (e.g. NEVER_WAIT_ON_DDS). (rclpy's MultiThreadedExecutor alone
-    burnt ~45 % of a CPU idling in the UML guest.)"""
-    for k, v in (environment or {}).items():
-        os.environ.setdefault(k, v)
+    returns the node (destroyed) for its exit status. (rclpy's MultiThreadedExecutor alone burnt
+    ~45 % of a CPU idling in the UML guest.)"""
     rclpy.init(args=args)
     node = None
     try:
