@@ -15,14 +15,14 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from exo_bringup.bringup import BIN, Graph, machine_rate_hz, node_commands, ros_env
+from exo_bringup.bringup import BIN, Graph, effective_rate_hz, machine_rate_hz, node_commands, ros_env
 from exo_bringup.demo import Collector, stamp_s, start_walking
 
 JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
 MOTORS = [j + "_motor" for j in JOINTS]
 # The parameter files' 500 Hz where the machine has the cores for it, else 250 Hz (as the demo:
 # exo_bringup.bringup.machine_rate_hz)
-RATE_HZ = float(os.environ.get("EXO_TEST_RATE_HZ", machine_rate_hz() or 500.0))
+RATE_HZ = float(os.environ.get("EXO_TEST_RATE_HZ", effective_rate_hz(machine_rate_hz())))
 TRACKING_RMS_DEG = 8.0   # documented bound of the walk after the ramp-in (README): host stalls of this VM included
 
 

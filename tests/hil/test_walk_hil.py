@@ -25,11 +25,11 @@ import can
 import yaml
 
 from exo_bringup import demo
-from exo_bringup.bringup import machine_rate_hz
+from exo_bringup.bringup import effective_rate_hz, machine_rate_hz
 from rig import TRACKING_RMS_DEG   # natively: the bound of the walk on the virtual bus (README)
 
 UML = bool(os.environ.get("UML_GUEST"))
-RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", 50.0 if UML else (machine_rate_hz() or 500.0)))
+RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", 50.0 if UML else effective_rate_hz(machine_rate_hz())))
 # One shared CPU makes the loop's delay 8-20 ms (measured: measurement -> command p50), about the
 # delay margin of the parameter files' gains: in the guest the PD gains are lowered (the feed-forward
 # of the suspended-leg model carries the walk; kp 60/50 at 50 Hz ran a knee away in 3 of 3 runs) and

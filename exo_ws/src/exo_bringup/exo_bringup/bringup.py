@@ -21,6 +21,8 @@ import sys
 import time
 from pathlib import Path
 
+from exo_model import params as model_params
+
 BIN = Path(sys.executable).parent
 
 
@@ -60,6 +62,14 @@ def machine_rate_hz() -> float | None:
     """The graph's rate on this machine: None (the parameter files' 500 Hz) with at least
     FULL_RATE_MIN_CPUS cores, else REDUCED_RATE_HZ."""
     return None if (os.cpu_count() or 1) >= FULL_RATE_MIN_CPUS else REDUCED_RATE_HZ
+
+
+def effective_rate_hz(rate_hz: float | None) -> float:
+    """The rate (Hz) the graph runs at for node_commands' ``rate_hz``: that, or for None the
+    parameter files' (the model node's rate_hz; node_commands keeps the three files at one rate)."""
+    if rate_hz:
+        return float(rate_hz)
+    return float(model_params.load()["model_node"]["rate_hz"])
 
 
 def node_commands(bus: str, speed: float | None = None, extra: dict | None = None,

@@ -39,7 +39,7 @@ from exo_model.ros_io import FastSubscriptions
 
 from . import bag_plot
 from .bag_plot import stamp_s
-from .bringup import BIN, Graph, have_vcan, machine_rate_hz, node_commands, ros_env
+from .bringup import BIN, Graph, effective_rate_hz, have_vcan, machine_rate_hz, node_commands, ros_env
 
 
 class Collector:
@@ -278,8 +278,7 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
         _record_to(out, commands)
     env = ros_env()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    hz = rate_hz or model_params.load()["model_node"]["rate_hz"]
-    print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s, {hz:.0f} Hz; CAN bus: "
+    print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s, {effective_rate_hz(rate_hz):.0f} Hz; CAN bus: "
           + ("vcan0 (SocketCAN), emulator as its own process" if bus == "vcan"
              else "python-can virtual bus (no vcan on this kernel), emulator in the driver's process"))
     graph = Graph(commands, env, out / "logs")
