@@ -1,5 +1,6 @@
 """Hardware-in-the-loop: the CAN driver node and the module emulator as separate processes over a
 real SocketCAN vcan0 interface (natively where the kernel has vcan, else in UML: scripts/test-hil)."""
+import collections
 import math
 import time
 
@@ -25,20 +26,22 @@ def test_closed_loop_torque_commands_move_the_plant(graph_factory):
     sign or scale over the CAN path ends at a hard stop or far from the band."""
     g = graph_factory()
     boot(g)
-    target, trace = 0.4, []
+    target, window, cycles = 0.4, collections.deque(), 0   # window: (time, hip position) of the last 1.5 s
     t0 = time.monotonic()
     while time.monotonic() - t0 < 15.0:
         m = g.states[-1]
         i = list(m.name).index("left_hip_motor")
         v = 0.0 if math.isnan(m.velocity[i]) else m.velocity[i]
         g.command({**ZERO, "left_hip_motor": max(-60.0, min(60.0, 40.0 * (target - m.position[i]) - 10.0 * v))})
-        now = time.monotonic()
-        trace.append((now, m.position[i]))
-        last = [p for t, p in trace if t > now - 1.5]
+        now, cycles = time.monotonic(), cycles + 1
+        window.append((now, m.position[i]))
+        while window[0][0] <= now - 1.5:
+            window.popleft()
+        last = [p for _, p in window]
         if now - t0 > 3.0 and max(last) - min(last) < 0.05:
             break
         time.sleep(0.01)
-    took = f"{now - t0:.1f} s, {len(trace) / (now - t0):.0f} loop cycles/s"
+    took = f"{now - t0:.1f} s, {cycles / (now - t0):.0f} loop cycles/s"
     assert max(last) - min(last) < 0.05, (took, min(last), max(last))   # settled
     assert 0.1 < sum(last) / len(last) < target, (took, sum(last) / len(last))   # lifted, short by the sag
     assert abs(g.latest("right_hip_motor")) < 0.02
