@@ -24,6 +24,7 @@ setup(
     tests_require=["pytest"],
     entry_points={"console_scripts": [
         "exo-bringup = exo_bringup.bringup:main",
+        "control_process = exo_bringup.control_process:main",
         "exo-demo = exo_bringup.demo:main",
         "recorder = exo_bringup.recorder_node:main",
         "exo-bag = exo_bringup.bag_cli:main",

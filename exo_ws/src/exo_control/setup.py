@@ -21,7 +21,7 @@ setup(
     description="Controller of the exoskeleton: joint references to motor commands through the knee linkage map, with limits and safety states.",
     license="Apache-2.0",
     tests_require=["pytest"],
-    entry_points={"console_scripts": [
-        "controller_node = exo_control.controller_node:main",
-    ]},
+    # no executable of its own: the controller runs in the CAN driver's cycle, composed by
+    # exo_bringup's control_process (ros2 run exo_bringup control_process)
+    entry_points={"console_scripts": []},
 )

@@ -2,10 +2,12 @@
 
     exo-bringup [--bus auto|vcan|virtual] [--log-dir DIR]
 
-Processes: model_node (exo_model), controller_node (exo_control), can_driver_node and, on vcan,
+Processes: model_node (exo_model), control_process (this package: the CAN driver node and the
+controller node in one process, the controller's update in the driver's bus cycle) and, on vcan,
 module_emulator (exo_can_driver). On vcan (where the kernel has it) the emulator is its own process
-on vcan0; otherwise the driver uses python-can's virtual bus with the emulated modules in its own
-process. The emulated modules model the exo on a test stand, so the model node is told
+on vcan0; otherwise the driver uses python-can's virtual bus with the emulated modules in the
+control process. ``buses=2`` puts each leg on its own bus (two channels, modules 0-1 on the first,
+2-3 on the second), so that 1 kHz fits the bus budget. The emulated modules model the exo on a test stand, so the model node is told
 load:=suspended. Ctrl-C (SIGINT/SIGTERM) stops every process (SIGINT, then SIGKILL after 5 s).
 On a real exo computer: ``ros2 run`` each node with the same parameters, or the launch file
 ``ros2 launch exo_bringup exo.launch.py`` (real Jazzy installs).
@@ -21,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-from exo_model import params as model_params
+from exo_can_driver import config as can_config
 
 BIN = Path(sys.executable).parent
 
@@ -43,10 +45,11 @@ def ros_env(domain: int | None = None) -> dict:
 # and then (measured); a simulated walk here gets watchdog timeouts with that margin. The parameter
 # files keep the real-time values for the exo computer; --realtime-timeouts uses them.
 SIM_TIMEOUTS = {
-    "driver": ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
-               "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.03"],
+    "control": ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
+                "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.03",
+                "-p", "reference_timeout_s:=0.4", "-p", "state_timeout_s:=0.4"],
     "emulator": ["-p", "heartbeat_timeout_s:=0.4", "-p", "command_timeout_s:=0.4"],
-    "controller": ["-p", "reference_timeout_s:=0.4", "-p", "state_timeout_s:=0.4"],
+    "model": ["-p", "horizon_s:=0.4"],   # the reference chunk's horizon: a gap longer than it is a FAULT
 }
 
 
@@ -65,68 +68,96 @@ def machine_rate_hz() -> float | None:
 
 
 def effective_rate_hz(rate_hz: float | None) -> float:
-    """The rate (Hz) the graph runs at for node_commands' ``rate_hz``: that, or for None the
-    parameter files' (the model node's rate_hz; node_commands keeps the three files at one rate)."""
+    """The bus cycle's rate (Hz) for node_commands' ``rate_hz``: that, or for None the driver's
+    parameter file's SYNC period."""
     if rate_hz:
         return float(rate_hz)
-    return float(model_params.load()["model_node"]["rate_hz"])
+    return 1.0 / can_config.load().sync_period_s
+
+
+def bus_layout(bus: str, buses: int) -> list[str]:
+    """ROS arguments of the bus layout: the channels and, for two buses, one leg on each."""
+    if buses not in (1, 2):
+        raise ValueError(f"buses must be 1 or 2, got {buses}")
+    names = {"vcan": ["vcan0", "vcan1"], "virtual": ["exo0", "exo1"]}[bus][:buses]
+    args = ["-p", f"channels:=[{', '.join(names)}]"]
+    if buses == 2:
+        args += ["-p", "modules.bus:=[0, 0, 1, 1]"]
+    return args
 
 
 def node_commands(bus: str, speed: float | None = None, extra: dict | None = None,
-                  sim_timeouts: bool = True, rate_hz: float | None = None) -> dict[str, list[str]]:
-    """name -> argv of each process of the graph; ``rate_hz`` overrides the parameter files'
-    reference, control and SYNC rate (500 Hz) for all three."""
+                  sim_timeouts: bool = True, rate_hz: float | None = None, buses: int = 1) -> dict[str, list[str]]:
+    """name -> argv of each process of the graph; ``rate_hz`` overrides the parameter file's bus
+    cycle (SYNC) rate, 500 Hz; ``buses`` 1 or 2 (one per leg)."""
     extra = extra or {}
-    to = SIM_TIMEOUTS if sim_timeouts else {"driver": [], "emulator": [], "controller": []}
+    to = SIM_TIMEOUTS if sim_timeouts else {"control": [], "emulator": [], "model": []}
     speed_args = ["-p", f"speed_m_s:={speed}"] if speed is not None else []
-    rate = ["-p", f"rate_hz:={float(rate_hz)}"] if rate_hz else []
     sync = ["-p", f"sync_period_s:={1.0 / rate_hz}"] if rate_hz else []
-    to = {k: v + (sync if k in ("driver", "emulator") else rate) for k, v in to.items()}
-    cmds = {
-        "model_node": [str(BIN / "model_node"), "--ros-args", "-p", "load:=suspended", *speed_args, *rate],
-        "controller_node": [str(BIN / "controller_node"), "--ros-args", *to["controller"]],
-    }
+    layout = bus_layout(bus, buses)
+    cmds = {"model_node": [str(BIN / "model_node"), "--ros-args", "-p", "load:=suspended", *speed_args, *to["model"]]}
     if bus == "vcan":
         cmds["module_emulator"] = [str(BIN / "module_emulator"), "--ros-args", "-p", "interface:=socketcan",
-                                   "-p", "channels:=[vcan0]", *to["emulator"]]
-        cmds["can_driver_node"] = [str(BIN / "can_driver_node"), "--ros-args", "-p", "interface:=socketcan",
-                                   "-p", "channels:=[vcan0]", "-p", "autostart:=true", *to["driver"]]
+                                   *layout, *to["emulator"], *sync]
+        cmds["control_process"] = [str(BIN / "control_process"), "--ros-args", "-p", "interface:=socketcan",
+                                   *layout, "-p", "autostart:=true", *to["control"], *sync]
     else:
-        cmds["can_driver_node"] = [str(BIN / "can_driver_node"), "--ros-args", "-p", "interface:=virtual",
-                                   "-p", "channels:=[exo]", "-p", "emulate_modules:=true",
-                                   "-p", "autostart:=true", *to["driver"]]
+        cmds["control_process"] = [str(BIN / "control_process"), "--ros-args", "-p", "interface:=virtual",
+                                   *layout, "-p", "emulate_modules:=true", "-p", "autostart:=true",
+                                   *to["control"], *sync]
     for name, args in extra.items():
         cmds[name] += list(args)
     return cmds
 
 
 class Graph:
-    """The processes of one graph; ``stop()`` ends them all."""
+    """The processes of one graph; ``stop()`` ends them all and keeps each one's CPU time (``cpu``)."""
 
     def __init__(self, commands: dict[str, list[str]], env: dict, log_dir: Path):
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.procs: dict[str, tuple[subprocess.Popen, object]] = {}
+        self.started: dict[str, float] = {}
+        self.cpu: dict[str, dict] = {}   # name -> {'cpu_s': user + system, 'wall_s': lifetime}
         for name, argv in commands.items():
             log = open(self.log_dir / f"{name}.log", "w")
+            self.started[name] = time.monotonic()
             self.procs[name] = (subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT), log)
 
     def dead(self) -> list[str]:
         return [f"{n} (exit {p.returncode}; see {self.log_dir / (n + '.log')})"
                 for n, (p, _) in self.procs.items() if p.poll() is not None]
 
+    def _reap(self, name: str, p: subprocess.Popen, until: float) -> bool:
+        """Wait for ``p`` until ``until`` (monotonic s), keeping its resource usage; False if still running."""
+        while True:
+            try:
+                pid, status, usage = os.wait4(p.pid, os.WNOHANG)
+            except ChildProcessError:   # reaped already (poll() in dead())
+                return True
+            if pid:
+                p.returncode = os.waitstatus_to_exitcode(status)
+                self.cpu[name] = {"cpu_s": usage.ru_utime + usage.ru_stime,
+                                  "wall_s": time.monotonic() - self.started[name]}
+                return True
+            if time.monotonic() >= until:
+                return False
+            time.sleep(0.02)
+
     def stop(self, grace: float = 5.0):
         for p, _ in self.procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
         end = time.monotonic() + grace
-        for p, log in self.procs.values():
-            try:
-                p.wait(timeout=max(0.1, end - time.monotonic()))
-            except subprocess.TimeoutExpired:
+        for name, (p, log) in self.procs.items():
+            if not self._reap(name, p, end):
                 p.kill()
-                p.wait()
+                self._reap(name, p, time.monotonic() + 5)
             log.close()
+
+    def cpu_cores(self) -> float:
+        """The graph's CPU: the sum over its processes of CPU time over wall time (cores)."""
+        return sum(c["cpu_s"] / c["wall_s"] for c in self.cpu.values() if c["wall_s"] > 0)
 
 
 def main(argv=None) -> int:

@@ -88,8 +88,15 @@ class Collector:
 
     @property
     def ref(self):
-        """(stamp s, joint positions) of /exo/reference."""
-        return [(stamp_s(m.header), list(m.points[0].positions)) for _, m in self.messages("ref") if m.points]
+        """(s since the epoch, joint positions) of every point of every /exo/reference chunk, in time
+        order; where chunks overlap, the newer chunk's point."""
+        points = {}
+        for _, m in self.messages("ref"):
+            t0 = stamp_s(m.header)
+            for pt in m.points:
+                t = t0 + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
+                points[round(t, 6)] = list(pt.positions)
+        return sorted(points.items())
 
     @property
     def js(self):
@@ -172,12 +179,13 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
            "tracking_max_deg": {j: float(np.abs(err[:, i]).max()) for i, j in enumerate(c.joints)},
            "peak_joint_torque_Nm": {j: float(np.nanmax(np.abs(tau_j[:, i]))) for i, j in enumerate(c.joints)},
            "peak_motor_torque_Nm": {j: float(np.nanmax(np.abs(tau_m[:, i]))) for i, j in enumerate(c.joints)}}
-    ctl = "exo_control: controller"
-    out["control_period_ms"] = {k: float(c.value(ctl, f"period_{k}_ms") or "nan") for k in ("p50", "p99", "max")}
-    out["cycles_missed"] = int(c.value(ctl, "missed") or 0)
     bus_diag = [n for n in c.diag if n.startswith("exo_can_driver: bus ")]
-    for key in ("commands_rejected", "expired_command_cycles"):
-        out[key] = sum(int(c.value(n, key) or 0) for n in bus_diag)
+    # the bus cycle (the driver's SYNC), the one clock of the control path
+    out["sync_period_ms"] = {k: max((float(c.value(n, f"cycle_{k}_ms") or "nan") for n in bus_diag),
+                                    default=float("nan")) for k in ("p50", "p99", "max")}
+    for key in ("commands_rejected", "expired_command_cycles", "skipped", "feedback_late", "monitor_dropped"):
+        out[key] = max((int(c.value(n, key) or 0) for n in bus_diag), default=0)
+    out["cycles_skipped"] = out.pop("skipped")
     out["command_age_ms"] = {k: max((float(c.value(n, f"command_age_{k}_ms") or "nan") for n in bus_diag),
                                     default=float("nan")) for k in ("p50", "p99", "max")}
     out["faults"] = list(c.transitions)
@@ -219,7 +227,7 @@ def _record_to(out: Path, commands: dict) -> None:
             shutil.rmtree(old)
         elif old.exists():
             old.unlink()
-    commands["can_driver_node"] += ["-p", f"can_log:={out / 'can.log'}"]
+    commands["control_process"] += ["-p", f"can_log:={out / 'can.log'}"]
     # below the control loops in CPU priority (as on the exo computer): it only has to keep up on
     # average (its subscriptions queue 1000 messages); a starved 500 Hz loop faults. In the one-CPU
     # HIL guest the recorder at equal priority stalled the driver past its feedback timeout.
@@ -268,19 +276,21 @@ def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float
 
 
 def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: float | None = None,
-        extra: dict | None = None, record: bool = True) -> dict:
-    """The walk; ``rate_hz`` overrides the parameter files' 500 Hz (reference, control and SYNC),
-    ``extra`` adds arguments per process (bringup.node_commands); ``record``: bag, CAN log, figures."""
+        extra: dict | None = None, record: bool = True, buses: int = 1) -> dict:
+    """The walk; ``rate_hz`` overrides the parameter file's 500 Hz bus cycle, ``buses`` 2 puts each
+    leg on its own bus, ``extra`` adds arguments per process (bringup.node_commands); ``record``:
+    bag, CAN log, figures."""
     bus = bus or ("vcan" if have_vcan() else "virtual")
     out.mkdir(parents=True, exist_ok=True)
-    commands = node_commands(bus, speed, dict(extra or {}), rate_hz=rate_hz)
+    commands = node_commands(bus, speed, dict(extra or {}), rate_hz=rate_hz, buses=buses)
     if record:
         _record_to(out, commands)
     env = ros_env()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s, {effective_rate_hz(rate_hz):.0f} Hz; CAN bus: "
-          + ("vcan0 (SocketCAN), emulator as its own process" if bus == "vcan"
-             else "python-can virtual bus (no vcan on this kernel), emulator in the driver's process"))
+    print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s, {effective_rate_hz(rate_hz):.0f} Hz on "
+          f"{buses} bus{'es' if buses > 1 else ''}: "
+          + ("SocketCAN vcan, emulator as its own process" if bus == "vcan"
+             else "python-can virtual bus (no vcan on this kernel), emulator in the control process"))
     graph = Graph(commands, env, out / "logs")
     rclpy.init()
     c = Collector(model_params.load()["joints"])
@@ -292,6 +302,8 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
         c.close()
         rclpy.shutdown()
         graph.stop()
+    summary["cpu"] = {"cores": graph.cpu_cores(), "processes": graph.cpu}
+    summary["rate_hz"], summary["buses"] = effective_rate_hz(rate_hz), buses
     summary["figures"] = []
     if record:
         summary["recording"] = recording(out)
@@ -307,11 +319,13 @@ def format_table(s: dict) -> str:
     for j in s["tracking_rms_deg"]:
         lines.append(f"{j:12s}{s['tracking_rms_deg'][j]:12.2f}{s['tracking_max_deg'][j]:12.2f}"
                      f"{s['peak_joint_torque_Nm'][j]:15.1f}{s['peak_motor_torque_Nm'][j]:15.1f}")
-    p = s["control_period_ms"]
-    lines.append(f"control period p50 {p['p50']:.2f} ms, p99 {p['p99']:.2f} ms, max {p['max']:.1f} ms; "
-                 f"cycles missed {s['cycles_missed']}; bus {s['bus']}\n"
-                 f"measurement -> command at the driver p50 {s['command_age_ms']['p50']:.1f} ms, p99 "
-                 f"{s['command_age_ms']['p99']:.1f} ms, max {s['command_age_ms']['max']:.1f} ms\n"
+    p = s["sync_period_ms"]
+    lines.append(f"bus cycle: SYNC period p50 {p['p50']:.2f} ms, p99 {p['p99']:.2f} ms, max {p['max']:.1f} ms; "
+                 f"cycles skipped {s['cycles_skipped']}; TPDO1s past the read window {s['feedback_late']}; "
+                 f"bus {s['bus']} x {s.get('buses', 1)}\n"
+                 f"measurement -> command (SYNC -> RPDO1) p50 {s['command_age_ms']['p50']:.2f} ms, p99 "
+                 f"{s['command_age_ms']['p99']:.2f} ms, max {s['command_age_ms']['max']:.1f} ms; "
+                 f"graph CPU {s.get('cpu', {}).get('cores', float('nan')):.2f} cores\n"
                  f"driver: {s['commands_rejected']} commands rejected, {s['expired_command_cycles']} module-cycles "
                  f"at zero torque because the command had expired; faults: {s['faults'] or 'none'}")
     rec = s.get("recording")
@@ -329,13 +343,15 @@ def main(argv=None) -> int:
     ap.add_argument("--bus", choices=("vcan", "virtual"), default=None, help="default: vcan0 if present")
     ap.add_argument("--rate", type=float, default=None,
                     help="control rate Hz (default: the parameter files' 500 with >= 4 cores, else 250)")
+    ap.add_argument("--buses", type=int, choices=(1, 2), default=1,
+                    help="CAN buses: 2 = one per leg (two channels), needed for 1 kHz")
     ap.add_argument("--no-record", action="store_true", help="no bag, CAN log or figures")
     args = ap.parse_args(argv)
     if args.strides < 1:
         ap.error("--strides must be at least 1")
     try:
         s = run(args.strides, args.speed, args.out, args.bus, args.rate or machine_rate_hz(),
-                record=not args.no_record)
+                record=not args.no_record, buses=args.buses)
     except RuntimeError as exc:
         print(f"exo-demo: {exc}", file=sys.stderr)
         return 1

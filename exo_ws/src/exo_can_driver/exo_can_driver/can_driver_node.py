@@ -1,8 +1,15 @@
 """ROS 2 shell of the CAN driver: parameters, topics, services and timers wired to driver.CanDriver.
 
-Topics: subscribes /exo/motor_commands (sensor_msgs/JointState, motor side: names
-<leg>_<joint>_motor, position rad, velocity rad/s, effort N m); publishes /exo/motor_states (same
-names, measured, every SYNC cycle) and /diagnostics (diagnostic_msgs/DiagnosticArray, 2 Hz).
+Topics: publishes /exo/motor_states (sensor_msgs/JointState, motor side: names
+<leg>_<joint>_motor, position rad, velocity rad/s, effort N m; one message per SYNC cycle, stamped
+with the SYNC's time, the instant the modules sampled) and /diagnostics
+(diagnostic_msgs/DiagnosticArray, 2 Hz). The cycle thread never publishes: it hands each cycle to a
+publisher thread through a bounded queue (ros_io.QueuedPublisher; dropped entries are counted).
+
+Composed with the controller in one process (exo_bringup.control_process, ``attach``), the
+controller's update runs in the cycle thread and /exo/motor_commands is published for monitoring.
+Alone (the HIL driver tests, a host-side controller of one's own), it subscribes /exo/motor_commands
+(same names and units).
 Services (std_srvs/Trigger): ~/init, ~/enable, ~/disable, ~/halt, ~/recover.
 A command's header stamp is the stamp of the /exo/motor_states it was computed from, so its age
 is the whole loop's delay (measurement -> controller -> here). A command with NaN/inf, an unknown
@@ -28,9 +35,11 @@ from std_srvs.srv import Trigger
 
 from exo_model import diagnostics
 from exo_model.periodic import spread_ms
-from exo_model.ros_io import FastSubscriptions, diagnostic_status, run
+from std_msgs.msg import Header
 
-from . import cia402
+from exo_model.ros_io import FastSubscriptions, QueuedPublisher, diagnostic_status, run, stamp_msg
+
+from . import cia402, realtime
 from .can_log import CanLog
 from .driver import CanDriver, DriverError
 from .emulator import ModuleEmulator
@@ -39,9 +48,13 @@ from .ros_shell import bus_config, declare_bus_parameters
 AUTOSTART_TRIES = 3
 
 
+MONITOR_DEPTH_S = 2.0   # the publisher queue holds this much of the cycle (a stalled DDS write, a frozen reader)
+
+
 class CanDriverNode(Node):
-    def __init__(self):
-        super().__init__("can_driver")
+    def __init__(self, composed: bool = False, **node_kw):
+        """``composed``: a controller in this process will ``attach`` (no /exo/motor_commands input)."""
+        super().__init__("can_driver", **node_kw)
         # beside the parameter file's: the in-process emulated modules of a simulated walk (no vcan)
         declare_bus_parameters(self, {"emulate_modules": False, "emulator_seed": 0, "inject": ""})
         self.cfg = bus_config(self)
@@ -58,6 +71,8 @@ class CanDriverNode(Node):
                 ebus = can.Bus(interface="virtual", channel=ch)
                 self.emulators.append((ebus, ModuleEmulator(ebus, self.cfg, seed=self.get_parameter(
                     "emulator_seed").value, bus_index=b)))
+        self.realtime = realtime.Settings.from_parameters(
+            {k.split(".", 1)[1]: self.get_parameter(k).value for k in realtime.PARAMETERS})
         log_path = self.get_parameter("can_log").value
         try:
             self.driver = CanDriver(self.cfg, buses=buses, can_log=CanLog(log_path) if log_path else None)
@@ -72,20 +87,28 @@ class CanDriverNode(Node):
         self.state_pub = self.create_publisher(JointState, "/exo/motor_states", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # commands: only the newest matters; a deeper queue would hand a loaded driver old ones
-        self.io = FastSubscriptions("can_driver_io")  # the 500 Hz commands, on their own thread
-        self.io.subscribe(JointState, "/exo/motor_commands", self.on_command,
-                          QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        self.io = FastSubscriptions("can_driver_io", context=self.context)  # the commands, on their own thread
+        if not composed:
+            self.io.subscribe(JointState, "/exo/motor_commands", self.on_command,
+                              QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        self.monitor = QueuedPublisher("can_driver", int(MONITOR_DEPTH_S / self.cfg.sync_period_s),
+                                       self.cfg.sync_period_s, self.get_logger()).start()
+        self._cycle_extra = None    # attach(): the controller's part of each cycle's monitoring
+        self.composed = composed
         walk_s = self.get_parameter("state_change_timeout_s").value   # CiA 402 state walks
+        self.recover = lambda: self.driver.recover(walk_s)
         for name, fn in (("init", self.driver.init), ("enable", lambda: self.driver.enable(walk_s)),
                          ("disable", lambda: self.driver.disable(walk_s)), ("halt", self.driver.halt),
-                         ("recover", lambda: self.driver.recover(walk_s))):
+                         ("recover", self.recover)):
             self.create_service(Trigger, f"~/{name}", self._service(name, fn))
         self.create_timer(self.get_parameter("diagnostics_period_s").value, self.publish_diagnostics)
         self.command_ages = collections.deque(maxlen=5000)  # s, measurement -> command at this node
         self._silent_logged = False
         self._faults_published = ()
         self.create_timer(0.05, self.check_command_stream)
-        self.driver.on_cycle = self.publish_states
+        self.driver.on_cycle = self._on_cycle
+        self.realtime_report: dict = {}
+        self.driver.on_thread_start = lambda: self.realtime_report.update(realtime.apply_to_thread(self.realtime))
         self.io.start()  # last: its callbacks use everything above
         self.add_on_set_parameters_callback(self.on_parameters)
         self._autostart_tries = AUTOSTART_TRIES if self.get_parameter("autostart").value else 0
@@ -171,7 +194,7 @@ class CanDriverNode(Node):
         /diagnostics at once when a module fault is new, not at the next period: the controller
         learns of driver faults from there (measured before: 0.5-0.8 s from an EMCY to the
         controller's FAULT at a 0.5 s diagnostics period)."""
-        if self.commands_silent and not self._silent_logged:
+        if not self.composed and self.commands_silent and not self._silent_logged:
             self._silent_logged = True
             self.get_logger().warn(f"no valid motor command for more than {self.stale_s} s: zero torque")
         faults = tuple(st.fault for st in self.driver.state.values())
@@ -180,22 +203,30 @@ class CanDriverNode(Node):
             if any(faults):
                 self.publish_diagnostics()
 
-    def publish_states(self):
-        if not self.context.ok():  # shutting down: the cycle thread outlives the context briefly
+    def attach(self, update, cycle_extra):
+        """Compose with a controller: ``update(feedback)`` runs in the cycle thread between read and
+        write (driver.CanDriver.update); ``cycle_extra()`` -> (fn, data) is queued for the publisher
+        thread after each cycle (the controller's /exo/motor_commands, /joint_states). The node
+        must have been made ``composed`` (no /exo/motor_commands subscription)."""
+        if not self.composed:
+            raise RuntimeError("attach() needs CanDriverNode(composed=True)")
+        self.driver.update = update
+        self._cycle_extra = cycle_extra
+
+    def _on_cycle(self, fb, commanded: bool):
+        """In the cycle thread: the cycle's states (and the controller's outputs) to the queue."""
+        self.monitor.put(self._publish_states, (fb.t_sync, fb.position.tolist(), fb.velocity.tolist(),
+                                                fb.torque.tolist()))
+        if self._cycle_extra is not None:
+            self.monitor.put(*self._cycle_extra())
+
+    def _publish_states(self, data):
+        """In the publisher thread."""
+        t, pos, vel, tau = data
+        if not self.context.ok():  # shutting down
             return
-        msg = JointState()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        for name in self.names:
-            st = self.driver.state[name]
-            msg.name.append(name)
-            msg.position.append(st.position)
-            msg.velocity.append(st.velocity)
-            msg.effort.append(st.torque)
-        try:
-            self.state_pub.publish(msg)
-        except Exception:   # noqa: BLE001 - only when Ctrl-C shut the context between check and publish
-            if self.context.ok():
-                raise
+        self.state_pub.publish(JointState(header=Header(stamp=stamp_msg(t)), name=self.names,
+                                          position=pos, velocity=vel, effort=tau))
 
     def publish_diagnostics(self):
         """One status per module and per bus; levels by exo_model.diagnostics' rules. Module: ERROR
@@ -230,7 +261,11 @@ class CanDriverNode(Node):
         timing = self.driver.cycle_timing()
         since = self._since
         slow = diagnostics.loop_finding(timing, self.cfg.sync_period_s, since("missed", timing["missed"]))
-        cmd_bad = {"rejected": since("rejected", self.rejected), "expired": since("expired", self.driver.expired_cycles)}
+        cmd_bad = {"rejected": since("rejected", self.rejected), "expired": since("expired", self.driver.expired_cycles),
+                   "monitoring entries dropped": since("dropped", self.monitor.dropped)}
+        # the measurement -> command delay: composed, SYNC -> the RPDO1s in the same cycle; alone,
+        # the age of the received command (from the stamp of the motor states it used)
+        ages = self.driver.write_delays if self.composed else self.command_ages
         for i, b in enumerate(self.driver.bus_stats()):
             bad = {k: since(f"{k}{i}", b[k]) for k in ("malformed_frames", "error_frames", "send_errors",
                                                          "receive_errors")}
@@ -254,10 +289,13 @@ class CanDriverNode(Node):
                     ("receive_errors", b["receive_errors"]),
                     ("cycle_p50_ms", f"{timing['p50_ms']:.3f}"), ("cycle_p99_ms", f"{timing['p99_ms']:.3f}"),
                     ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
-                    ("missed", timing["missed"]), ("syncs", self.driver.syncs), ("commands_rejected", self.rejected),
+                    ("missed", timing["missed"]), ("skipped", timing["skipped"]),
+                    ("feedback_late", timing["feedback_late"]), ("update_errors", self.driver.update_errors),
+                    ("monitor_dropped", self.monitor.dropped), ("monitor_high_water", self.monitor.high_water),
+                    ("syncs", self.driver.syncs), ("commands_rejected", self.rejected),
                     ("commands_silent", self.commands_silent), ("expired_command_cycles", self.driver.expired_cycles),
                     ("can_log_frames", self.driver.can_log.frames if self.driver.can_log else 0),
-                    *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(self.command_ages).items()))))
+                    *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(list(ages)).items()))))
         self.diag_pub.publish(arr)
         if self.driver.can_log is not None:
             self.driver.can_log.flush()   # a killed driver loses at most one diagnostics period of log
@@ -265,6 +303,7 @@ class CanDriverNode(Node):
     def destroy_node(self):
         self.io.close()
         self.driver.close()
+        self.monitor.close()
         for ebus, emu in self.emulators:
             emu.close()
             ebus.shutdown()

@@ -45,6 +45,7 @@ class BusConfig:
     mode: str                     # CST | CSP
     eds: Path
     modules: tuple
+    feedback_window: float = 0.5  # of the SYNC period: how long a cycle waits for the TPDO1s of its SYNC
 
     def module(self, name: str) -> ModuleConfig:
         for m in self.modules:
@@ -106,4 +107,4 @@ def from_dict(p: dict) -> BusConfig:
                      float(p["sync_period_s"]), float(p["host_heartbeat_s"]), float(p["module_heartbeat_s"]),
                      float(p["heartbeat_timeout_s"]), float(p["module_timeout_s"]), float(p["feedback_timeout_s"]),
                      float(p["command_timeout_s"]), int(p["tpdo2_divider"]), str(p["mode"]).upper(),
-                     eds, tuple(mods))
+                     eds, tuple(mods), float(p.get("feedback_window", 0.5)))

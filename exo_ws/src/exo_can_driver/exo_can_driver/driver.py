@@ -7,9 +7,15 @@ sender for the host heartbeat. This module adds the cycle and the safety logic:
 - ``init()``: NMT reset, wait for every boot-up, configure by SDO (PDO mapping, heartbeat producer
   and consumer times, command timeout, SYNC period, mode, torque limits; scaling checked), NMT start,
   start the SYNC cycle and the host heartbeat.
-- The cycle (own thread, ``sync_period_s``): SYNC, then per module one RPDO1 (controlword, target
-  torque, target position); modules answer TPDO1 (statusword, position, velocity) every SYNC and
-  TPDO2 (torque, temperature, error code) every ``tpdo2_divider``-th. The velocity comes every SYNC
+- The cycle (own thread, SYNC on absolute deadlines of ``sync_period_s``, late cycles skipped:
+  sync_cycle.py) is ros2_control's read -> update -> write: SYNC k; *read* the TPDO1 (statusword,
+  position, velocity) every module samples at SYNC k, waiting for them up to ``feedback_window`` of
+  the period; *update*: the controller's update (``CanDriver.update``, called in this thread with
+  those measurements, no DDS between) or, with none attached, the newest command set from outside
+  (``set_command``); *write* one RPDO1 per module (controlword, target torque, target position),
+  which the modules apply at SYNC k+1. On the wire each cycle is SYNC, TPDO1 x N, RPDO1 x N: one
+  period from sample to actuation. TPDO2 (torque, temperature, error code) every
+  ``tpdo2_divider``-th SYNC. The velocity comes every SYNC
   because the host closes the PD loop: a velocity held for 10 SYNCs (20 ms) cut the loop's delay
   margin from ~40 ms to ~30 ms in a closed-loop simulation of the leg (the knees ran away beyond).
   It is 0x6044 (INTEGER16, motor rpm) so that TPDO1 stays one 8-byte frame. A faulted or disabled module gets
@@ -23,6 +29,7 @@ SI units at this API: output-shaft rad, rad/s, N m; device units only inside (un
 """
 from __future__ import annotations
 
+import collections
 import logging
 import math
 import struct
@@ -32,14 +39,16 @@ from dataclasses import dataclass, field
 
 import can
 import canopen
+import numpy as np
 from canopen.profiles.p402 import BaseNode402
-from exo_model.periodic import PeriodicLoop
+from exo_model.periodic import spread_ms
 
 from . import cia402
 from .bus_load import CyclicTraffic
 from .config import BusConfig, ModuleConfig
 from .can_log import CanLog
 from .network import GuardedNetwork, PdoCodec, worth_reporting
+from .sync_cycle import SyncSchedule
 
 log = logging.getLogger(__name__)
 # BaseNode402 warns that the mode objects are not in a PDO: by design here, the mode is set by SDO
@@ -73,11 +82,35 @@ class ModuleState:
     tpdo1_frames: int = 0           # TPDO1 received (one per SYNC expected: syncs - this = frames lost)
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Cmd:
+    """One module's command; replaced whole (never mutated), so the cycle reads it without a lock."""
     position: float = 0.0
     torque: float = 0.0
     valid_until: float = math.inf   # SYNC count after which the module gets zero torque
+
+
+class Feedback:
+    """What the read step of one cycle hands the update, in ``config.modules`` order (``names``);
+    the same arrays every cycle (the update must copy what it keeps).
+
+    position rad, velocity rad/s (output shaft, TPDO1 of this SYNC, or the last one received when a
+    module missed the window), torque N m (TPDO2, every tpdo2_divider-th SYNC), stamp: monotonic s
+    at which each module's last TPDO1 was processed, fresh: its TPDO1 of this SYNC arrived in the
+    window, enabled: OPERATION ENABLED without a driver fault; fault: the driver's faults ("" none);
+    cycle: SYNC count; t_sync: s since the epoch at which SYNC went out (the sampling instant, the
+    stamp of everything derived from this cycle); t_mono: the same on the monotonic clock."""
+
+    def __init__(self, names):
+        self.names = tuple(names)
+        n = len(self.names)
+        self.position, self.velocity, self.torque = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
+        self.stamp = np.zeros(n)
+        self.fresh = np.zeros(n, dtype=bool)
+        self.enabled = np.zeros(n, dtype=bool)
+        self.fault = ""
+        self.cycle = 0
+        self.t_sync = self.t_mono = 0.0
 
 
 @dataclass
@@ -145,9 +178,25 @@ class CanDriver:
                 self._cmd[m.name] = _Cmd()
             net.connect()
             self.buses.append(entry)
-        self._loop: PeriodicLoop | None = None   # the SYNC cycle (absolute deadlines, own thread)
-        self._timing = {"p50_ms": math.nan, "p99_ms": math.nan, "max_ms": math.nan, "overruns": 0, "missed": 0}
-        self.on_cycle = None  # called after every cycle (the node publishes the states there)
+        self.names = [m.name for m in config.modules]
+        self._index = {n: i for i, n in enumerate(self.names)}
+        self.feedback = Feedback(self.names)
+        self._fed_at = [0] * len(self.names)      # per module: the SYNC count of its last TPDO1
+        self._all_fed = threading.Event()         # every module's TPDO1 of this SYNC is in
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self.schedule: SyncSchedule | None = None
+        # per cycle, for the bus cycle's figures: SYNC send times (monotonic s), SYNC -> last RPDO1 (s)
+        self.sync_times: collections.deque = collections.deque(maxlen=5000)
+        self.write_delays: collections.deque = collections.deque(maxlen=5000)
+        self.feedback_late = 0    # module-cycles whose TPDO1 missed the window
+        self.overruns = 0         # cycles whose write ended after the next deadline
+        # update(feedback) -> (positions, torques) in ``names`` order (rad, N m) or None (zero torque):
+        # the controller, called in the cycle thread between read and write. None: set_command's.
+        self.update = None
+        self.update_errors = 0
+        self.on_cycle = None      # on_cycle(feedback, commanded: bool): after the write (monitoring)
+        self.on_thread_start = None   # called first in the cycle thread (real-time set-up)
 
     # ------------------------------------------------------------------ boot
     def _nodes(self):
@@ -240,39 +289,101 @@ class CanDriver:
 
     # ------------------------------------------------------------------ cyclic
     def start_cycle(self):
-        if self._loop is None:
-            # catch-up after a stall: a command's validity is counted in SYNCs, so a burst of SYNCs
-            # uses it no longer than its period count allows (measured before that rule: the same
-            # stale torque over 25-period bursts ran joints away at 12-25 rad/s)
-            self._loop = PeriodicLoop(self.cfg.sync_period_s, self._cycle, "can-cycle", max_catch_up=25).start()
+        if self._thread is None:
+            self._stop.clear()
+            self._thread = threading.Thread(target=self._run, name="can-cycle", daemon=True)
+            self._thread.start()
 
     def stop_cycle(self):
-        if self._loop is not None:
-            self._loop.stop()
-            self._loop = None
+        if self._thread is not None:
+            self._stop.set()
+            if threading.current_thread() is not self._thread:
+                self._thread.join(2.0)
+            self._thread = None
+
+    def _run(self):
+        if self.on_thread_start is not None:
+            self.on_thread_start()
+        period = self.cfg.sync_period_s
+        self.schedule = sched = SyncSchedule(period, time.monotonic())
+        while not self._stop.is_set():
+            wait = sched.deadline - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)   # not Event.wait: no lock shared with another thread here
+            now = time.monotonic()
+            if sched.late(now):
+                sched.skip(now)
+                continue
+            self._cycle(now)
+            if time.monotonic() > sched.deadline + period:
+                self.overruns += 1
 
     def _cycle(self, now: float):
+        """read -> update -> write of one SYNC period."""
         self.syncs += 1
+        fb = self.feedback
+        self._all_fed.clear()
+        t_sync = None
         for entry in self.buses:
             try:
                 entry.network.sync.transmit()
-                with self._lock:
-                    for m, node in entry.modules:
-                        try:
-                            self._send_rpdo(m, node)
-                        except (struct.error, ValueError, KeyError) as exc:   # never stop the cycle
-                            if not self.state[m.name].fault:
-                                self._set_fault(m, 0, f"{m.name}: command not encodable ({exc}); zero torque")
             except (can.CanError, OSError) as exc:
-                self.bus_errors += 1
-                if worth_reporting(self.bus_errors):
-                    self._set_fault(None, 0, f"bus error on {entry.network.bus.channel_info}: {exc}")
+                self._bus_error(entry, exc)
+            if t_sync is None:
+                t_sync = time.monotonic()
+        self.schedule.sent(t_sync)
+        self.sync_times.append(t_sync)
+        fb.cycle, fb.t_mono, fb.t_sync = self.syncs, t_sync, time.time()
+        # read: the TPDO1 of this SYNC from every module, until the window closes
+        self._all_fed.wait(max(0.0, t_sync + self.cfg.feedback_window * self.cfg.sync_period_s - time.monotonic()))
+        faults = ""
+        for i, name in enumerate(self.names):
+            st = self.state[name]
+            fb.position[i], fb.velocity[i], fb.torque[i], fb.stamp[i] = st.position, st.velocity, st.torque, st.stamp
+            fb.fresh[i] = self._fed_at[i] == self.syncs
+            fb.enabled[i] = st.cia402 == cia402.ENABLED and not st.fault
+            if st.fault:
+                faults = f"{faults}; {name}: {st.fault}" if faults else f"{name}: {st.fault}"
+        fb.fault = faults
+        self.feedback_late += len(self.names) - int(fb.fresh.sum())
+        # update: the controller, in this thread
+        commanded = False
+        if self.update is not None:
+            try:
+                out = self.update(fb)
+            except Exception:  # noqa: BLE001 - a controller error must not stop the bus cycle: zero torque
+                out = None
+                self.update_errors += 1
+                if worth_reporting(self.update_errors):
+                    log.exception("controller update failed (%d so far); zero torque", self.update_errors)
+            if out is not None:
+                pos, tau = out
+                for i, name in enumerate(self.names):
+                    self._cmd[name] = _Cmd(float(pos[i]), float(tau[i]), self.syncs)
+                commanded = True
+        # write: one RPDO1 per module, applied by the modules at the next SYNC
+        for entry in self.buses:
+            try:
+                for m, node in entry.modules:
+                    try:
+                        self._send_rpdo(m, node)
+                    except (struct.error, ValueError, KeyError) as exc:   # never stop the cycle
+                        if not self.state[m.name].fault:
+                            self._set_fault(m, 0, f"{m.name}: command not encodable ({exc}); zero torque")
+            except (can.CanError, OSError) as exc:
+                self._bus_error(entry, exc)
+        self.write_delays.append(time.monotonic() - t_sync)
         self._check_timeouts(now)
         if self.on_cycle is not None:
             try:
-                self.on_cycle()
-            except Exception:  # noqa: BLE001 - a publisher error must not stop the bus cycle
+                self.on_cycle(fb, commanded)
+            except Exception:  # noqa: BLE001 - a monitoring error must not stop the bus cycle
                 log.exception("cycle callback failed")
+
+    def _bus_error(self, entry, exc):
+        self.bus_errors += 1
+        if worth_reporting(self.bus_errors):
+            self._set_fault(None, 0, f"bus error on {entry.network.bus.channel_info}: {exc}")
 
     def _send_rpdo(self, m: ModuleConfig, node: BaseNode402):
         st, cmd = self.state[m.name], self._cmd[m.name]
@@ -318,6 +429,10 @@ class CanDriver:
         st.frame_time = pdo.timestamp or now
         st.frame_lag = now - st.frame_time
         st.tpdo1_frames += 1
+        i = self._index[m.name]
+        self._fed_at[i] = self.syncs
+        if min(self._fed_at) == self.syncs:   # the last module of this SYNC: the read step may go on
+            self._all_fed.set()
         if st.cia402 == cia402.FAULT and not st.fault:
             self._set_fault(m, st.error_code, f"{m.name} reports FAULT (statusword 0x{st.statusword:04X})"
                             + (f", last EMCY: {st.last_emcy}" if st.last_emcy else ""))
@@ -372,7 +487,8 @@ class CanDriver:
         with self._lock:
             if m is not None:
                 self.state[m.name].fault = text
-                self._cmd[m.name].torque = 0.0
+                old = self._cmd[m.name]
+                self._cmd[m.name] = _Cmd(old.position, 0.0, old.valid_until)
             self._faults.append({"module": m.name if m else "", "code": code, "text": text,
                                  "time": time.monotonic()})
         log.error(text)
@@ -394,11 +510,8 @@ class CanDriver:
             raise ValueError(f"unknown module {name!r}; known: {sorted(self._cmd)}")
         if not (math.isfinite(position) and math.isfinite(torque)):
             raise ValueError(f"{name}: non-finite command (position {position}, torque {torque}) rejected")
-        with self._lock:
-            self._cmd[name].position = position
-            self._cmd[name].torque = torque
-            # in SYNC periods, not seconds: the modules live on SYNCs (and so does the emulator's plant)
-            self._cmd[name].valid_until = self.syncs + valid_for / self.cfg.sync_period_s
+        # in SYNC periods, not seconds: the modules live on SYNCs (and so does the emulator's plant)
+        self._cmd[name] = _Cmd(position, torque, self.syncs + valid_for / self.cfg.sync_period_s)
 
     def _walk(self, names, target: str, timeout: float):
         errors = []
@@ -419,8 +532,7 @@ class CanDriver:
         """Walk every module without a fault to OPERATION ENABLED (holding its current position)."""
         names = [n for n, s in self.state.items() if not s.fault]
         for n in names:
-            self._cmd[n].position = self.state[n].position
-            self._cmd[n].torque = 0.0
+            self._cmd[n] = _Cmd(self.state[n].position, 0.0, self._cmd[n].valid_until)
         self._walk(names, cia402.ENABLED, timeout)
 
     def disable(self, timeout: float = 1.0):
@@ -485,19 +597,23 @@ class CanDriver:
     # ------------------------------------------------------------------ status
     def commands_expired(self) -> bool:
         """True once every module's last command is past its validity (no command yet: False)."""
-        with self._lock:
-            valid = [c.valid_until for c in self._cmd.values()]
-        return all(self.syncs > v for v in valid)
+        return all(self.syncs > c.valid_until for c in list(self._cmd.values()))
 
     def faults(self) -> list[dict]:
         with self._lock:
             return list(self._faults)
 
-    def cycle_timing(self) -> dict:
-        """SYNC period p50/p99/max (ms), overruns and missed cycles of the running (or last) cycle."""
-        if self._loop is not None:
-            self._timing = self._loop.timing(1000)
-        return dict(self._timing)
+    def cycle_timing(self, last: int = 1000) -> dict:
+        """The bus cycle over the last cycles: SYNC period p50/p99/max (ms), SYNC -> last RPDO1
+        (``write_*_ms``), and totals: cycles skipped (periods without SYNC), overruns (write after the
+        next deadline), module-cycles whose TPDO1 missed the read window."""
+        times = list(self.sync_times)[-last:]
+        delays = list(self.write_delays)[-last:]
+        out = {**spread_ms(np.diff(np.array(times)) if len(times) > 1 else ()),
+               **{f"write_{k}": v for k, v in spread_ms(delays).items()}}
+        out.update(skipped=self.schedule.skipped if self.schedule else 0, overruns=self.overruns,
+                   feedback_late=self.feedback_late, missed=self.schedule.skipped if self.schedule else 0)
+        return out
 
     def bus_stats(self) -> list[dict]:
         out = []

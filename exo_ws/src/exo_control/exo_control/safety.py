@@ -7,7 +7,9 @@
 Torque is commanded only in STANDING and WALKING. In DISABLED, FAULT and ESTOP the controller
 commands zero torque at the measured position (the driver and the modules' own watchdogs zero it
 too if the controller itself goes silent). Faults: reference or motor-state stream older than its
-timeout, a non-finite value in either, a driver fault (from /diagnostics), a limit violation.
+timeout, a non-finite value in either, a driver fault, a limit violation. A reference is valid up
+to its end (the last point of its trajectory chunk; a single point for reference_timeout_s): past
+that, the stream is stale.
 """
 from __future__ import annotations
 
@@ -20,7 +22,7 @@ ACTIVE = (STANDING, WALKING)
 @dataclass
 class Inputs:
     now: float
-    reference_stamp: float | None      # monotonic s of the last reference, None = never
+    reference_late: float | None       # s past the end of the newest reference (<= 0 valid), None = never
     state_stamp: float | None          # monotonic s of the last motor state
     reference_finite: bool = True
     state_finite: bool = True
@@ -30,8 +32,8 @@ class Inputs:
 
 
 class SafetyStateMachine:
-    def __init__(self, reference_timeout: float, state_timeout: float):
-        self.reference_timeout, self.state_timeout = reference_timeout, state_timeout
+    def __init__(self, state_timeout: float):
+        self.state_timeout = state_timeout
         self.state, self.reason = DISABLED, ""
         self.transitions: list[tuple[str, str, str]] = []  # (from, to, reason)
 
@@ -42,12 +44,14 @@ class SafetyStateMachine:
 
     def problems(self, i: Inputs) -> list[str]:
         out = []
-        for label, stamp, timeout in (("reference", i.reference_stamp, self.reference_timeout),
-                                      ("motor state", i.state_stamp, self.state_timeout)):
-            if stamp is None:
-                out.append(f"no {label} received yet")
-            elif i.now - stamp > timeout:
-                out.append(f"{label} stream stale ({i.now - stamp:.3f} s > {timeout} s)")
+        if i.reference_late is None:
+            out.append("no reference received yet")
+        elif i.reference_late > 0:
+            out.append(f"reference stream stale ({i.reference_late:.3f} s past the end of the newest reference)")
+        if i.state_stamp is None:
+            out.append("no motor state received yet")
+        elif i.now - i.state_stamp > self.state_timeout:
+            out.append(f"motor state stream stale ({i.now - i.state_stamp:.3f} s > {self.state_timeout} s)")
         if not i.reference_finite:
             out.append("reference contains NaN/inf")
         if not i.state_finite:

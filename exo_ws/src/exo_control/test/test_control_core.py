@@ -83,21 +83,21 @@ def test_limit_violations():
 
 
 def healthy(now=10.0, **kw):
-    base = dict(now=now, reference_stamp=now - 0.01, state_stamp=now - 0.01)
+    base = dict(now=now, reference_late=-0.05, state_stamp=now - 0.01)
     base.update(kw)
     return Inputs(**base)
 
 
 def test_state_machine_walk_through():
-    sm = SafetyStateMachine(0.1, 0.1)
-    ok, msg = sm.enable(True, Inputs(now=1.0, reference_stamp=None, state_stamp=None))
+    sm = SafetyStateMachine(0.1)
+    ok, msg = sm.enable(True, Inputs(now=1.0, reference_late=None, state_stamp=None))
     assert not ok and "no reference" in msg and sm.state == DISABLED
     assert sm.enable(True, healthy())[0] and sm.state == STANDING and sm.torque_enabled
     assert sm.update(healthy(walking=True)) == WALKING
-    assert sm.update(healthy(reference_stamp=9.5, walking=True)) == FAULT and "stale" in sm.reason
+    assert sm.update(healthy(reference_late=0.01, walking=True)) == FAULT and "stale" in sm.reason
     assert not sm.torque_enabled
     assert not sm.enable(True, healthy())[0]                          # latched: reset first
-    assert not sm.reset(healthy(reference_stamp=9.5))[0]              # still stale: refused
+    assert not sm.reset(healthy(reference_late=0.5))[0]              # still stale: refused
     assert sm.reset(healthy())[0] and sm.state == DISABLED
     assert sm.enable(True, healthy())[0] and sm.estop()[0] and sm.state == ESTOP
     assert sm.update(healthy()) == ESTOP                              # stays until reset
@@ -109,7 +109,7 @@ def test_state_machine_walk_through():
                                       (dict(violations=("left_knee at -95.0 deg",)), "-95"),
                                       (dict(state_stamp=9.0), "motor state stream stale")])
 def test_each_fault_input_leads_to_fault(bad, text):
-    sm = SafetyStateMachine(0.1, 0.1)
+    sm = SafetyStateMachine(0.1)
     sm.enable(True, healthy())
     assert sm.update(healthy(**bad)) == FAULT and text in sm.reason
     assert sm.transitions[-1][:2] == (STANDING, FAULT)

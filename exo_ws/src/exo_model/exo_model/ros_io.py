@@ -1,5 +1,6 @@
 """What the suite's ROS 2 shells share (rclpy): ``run`` (a node's main) and high-rate
-subscriptions on a minimal node with its own executor thread; a /diagnostics status builder.
+subscriptions on a minimal node with its own executor thread; publishing off a real-time thread
+through a bounded queue (``QueuedPublisher``); a /diagnostics status builder.
 
 rclpy's executor rebuilds its wait set from every entity of a node (publishers' and subscriptions'
 QoS event handlers, parameter services, timers, services) on each wake-up; a node receiving two
@@ -9,10 +10,14 @@ rosout), taken by a plain wait-set loop on their own thread.
 """
 from __future__ import annotations
 
+import collections
 import threading
+import time
 import traceback
 
 import rclpy
+import rclpy.executors
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
@@ -31,6 +36,12 @@ def guarded_tick(node, fn):
     return tick
 
 
+def stamp_msg(t: float) -> Time:
+    """builtin_interfaces/Time of ``t`` s since the epoch."""
+    sec = int(t)
+    return Time(sec=sec, nanosec=int((t - sec) * 1e9))
+
+
 def diagnostic_status(name: str, hardware_id: str, level: int, message: str, values) -> DiagnosticStatus:
     """A diagnostic_msgs/DiagnosticStatus; ``level`` one of exo_model.diagnostics' (int),
     ``values`` (key, value) pairs, values as text."""
@@ -42,19 +53,34 @@ def run(node_cls, args=None):
     """rclpy.init, spin one node of ``node_cls`` single-threaded, clean shutdown on Ctrl-C/SIGTERM;
     returns the node (destroyed) for its exit status. (rclpy's MultiThreadedExecutor alone burnt
     ~45 % of a CPU idling in the UML guest.)"""
+    nodes = run_nodes(lambda: [node_cls()], args)
+    return nodes[0] if nodes else None
+
+
+def run_nodes(build, args=None, executor: str = "single"):
+    """rclpy.init, ``build()`` -> the nodes of this process (composed in one executor: "single" =
+    rclpy's SingleThreadedExecutor, "events" = rclpy.experimental.EventsExecutor), spin, clean
+    shutdown on Ctrl-C/SIGTERM; returns the nodes (destroyed)."""
     rclpy.init(args=args)
-    node = None
+    nodes = []
     try:
-        node = node_cls()
-        rclpy.spin(node)
+        nodes = list(build())
+        if executor == "events":
+            from rclpy.experimental import EventsExecutor
+            ex = EventsExecutor()
+        else:
+            ex = rclpy.executors.SingleThreadedExecutor()
+        for n in nodes:
+            ex.add_node(n)
+        ex.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            node.destroy_node()
+        for n in reversed(nodes):
+            n.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return node
+    return nodes
 
 
 class FastSubscriptions:
@@ -127,3 +153,66 @@ class FastSubscriptions:
         if self._thread.is_alive():
             self._thread.join(timeout=2)
         self.node.destroy_node()
+
+
+class QueuedPublisher:
+    """Publishing for a real-time thread that must never wait for rclpy or DDS.
+
+    ``put(fn, data)`` (the real-time thread) appends to a bounded queue and returns: it takes no
+    lock, makes no rclpy call; a full queue drops its oldest entry and counts it (``dropped``).
+    A thread of its own takes the entries in order and calls ``fn(data)``, which builds and
+    publishes the messages. A stopped subscriber or a slow DDS write then delays this thread only.
+    ``depth`` entries, polled every ``period_s``."""
+
+    def __init__(self, name: str, depth: int, period_s: float, logger=None):
+        self.depth, self.period = int(depth), float(period_s)
+        self._q: collections.deque = collections.deque()
+        self.dropped = self.published = self.errors = 0
+        self.high_water = 0
+        self._logger = logger
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"{name}-publish", daemon=True)
+
+    def start(self):
+        self._thread.start()
+        return self
+
+    def put(self, fn, data) -> None:
+        q = self._q
+        n = len(q)
+        if n >= self.depth:
+            try:
+                q.popleft()
+                self.dropped += 1
+            except IndexError:   # drained meanwhile
+                pass
+        elif n > self.high_water:
+            self.high_water = n
+        q.append((fn, data))
+
+    def _run(self):
+        q = self._q
+        while not self._stop.is_set():
+            while q:
+                fn, data = q.popleft()
+                try:
+                    fn(data)
+                    self.published += 1
+                except Exception:  # noqa: BLE001 - one failed publish must not end monitoring
+                    self.errors += 1
+                    if self._logger is not None and self._stop.is_set() is False:
+                        self._logger.error("publish failed:\n" + traceback.format_exc(), throttle_duration_sec=1.0)
+            time.sleep(self.period)
+
+    def close(self, drain_s: float = 1.0):
+        """Publish what is queued (up to ``drain_s``), then stop the thread."""
+        end = time.monotonic() + drain_s
+        while self._q and time.monotonic() < end and self._thread.is_alive():
+            time.sleep(0.01)
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2)
+
+    @property
+    def queued(self) -> int:
+        return len(self._q)

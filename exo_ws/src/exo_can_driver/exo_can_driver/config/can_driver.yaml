@@ -6,14 +6,15 @@
     channels: [vcan0]             # one bus; [can0, can1] with modules.bus = [0, 0, 1, 1] for one bus per leg
     bitrate: 1000000
     host_node_id: 100             # the host's heartbeat: COB-ID 0x700 + 100
-    sync_period_s: 0.002          # control rate 500 Hz: SYNC, then one RPDO per module; 1 kHz needs 2 buses
+    sync_period_s: 0.002          # control rate 500 Hz: SYNC, TPDO1 x N, update, RPDO1 x N; 1 kHz needs 2 buses
+    feedback_window: 0.5          # of the SYNC period: the read step waits this long for every TPDO1 of its SYNC
     host_heartbeat_s: 0.02
     module_heartbeat_s: 0.05
     heartbeat_timeout_s: 0.1      # a module that misses the host heartbeat this long quick-stops (0x1016)
     module_timeout_s: 0.2         # the driver faults a module whose heartbeat is this old
     feedback_timeout_s: 0.1       # the driver faults a module whose TPDO1 is this old (stale feedback)
     command_timeout_s: 0.05       # a module with no RPDO for this long quick-stops (0x2001)
-    tpdo2_divider: 10             # TPDO2 (velocity, temperature, error code) every 10th SYNC
+    tpdo2_divider: 10             # TPDO2 (torque 0x6077, temperature, error code) every 10th SYNC
     mode: CST                     # CST (cyclic synchronous torque) | CSP (cyclic synchronous position)
     eds_file: exo_module.eds      # in this package's config/
     # the driver node (can_driver_node) only:
@@ -23,6 +24,12 @@
     state_change_timeout_s: 1.0   # a CiA 402 state walk (~/enable, ~/disable, autostart) taking longer fails
     diagnostics_period_s: 0.5     # /diagnostics
     can_log: ""                   # every frame sent and received to this file: .log (candump) or .asc; "" = none
+    realtime:                     # the cycle thread (realtime.py; README "The control cycle" has what each did)
+      priority: 50                # SCHED_FIFO priority of the cycle thread, 0 = normal scheduling
+      mlockall: true              # lock the process's memory (no page faults on the cycle)
+      cpus: [-1]                  # CPU affinity of the cycle thread; [-1] = any
+      switch_interval_s: 0.0005   # sys.setswitchinterval: longest GIL hold by another thread; 0 = CPython's 5 ms
+      gc: freeze                  # freeze = gc.freeze() after start-up; default = CPython's collector
     modules:
       names: [left_hip_motor, left_knee_motor, right_hip_motor, right_knee_motor]
       node_ids: [1, 2, 3, 4]

@@ -1,0 +1,41 @@
+"""The control process: the CAN driver node and the controller node composed in one process.
+
+    ros2 run exo_bringup control_process --ros-args [-p name:=value ...]
+
+As ros2_control's controller_manager: one real-time thread (the driver's bus cycle) reads the
+modules' TPDO1s, calls the controller's update and writes the RPDO1s, with no DDS hop between
+measurement and command. ROS stays off that path: the nodes' subscriptions, services, parameters
+and /diagnostics run in this process's executor and threads; the per-cycle topics are published
+by a publisher thread fed through a bounded queue (exo_model.ros_io.QueuedPublisher).
+
+Parameters: the driver node's (exo_can_driver/config/can_driver.yaml, node name can_driver, its
+``realtime.*`` set-up of the cycle thread) and the controller's (exo_control/config/
+exo_control.yaml, node name controller). Publication is asynchronous (Fast DDS's publisher thread
+writes), so a stopped subscriber cannot hold up this process; RMW_FASTRTPS_PUBLICATION_MODE in
+the environment overrides it.
+"""
+from __future__ import annotations
+
+import os
+
+from exo_can_driver.can_driver_node import CanDriverNode
+from exo_control.controller_node import ControllerNode
+from exo_model.ros_io import run_nodes
+
+EXECUTOR_ENV = "EXO_EXECUTOR"   # "single" (default) | "events": the executor of this process's ROS side
+
+
+def build():
+    driver = CanDriverNode(composed=True)
+    controller = ControllerNode(driver.names, driver.driver.halt, driver.recover)
+    driver.attach(controller.update, controller.cycle_extra)
+    return [driver, controller]
+
+
+def main(args=None):
+    os.environ.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS")
+    run_nodes(build, args, executor=os.environ.get(EXECUTOR_ENV, "single"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,88 @@
+"""Real-time set-up of the bus cycle's thread and its process (rclpy-free, Linux).
+
+Each measure is a setting of ``realtime.*`` in config/can_driver.yaml, because each was measured
+(README "The control cycle"): kept on by default only where it helped on the wire.
+
+- ``priority``: SCHED_FIFO priority of the cycle thread (1..99; 0 = the normal scheduler). Linux
+  applies sched_setscheduler(0, ...) to the calling thread only: the ROS threads of the process stay
+  at normal priority. Needs root or CAP_SYS_NICE / an rtprio limit; refused -> reported, not fatal.
+- ``mlockall``: lock the process's pages (no page fault on the cycle); refused -> reported.
+- ``cpus``: CPU affinity of the cycle thread ([-1] = any: a ROS parameter list cannot be empty).
+- ``switch_interval_s``: sys.setswitchinterval, how long another Python thread may hold the GIL
+  while the cycle thread waits for it (CPython's default 5 ms is 2.5 periods at 500 Hz); 0 = keep.
+- ``gc``: "freeze" = gc.freeze() once started (the start-up objects leave the collector's
+  generations, so a collection in the cycle has little to traverse) and generation-0 threshold
+  raised; "default" = CPython's.
+"""
+from __future__ import annotations
+
+import ctypes
+import gc
+import os
+import sys
+from dataclasses import dataclass
+
+PARAMETERS = ("realtime.priority", "realtime.mlockall", "realtime.cpus", "realtime.switch_interval_s",
+              "realtime.gc")
+_MCL_CURRENT, _MCL_FUTURE = 1, 2
+
+
+@dataclass(frozen=True)
+class Settings:
+    priority: int = 0
+    mlockall: bool = False
+    cpus: tuple = ()
+    switch_interval_s: float = 0.0
+    gc: str = "default"
+
+    @classmethod
+    def from_parameters(cls, p: dict) -> "Settings":
+        s = cls(int(p.get("priority", 0)), bool(p.get("mlockall", False)),
+                tuple(int(c) for c in (p.get("cpus") or ()) if int(c) >= 0), float(p.get("switch_interval_s", 0.0)),
+                str(p.get("gc", "default")))
+        if not 0 <= s.priority <= 99:
+            raise ValueError(f"realtime.priority must be 0 (off) or 1..99 (SCHED_FIFO), got {s.priority}")
+        if s.gc not in ("default", "freeze"):
+            raise ValueError(f"realtime.gc must be 'default' or 'freeze', got {s.gc!r}")
+        if s.switch_interval_s < 0:
+            raise ValueError(f"realtime.switch_interval_s must be >= 0, got {s.switch_interval_s}")
+        return s
+
+
+def apply_to_thread(s: Settings) -> dict:
+    """Apply ``s`` from the cycle thread itself; returns what each measure did (for /diagnostics
+    and the log): {'priority': 'SCHED_FIFO 80' | 'refused: ...' | 'off', ...}."""
+    out = {}
+    if s.priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(s.priority))
+            out["priority"] = f"SCHED_FIFO {s.priority}"
+        except (PermissionError, OSError) as exc:
+            out["priority"] = f"refused: {exc.strerror or exc}"
+    else:
+        out["priority"] = "off"
+    if s.mlockall:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) == 0:
+            out["mlockall"] = "locked"
+        else:
+            out["mlockall"] = f"refused: {os.strerror(ctypes.get_errno())}"
+    else:
+        out["mlockall"] = "off"
+    if s.cpus:
+        try:
+            os.sched_setaffinity(0, set(s.cpus))
+            out["cpus"] = ",".join(map(str, s.cpus))
+        except OSError as exc:
+            out["cpus"] = f"refused: {exc.strerror or exc}"
+    else:
+        out["cpus"] = "any"
+    if s.switch_interval_s:
+        sys.setswitchinterval(s.switch_interval_s)
+    out["switch_interval_s"] = f"{sys.getswitchinterval():g}"
+    if s.gc == "freeze":
+        gc.collect()
+        gc.freeze()
+        gc.set_threshold(50_000, 50, 100)
+    out["gc"] = s.gc
+    return out

@@ -1,0 +1,48 @@
+"""The bus cycle's clock: CANopen SYNC on absolute deadlines of 0x1006, late cycles skipped (rclpy-free).
+
+CiA 301 SYNC is a periodic event; a drive's sync monitoring (and the emulator's plant, which
+integrates one 0x1006 period per SYNC) assumes it. So a cycle never makes up for lost time:
+
+- deadlines lie on the grid ``t0 + k P`` (P = the SYNC period, s, monotonic clock);
+- a cycle that wakes later than ``LATE_TOLERANCE`` P after its deadline is skipped: the next
+  deadline is the next grid point, and the skipped periods are counted;
+- after a SYNC actually went out at time s, the next one is never before s + ``MIN_SPACING`` P
+  (a SYNC sent at the very end of its tolerance pushes the next one a grid point further).
+
+Together: no two SYNCs closer than 0.8 P, whatever the host's stalls -- a stall shows on the wire
+as one long period, never as a burst.
+"""
+from __future__ import annotations
+
+import math
+
+LATE_TOLERANCE = 0.2   # of the period: a cycle later than this is skipped
+MIN_SPACING = 0.8      # of the period: SYNC to SYNC, never less
+
+
+class SyncSchedule:
+    def __init__(self, period_s: float, start_s: float):
+        if not period_s > 0:
+            raise ValueError(f"SYNC period must be positive, got {period_s} s")
+        self.period = float(period_s)
+        self.deadline = float(start_s)   # of the next cycle, s (monotonic)
+        self.skipped = 0                 # cycles skipped since start (each a period without SYNC)
+
+    def late(self, now: float) -> bool:
+        """True if a cycle starting at ``now`` is too late for its deadline (skip it)."""
+        return now - self.deadline > LATE_TOLERANCE * self.period
+
+    def skip(self, now: float) -> int:
+        """Move the deadline to the first grid point after ``now``; returns the cycles skipped."""
+        n = math.floor((now - self.deadline) / self.period) + 1
+        self.deadline += n * self.period
+        self.skipped += n
+        return n
+
+    def sent(self, sync_at: float) -> None:
+        """The cycle's SYNC went out at ``sync_at``: the next deadline, at least MIN_SPACING P later."""
+        self.deadline += self.period
+        while self.deadline < sync_at + MIN_SPACING * self.period:
+            self.deadline += self.period
+            self.skipped += 1
+
