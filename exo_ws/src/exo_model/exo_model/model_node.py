@@ -1,23 +1,30 @@
-"""ROS 2 shell of the model: publishes the gait reference with feed-forward torques (exo_model.walk).
+"""ROS 2 shell of the model: publishes the gait reference with feed-forward torques (exo_model.walk)
+as trajectory chunks (exo_model.reference_stream).
 
-Publishes at ``model_node.rate_hz`` (own thread, absolute deadlines):
-- /exo/reference (trajectory_msgs/JointTrajectory, one point): joint_names = params 'joints',
-  positions rad, velocities rad/s, accelerations rad/s^2, effort = feed-forward joint torque N m
-  (Lagrange dynamics of the current support phase x assist ratio), header stamp = now.
-- /exo/gait_state (std_msgs/Float64MultiArray, layout labels in the message; every
-  ``gait_state_divider``-th tick, 100 Hz by default): [phase 0..1 (right
-  heel strike = 0), support (0 double, 1 single right, 2 single left), walking (0/1), strides,
-  blend 0..1 (standing..walking), speed m/s, assist ratio].
+Publishes at ``model_node.publish_rate_hz`` (<= 50 Hz; own thread, absolute deadlines):
+- /exo/reference (trajectory_msgs/JointTrajectory): the points every ``point_period_s`` from the
+  last one at or before now to now + ``horizon_s`` (>= 2 publish periods); joint_names = params
+  'joints', positions rad, velocities rad/s, accelerations rad/s^2, effort = feed-forward joint
+  torque N m (Lagrange dynamics of the current support phase x assist ratio); header stamp = the
+  absolute time (ROS clock) of time_from_start = 0, the first point's. The controller samples it
+  at its cycle rate (exo_control.trajectory).
+- /exo/gait_state (std_msgs/Float64MultiArray, layout labels in the message; same rate) for the
+  walk's sample at now, not the look-ahead: [phase 0..1 (right heel strike = 0), support (0
+  double, 1 single right, 2 single left), walking (0/1), strides, blend 0..1 (standing..walking),
+  speed m/s, assist ratio].
 - /diagnostics (2 Hz): state, speed, strides, loop period p50/p99/max (levels: exo_model.diagnostics).
 Services: ~/start, ~/stop (std_srvs/Trigger). Parameters: speed_m_s and assist_ratio may change at
 run time (applied at the next stride boundary, smoothly); subject_height_m / subject_mass_kg,
-rate_hz, ramp_time_s, load, data_file are read at start.
+publish_rate_hz, horizon_s, point_period_s, step_s, ramp_time_s, load, data_file are read at start.
+The walk runs ahead of wall time by the horizon: start, stop, speed and assist take effect at the
+walk's clock, up to horizon_s + point_period_s later in wall time than the call.
 """
 from __future__ import annotations
 
 import copy
+import threading
 
-from builtin_interfaces.msg import Duration
+from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -28,10 +35,19 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from . import diagnostics, params
 from .periodic import PeriodicLoop
+from .reference_stream import ReferenceStream, check_stream_parameters
 from .ros_io import diagnostic_status, guarded_tick, run
 from .walk import WalkReference
 
 GAIT_STATE_LABELS = ("phase", "support", "walking", "strides", "blend", "speed_m_s", "assist_ratio")
+STREAM = ("publish_rate_hz", "horizon_s", "point_period_s", "step_s")
+READ_AT_START = ("subject_height_m", "subject_mass_kg", *STREAM, "ramp_time_s", "load", "data_file")
+
+
+def _time_msg(cls, s: float):
+    """builtin_interfaces Time or Duration ``cls`` of ``s`` seconds (nanosec in 0..999999999)."""
+    ns = round(s * 1e9)
+    return cls(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 class ModelNode(Node):
@@ -40,7 +56,7 @@ class ModelNode(Node):
         p = copy.deepcopy(params.load())
         mp = p["model_node"]
         decl = {"speed_m_s": p["gait"]["speed_m_s"], "assist_ratio": mp["assist_ratio"],
-                "rate_hz": mp["rate_hz"], "ramp_time_s": mp["ramp_time_s"], "load": mp["load"],
+                **{k: float(mp[k]) for k in STREAM}, "ramp_time_s": mp["ramp_time_s"], "load": mp["load"],
                 "start_walking": mp["start_walking"], "subject_height_m": p["subject"]["height_m"],
                 "subject_mass_kg": p["subject"]["mass_kg"], "data_file": p["gait"]["data_file"]}
         for k, v in decl.items():
@@ -49,11 +65,14 @@ class ModelNode(Node):
         p["subject"].update(height_m=v["subject_height_m"], mass_kg=v["subject_mass_kg"])
         p["gait"]["data_file"] = v["data_file"]
         mp.update(ramp_time_s=v["ramp_time_s"], load=v["load"], assist_ratio=v["assist_ratio"])
+        try:
+            check_stream_parameters(*(v[k] for k in STREAM))
+        except ValueError as exc:
+            raise SystemExit(f"model_node: {exc}") from None
         self.walk = WalkReference(p, speed=v["speed_m_s"], assist=v["assist_ratio"])
-        self.dt = 1.0 / v["rate_hz"]
-        # the gait state is for plots and the controller's walking flag: rate_hz / divider is plenty
-        self.state_divider = max(1, int(mp.get("gait_state_divider", 5)))
-        self.ticks = 0
+        self.stream = ReferenceStream(self.walk, v["horizon_s"], v["point_period_s"], v["step_s"])
+        self.dt = 1.0 / v["publish_rate_hz"]
+        self._lock = threading.Lock()   # the walk: stepped by the loop thread, commanded by services
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.ref_pub = self.create_publisher(JointTrajectory, "/exo/reference", qos)
         self.state_pub = self.create_publisher(Float64MultiArray, "/exo/gait_state", qos)
@@ -66,26 +85,27 @@ class ModelNode(Node):
             self.walk.start()
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._since = diagnostics.Delta()
-        self.last = None   # the latest WalkReference step
+        self.last = None   # the walk's sample at now of the latest chunk (walk.Sample)
         self.create_timer(0.5, self.publish_diagnostics)
         self.loop = PeriodicLoop(self.dt, guarded_tick(self, self.tick), "model").start()
-        self.get_logger().info(f"gait reference at {v['rate_hz']:.0f} Hz, {self.walk.speed} m/s, assist "
-                               f"{self.walk.assist}, load {self.walk.load}")
+        self.get_logger().info(f"gait reference: chunks of {v['horizon_s']} s every {v['point_period_s']} s at "
+                               f"{v['publish_rate_hz']:g} Hz, {self.walk.speed} m/s, assist {self.walk.assist}, "
+                               f"load {self.walk.load}")
 
-    def tick(self, now: float):
-        s = self.walk.step(self.dt)
+    def tick(self, _monotonic: float):
+        with self._lock:
+            c = self.stream.chunk(self.get_clock().now().nanoseconds * 1e-9)
         if not self.context.ok():
             return
-        header = Header(stamp=self.get_clock().now().to_msg())
-        pt = JointTrajectoryPoint(positions=s.position.tolist(), velocities=s.velocity.tolist(),
-                                  accelerations=s.acceleration.tolist(), effort=s.effort.tolist(),
-                                  time_from_start=Duration())
-        self.ref_pub.publish(JointTrajectory(header=header, joint_names=self.walk.joints, points=[pt]))
-        self.ticks += 1
-        self.last = s
-        if self.ticks % self.state_divider == 0:
-            self.state_pub.publish(Float64MultiArray(layout=self.layout, data=[
-                s.phase, float(s.support), float(s.walking), float(s.stride), s.blend, s.speed, s.assist]))
+        points = [JointTrajectoryPoint(positions=c.position[k].tolist(), velocities=c.velocity[k].tolist(),
+                                       accelerations=c.acceleration[k].tolist(), effort=c.effort[k].tolist(),
+                                       time_from_start=_time_msg(Duration, c.t[k]))
+                  for k in range(len(c.t))]
+        self.ref_pub.publish(JointTrajectory(header=Header(stamp=_time_msg(Time, c.start)),
+                                             joint_names=list(c.joints), points=points))
+        s = self.last = c.current
+        self.state_pub.publish(Float64MultiArray(layout=self.layout, data=[
+            s.phase, float(s.support), float(s.walking), float(s.stride), s.blend, s.speed, s.assist]))
 
     def publish_diagnostics(self):
         """OK, or WARN when the reference loop is behind its budget (exo_model.diagnostics)."""
@@ -95,19 +115,23 @@ class ModelNode(Node):
         values = [("state", state), ("speed_m_s", self.walk.speed), ("assist_ratio", self.walk.assist),
                   ("load", self.walk.load), ("period_p50_ms", f"{t['p50_ms']:.3f}"),
                   ("period_p99_ms", f"{t['p99_ms']:.3f}"), ("period_max_ms", f"{t['max_ms']:.3f}"),
-                  ("missed", t["missed"]), ("cycles", self.loop.cycles)]
+                  ("missed", t["missed"]), ("cycles", self.loop.cycles),
+                  ("walk_ahead_s", f"{self.walk.t - (s.t if s is not None else 0.0):.3f}"),
+                  ("skipped_s", f"{self.stream.skipped_s:.3f}")]
         if s is not None:
             values += [("strides", s.stride), ("phase", f"{s.phase:.3f}"), ("blend", f"{s.blend:.3f}")]
         d = diagnostic_status("exo_model: model_node", "model", level, state + (f" ({why})" if why else ""), values)
         self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[d]))
 
     def on_start(self, request, response):
-        self.walk.start()
+        with self._lock:
+            self.walk.start()
         response.success, response.message = True, f"walking at {self.walk.speed} m/s (ramping in)"
         return response
 
     def on_stop(self, request, response):
-        self.walk.stop()
+        with self._lock:
+            self.walk.stop()
         response.success, response.message = True, "stopping at the next stride boundary (ramping out)"
         return response
 
@@ -115,11 +139,12 @@ class ModelNode(Node):
         for prm in changed:
             try:
                 if prm.name == "speed_m_s":
-                    self.walk.set_speed(prm.value)
+                    with self._lock:
+                        self.walk.set_speed(prm.value)
                 elif prm.name == "assist_ratio":
-                    self.walk.set_assist(prm.value)
-                elif prm.name in ("subject_height_m", "subject_mass_kg", "rate_hz", "ramp_time_s", "load",
-                                  "data_file"):
+                    with self._lock:
+                        self.walk.set_assist(prm.value)
+                elif prm.name in READ_AT_START:
                     return SetParametersResult(successful=False, reason=f"{prm.name} is read at start: restart the node")
             except ValueError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))

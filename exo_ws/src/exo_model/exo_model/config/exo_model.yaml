@@ -65,8 +65,12 @@
                                    # widths stop a limb harder (0.5 deg: 50 N m hip spike), wider ones bend more of the curve
 
     model_node:
-      rate_hz: 500.0               # /exo/reference
-      gait_state_divider: 5        # /exo/gait_state at rate_hz / 5
+      # /exo/reference is a trajectory chunk (exo_model.reference_stream): points every point_period_s
+      # from now to now + horizon_s, sampled by the controller at its own rate (exo_control.trajectory)
+      publish_rate_hz: 50.0        # /exo/reference and /exo/gait_state; at most 50 Hz (refused above)
+      horizon_s: 0.1               # a chunk covers this far ahead; >= 2 publish periods (refused below)
+      point_period_s: 0.01         # time between a chunk's points; a whole multiple of step_s
+      step_s: 0.002                # the walk's integration step (runs ahead of wall time by the horizon)
       assist_ratio: 1.0            # 0..1 scaling of the feed-forward torque
       ramp_time_s: 2.0             # standing <-> walking blend (quintic, C2)
       start_walking: false         # start walking at launch (else call ~/start)
