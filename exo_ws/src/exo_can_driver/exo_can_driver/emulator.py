@@ -8,6 +8,14 @@ heartbeat consumer (0x1016) and the command-stream watchdog (0x2001): either tim
 Operation Enabled sends an EMCY and drops to FAULT with zero torque, by itself. A watchdog thread
 keeps checking (and the plant keeps moving, torque-free) when the host falls silent, SYNC included.
 
+On SYNC k, as a drive does: the RPDO received since SYNC k-1 is latched (controlword, set-points),
+the inputs are sampled -- the plant's state at the instant of SYNC k -- and every module's TPDO1 is
+sent at once; then the TPDO2s that are due, and only then the work that is not needed for the
+answer: the plant integrated over the period to SYNC k+1 under the latched commands, the thermal
+model. The host's cycle waits for the TPDO1s of SYNC k within the period, so they go first and
+cost little (the plant in plain floats, the TPDO encoders built at NMT start; see
+benchmarks/emulator_sync.py).
+
 Faults to inject (``Fault``): overcurrent (EMCY 0x2310 -> FAULT), overtemperature (temperature
 ramps past 80 degC -> EMCY 0x4310 -> FAULT), heartbeat_stop (the module stops its heartbeat),
 pdo_silence (no more TPDOs), statusword_fault (internal fault: EMCY 0x5530 -> FAULT), bad_frame
@@ -43,6 +51,30 @@ IDLE_AFTER_S = 0.25
 CW_INDEX, SW_INDEX = 0x6040, 0x6041
 
 
+# What a module reports for an object it can map into a TPDO or answer by SDO: index -> f(module)
+# in device units (units.py). Torque 0x6077 is the torque sensor's reading (noise included).
+_SAMPLE = {
+    SW_INDEX: lambda m: cia402.statusword(m.state),
+    0x6061: lambda m: m.mode,
+    0x6064: lambda m: m.cfg.scaling.position_to_device(m.plant.module_angles()[m.index]),
+    0x606C: lambda m: m.cfg.scaling.velocity_to_device(m.plant.module_speeds()[m.index]),
+    0x6044: lambda m: m.cfg.scaling.velocity_to_rpm(m.plant.module_speeds()[m.index]),
+    0x6077: lambda m: m.cfg.scaling.torque_to_device(m.plant.measured_torques()[m.index]),
+    0x2000: lambda m: int(round(m.temperature_c * 10)),
+    0x603F: lambda m: m.error_code,
+}
+
+
+def _encoder(codec: PdoCodec, mod: "_Module"):
+    """f() -> the PDO's bytes with the module's values now: the samplers looked up once, here."""
+    try:
+        fns = tuple(_SAMPLE[i] for i in codec.indices)
+    except KeyError as exc:
+        raise ValueError(f"module {mod.cfg.name}: object 0x{exc.args[0]:04X} cannot be mapped to a TPDO here") from None
+    pack = codec.struct.pack
+    return lambda: pack(*[f(mod) for f in fns])
+
+
 @dataclass
 class Fault:
     module: str
@@ -76,6 +108,8 @@ class _Module:
     faults: list = field(default_factory=list)
     sync_count: int = 0
     codecs: tuple = ()  # PdoCodec of RPDO1, TPDO1, TPDO2 (set at NMT start from the configured maps)
+    tpdo1: tuple = ()   # (COB-ID, encoder) of TPDO1 (set at NMT start)
+    tpdo2: tuple | None = None  # (COB-ID, encoder, every n-th SYNC) of TPDO2, None when disabled
     # configuration the host writes by SDO, cached (read on every SYNC and watchdog tick)
     mode: int = 10
     host_hb_timeout_s: float = 0.0
@@ -113,6 +147,11 @@ class ModuleEmulator:
         self.network.subscribe(0x700 + config.host_node_id, self._on_host_heartbeat)
         for mod in self.modules.values():  # RPDO1 is 8 bytes; shorter ones are dropped, not decoded
             self.network.expected_length[0x200 + mod.cfg.node_id] = 8
+        # the per-SYNC loops, resolved once: modules in node-id order; per leg plant its hip and
+        # knee module (None where that module is not on this bus: it then produces no torque)
+        self._mods = tuple(self.modules[k] for k in sorted(self.modules))
+        self._legs = tuple((plant, [next((m for m in self._mods if m.plant is plant and m.index == i), None)
+                                    for i in (0, 1)]) for plant in self.plants.values())
         self.network.connect()
         self._last_sync = self._last_idle = time.monotonic()
         self._stop = threading.Event()
@@ -171,6 +210,10 @@ class ModuleEmulator:
                         self.network.unsubscribe(m.cob_id)  # a slave does not listen to its own TPDOs
                     mod.codecs = (PdoCodec(mod.node.rpdo[1]), PdoCodec(mod.node.tpdo[1]),
                                   PdoCodec(mod.node.tpdo[2]) if mod.node.tpdo[2].enabled else None)
+                    t1, t2 = mod.node.tpdo[1], mod.node.tpdo[2]
+                    mod.tpdo1 = (t1.cob_id, _encoder(mod.codecs[1], mod))
+                    mod.tpdo2 = (None if mod.codecs[2] is None else
+                                 (t2.cob_id, _encoder(mod.codecs[2], mod), max(1, t2.trans_type or 1)))
                     mod.node.rpdo[1].add_callback(lambda pdo, mod=mod: self._on_rpdo(mod, pdo))
                     now = time.monotonic()
                     mod.operational_since = now
@@ -178,24 +221,8 @@ class ModuleEmulator:
 
     # --------------------------------------------------------------------- object dictionary hooks
     def _on_read(self, mod: _Module, index, subindex, od):
-        pl = mod.plant
-        if index == SW_INDEX:
-            return cia402.statusword(mod.state)
-        if index == 0x6061:
-            return mod.mode
-        if index == 0x6064:
-            return mod.cfg.scaling.position_to_device(pl.module_angles()[mod.index])
-        if index == 0x606C:
-            return mod.cfg.scaling.velocity_to_device(pl.module_speeds()[mod.index])
-        if index == 0x6044:
-            return mod.cfg.scaling.velocity_to_rpm(pl.module_speeds()[mod.index])
-        if index == 0x6077:
-            return mod.cfg.scaling.torque_to_device(pl.torque[mod.index])
-        if index == 0x2000:
-            return int(round(mod.temperature_c * 10))
-        if index == 0x603F:
-            return mod.error_code
-        return None
+        f = _SAMPLE.get(index)
+        return None if f is None else f(mod)
 
     def _on_write(self, mod: _Module, index, subindex, od, data):
         value = od.decode_raw(data)
@@ -248,27 +275,35 @@ class ModuleEmulator:
 
     # --------------------------------------------------------------------- cyclic
     def _on_sync(self, can_id, data, timestamp):
+        """SYNC k: latch the RPDOs, send every TPDO1 (state at SYNC k), the TPDO2s due, then
+        integrate the plant to SYNC k+1 (see the module's docstring)."""
         with self._lock:
-            dt = self._sync_period()
             self._last_sync = time.monotonic()
-            active = [m for m in self.modules.values() if m.node.nmt.state == "OPERATIONAL"]
-            for mod in active:
+            send = self.network.send_message
+            for mod in self._mods:
+                if mod.node.nmt.state != "OPERATIONAL":
+                    continue
                 if mod.pending is not None:  # synchronous RPDO: applies now
                     cw, tq, pos = mod.pending
                     mod.pending = None
                     self._apply_controlword(mod, cw)
                     mod.cmd_torque = mod.cfg.scaling.torque_to_si(tq)
                     mod.cmd_position = mod.cfg.scaling.position_to_si(pos)
-            self._advance(dt)
-            for mod in active:
                 mod.sync_count += 1
-                self._transmit(mod)
+                if mod.tpdo_on:
+                    cob_id, encode = mod.tpdo1
+                    data = encode()
+                    send(cob_id, data[:5] if mod.bad_frames else data)
+            for mod in self._mods:
+                if mod.tpdo2 is not None and mod.tpdo_on and mod.node.nmt.state == "OPERATIONAL":
+                    cob_id, encode, every = mod.tpdo2
+                    if mod.sync_count % every == 0:
+                        send(cob_id, encode())
+            self._advance(self._sync_period())
 
     def _sync_period(self) -> float:
         """SYNC period (s) the host configured in 0x1006 (the plant's integration step per SYNC)."""
-        for mod in self.modules.values():
-            return mod.sync_period_s
-        return 0.002
+        return self._mods[0].sync_period_s if self._mods else 0.002
 
     def _output_torque(self, mod: _Module) -> float:
         if mod.state != cia402.ENABLED:
@@ -281,35 +316,14 @@ class ModuleEmulator:
         return mod.cmd_torque
 
     def _advance(self, dt: float):
-        for leg, plant in self.plants.items():
-            cmd = [0.0, 0.0]
-            for mod in self.modules.values():
-                if mod.plant is plant:
-                    cmd[mod.index] = self._output_torque(mod)
-            plant.step(dt, *cmd)
-        for mod in self.modules.values():
+        for plant, (hip, knee) in self._legs:
+            plant.step(dt, 0.0 if hip is None else self._output_torque(hip),
+                       0.0 if knee is None else self._output_torque(knee))
+        for mod in self._mods:
             tau = mod.plant.torque[mod.index]
             # thermal RC model: copper losses ~ tau^2, 60 s time constant
             rise = 60.0 * (tau / mod.cfg.scaling.rated_torque_Nm) ** 2
             mod.temperature_c += dt / 60.0 * (25.0 + rise - mod.temperature_c)
-
-    def _transmit(self, mod: _Module):
-        if not mod.tpdo_on:
-            return
-        sc = mod.cfg.scaling
-        pl = mod.plant
-        t1 = mod.node.tpdo[1]
-        values = {SW_INDEX: cia402.statusword(mod.state),
-                  0x6064: sc.position_to_device(pl.module_angles()[mod.index]),
-                  0x6077: sc.torque_to_device(pl.measured_torques()[mod.index]),
-                  0x606C: sc.velocity_to_device(pl.module_speeds()[mod.index]),
-                  0x6044: sc.velocity_to_rpm(pl.module_speeds()[mod.index]),
-                  0x2000: int(round(mod.temperature_c * 10)), 0x603F: mod.error_code}
-        data = mod.codecs[1].encode(values)
-        self.network.send_message(t1.cob_id, data[:5] if mod.bad_frames else data)
-        t2 = mod.node.tpdo[2]
-        if mod.codecs[2] is not None and mod.sync_count % max(1, t2.trans_type or 1) == 0:
-            self.network.send_message(t2.cob_id, mod.codecs[2].encode(values))
 
     # --------------------------------------------------------------------- watchdog
     def _watch(self):

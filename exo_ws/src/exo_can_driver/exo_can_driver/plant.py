@@ -9,6 +9,13 @@ five-link linkage (exo_model.knee_linkage). Each module adds its reflected rotor
 range and at the knee's 0 and -90 deg. Coordinates: joint angles in the paper's signs (hip
 flexion +, knee flexion -), module output angles: hip = joint, knee = alpha_k. SI throughout.
 Deterministic: the only randomness is torque-sensor noise from ``seed``.
+
+The plant runs at every SYNC for every module, in the process (and GIL) of whoever hosts the
+emulator -- in the simulated walk the driver's. So it computes in plain floats, not numpy: numpy's
+per-call overhead on scalars (~1-3 us per np.interp / np.array / np.clip) was most of its cost.
+The knee linkage's maps are interpolated by ``UniformTable`` (np.interp's result, without its
+overhead), and the module-side views (``module_angles``, ``module_speeds``) are computed once per
+step and cached: the state changes only in ``step``.
 """
 from __future__ import annotations
 
@@ -38,8 +45,56 @@ class ModuleDrive:
         return self.rotor_inertia * self.gear_ratio**2
 
 
+class UniformTable:
+    """y(x) by linear interpolation in a table over a uniform grid, for scalar x.
+
+    Returns what ``np.interp(x, grid, values)`` returns (the same formula -- slope of the segment
+    times the offset from its left end, plus its left value -- and the same clipping to the end
+    values outside the grid; tested to 1e-12), but finds the segment by arithmetic on the uniform
+    spacing instead of a binary search and costs a few hundred ns instead of numpy's few us per
+    scalar call. ``grid`` must be strictly increasing and uniform (np.linspace)."""
+
+    def __init__(self, grid, values):
+        x, y = np.asarray(grid, dtype=float), np.asarray(values, dtype=float)
+        if x.ndim != 1 or x.shape != y.shape or len(x) < 2:
+            raise ValueError(f"UniformTable needs 1-D grid and values of one length >= 2, got {x.shape}, {y.shape}")
+        dx = np.diff(x)
+        h = (x[-1] - x[0]) / (len(x) - 1)
+        if not (dx > 0).all() or np.abs(dx - h).max() > 1e-9 * h:
+            raise ValueError("UniformTable needs a strictly increasing, uniform grid")
+        self._x, self._y = x.tolist(), y.tolist()
+        self._slope = (np.diff(y) / dx).tolist()   # np.interp's slope, per segment
+        self._x0, self._x1 = self._x[0], self._x[-1]
+        self._inv_h = 1.0 / h
+        self._last = len(x) - 2                    # index of the last segment
+
+    def __call__(self, x: float) -> float:
+        if x > self._x1:
+            return self._y[-1]
+        if x < self._x0:
+            return self._y[0]
+        if x != x:                                 # NaN in, NaN out (as np.interp)
+            return x
+        xs = self._x
+        j = min(int((x - self._x0) * self._inv_h), self._last)
+        # the grid is linspace's, not exact multiples of h: move to the segment with xs[j] <= x < xs[j+1]
+        if x < xs[j]:
+            j -= 1
+        elif x >= xs[j + 1] and j < self._last:
+            j += 1
+        if x == xs[j]:
+            return self._y[j]
+        if x == xs[j + 1]:
+            return self._y[j + 1]
+        return self._slope[j] * (x - xs[j]) + self._y[j]
+
+
 class LegPlant:
-    """Hip and knee of one leg; ``step(dt, hip_cmd, knee_cmd)`` with module torque commands (N m)."""
+    """Hip and knee of one leg; ``step(dt, hip_cmd, knee_cmd)`` with module torque commands (N m).
+
+    State (read-only outside ``step``): ``q`` joint angles (hip, knee; rad), ``qd`` their rates
+    (rad/s), ``torque`` the module output torques the drives produce (N m); ``module_angles()``
+    (rad) and ``module_speeds()`` (rad/s) at the module output shafts (hip = joint, knee = alpha_k)."""
 
     STOP_K, STOP_D = 20000.0, 100.0   # N m/rad, N m s/rad: a stiff shell (stable at the 1 ms substep)
 
@@ -49,27 +104,47 @@ class LegPlant:
         self.chain = SuspendedLeg(p).chain  # thigh + shank/foot hanging from the hip (exo_model)
         self.linkage = KneeLinkage.from_parameters(p)
         r = p["joint_ranges_deg"]
-        self.hip_range = np.deg2rad(r["hip_motion"])
-        self.knee_range = np.deg2rad(r["knee_motion"])
+        self.hip_range = tuple(np.deg2rad(r["hip_motion"]).tolist())
+        self.knee_range = tuple(np.deg2rad(r["knee_motion"]).tolist())
         self.hip, self.knee = hip, knee
-        self.q = np.array(q0, dtype=float)      # hip, knee (rad)
-        self.qd = np.zeros(2)
-        self.torque = np.zeros(2)               # module output torques actually produced (N m)
         self.rng = np.random.default_rng(seed)
-        self._P, self._g = self.chain.P, self.chain.gvec
-        # the linkage maps as dense tables: the plant runs at every SYNC, the closed form costs ~100 us
+        P, g = self.chain.P, self.chain.gvec
+        self._P00, self._P01, self._P11 = float(P[0, 0]), float(P[0, 1]), float(P[1, 1])
+        self._g0, self._g1 = float(g[0]), float(g[1])
+        # the linkage maps as dense tables (the closed form costs ~100 us), read as plain floats
         self.table = KneeLinkageTable(self.linkage)
+        self._motor_angle = UniformTable(self.table.grid, self.table.motor_angle(self.table.grid))
+        self._ratio = UniformTable(self.table.grid, self.table.ratio(self.table.grid))
+        self._lag_h = None                       # substep (s) the torque-lag factors are for
         self._noise = iter(())
+        self._set_state(float(q0[0]), float(q0[1]), 0.0, 0.0, 0.0, 0.0)
 
-    # module-side views -------------------------------------------------------------------------
-    def _ratio(self, knee: float) -> float:
-        return float(self.table.ratio(knee))
+    def _set_state(self, q0, q1, qd0, qd1, t0, t1, ratio=None):
+        self._q0, self._q1, self._qd0, self._qd1, self._t0, self._t1 = q0, q1, qd0, qd1, t0, t1
+        self._ratio_now = self._ratio(q1) if ratio is None else ratio   # dq_knee/dalpha at q1
+        self._angles = (q0, self._motor_angle(q1))
+        self._speeds = (qd0, qd1 / self._ratio_now)
+
+    # state and module-side views (cached per step) ----------------------------------------------
+    @property
+    def q(self):
+        return (self._q0, self._q1)
+
+    @property
+    def qd(self):
+        return (self._qd0, self._qd1)
+
+    @property
+    def torque(self):
+        return (self._t0, self._t1)
 
     def module_angles(self):
-        return self.q[0], float(self.table.motor_angle(self.q[1]))
+        """Module output angles (rad): hip = hip joint angle, knee = alpha_k of the linkage."""
+        return self._angles
 
     def module_speeds(self):
-        return self.qd[0], self.qd[1] / self._ratio(self.q[1])
+        """Module output speeds (rad/s): hip = hip joint rate, knee = knee rate / linkage ratio."""
+        return self._speeds
 
     def measured_torques(self, noise_fraction: float = 0.002):
         """Output torques as the module's sensor reads them (N m): true + Gaussian noise of
@@ -79,50 +154,66 @@ class LegPlant:
         except StopIteration:
             self._noise = iter(self.rng.normal(0.0, noise_fraction, (1024, 2)).tolist())
             n = next(self._noise)
-        return (self.torque[0] + n[0] * self.hip.max_torque_Nm, self.torque[1] + n[1] * self.knee.max_torque_Nm)
+        return (self._t0 + n[0] * self.hip.max_torque_Nm, self._t1 + n[1] * self.knee.max_torque_Nm)
 
     # dynamics -----------------------------------------------------------------------------------
-    def _accel(self, q, qd, tau_modules):
-        """Joint accelerations. Scalar form of exo_model's two-rod PlanarChain (H, C, g of Eq. 23)
-        in joint coordinates: theta = (pi - hip, pi - hip - knee), so M_q = J^T H J, bias = J^T (C thd + g)."""
-        P, g = self._P, self._g
-        th0, th1 = math.pi - q[0], math.pi - q[0] - q[1]
-        thd0, thd1 = -qd[0], -qd[0] - qd[1]
-        c, s_ = math.cos(th0 - th1), math.sin(th0 - th1)
-        H00, H01, H11 = P[0, 0], P[0, 1] * c, P[1, 1]
-        b0 = P[0, 1] * s_ * thd1 * thd1 - g[0] * math.sin(th0)     # (C thd + g)_0
-        b1 = -P[0, 1] * s_ * thd0 * thd0 - g[1] * math.sin(th1)    # (C thd + g)_1
-        ratio = self._ratio(q[1])
-        alpha_d = qd[1] / ratio
-        # J = [[-1, 0], [-1, -1]]
-        m00 = H00 + 2 * H01 + H11 + self.hip.reflected_inertia
-        m01 = H01 + H11
-        m11 = H11 + self.knee.reflected_inertia / ratio**2
-        fric_h = self.hip.viscous * qd[0] + self.hip.coulomb * math.tanh(qd[0] / 0.01)
-        fric_k = self.knee.viscous * alpha_d + self.knee.coulomb * math.tanh(alpha_d / 0.01)
-        stop = self._stops(q, qd)
-        r0 = tau_modules[0] - fric_h + stop[0] + (b0 + b1)
-        r1 = (tau_modules[1] - fric_k) / ratio + stop[1] + b1
-        det = m00 * m11 - m01 * m01
-        return np.array([(m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det])
+    def accel(self, q, qd, tau_modules):
+        """Joint accelerations (rad/s^2) at joint angles ``q`` (rad), rates ``qd`` (rad/s) and
+        module output torques ``tau_modules`` (N m)."""
+        return self._accel(q[0], q[1], qd[0], qd[1], tau_modules[0], tau_modules[1], self._ratio(q[1]))
 
-    def _stops(self, q, qd):
-        out = np.zeros(2)
-        for i, (lo, hi) in enumerate((self.hip_range, self.knee_range)):
-            if q[i] < lo:
-                out[i] = self.STOP_K * (lo - q[i]) - self.STOP_D * min(qd[i], 0.0)
-            elif q[i] > hi:
-                out[i] = self.STOP_K * (hi - q[i]) - self.STOP_D * max(qd[i], 0.0)
-        return out
+    def _accel(self, q0, q1, qd0, qd1, tau0, tau1, ratio):
+        """Scalar form of exo_model's two-rod PlanarChain (H, C, g of Eq. 23) in joint coordinates:
+        theta = (pi - hip, pi - hip - knee), so M_q = J^T H J, bias = J^T (C thd + g); ``ratio`` is
+        the linkage's dq_knee/dalpha at q1."""
+        th0, th1 = math.pi - q0, math.pi - q0 - q1
+        thd0, thd1 = -qd0, -qd0 - qd1
+        c, s_ = math.cos(th0 - th1), math.sin(th0 - th1)
+        P01 = self._P01
+        H00, H01, H11 = self._P00, P01 * c, self._P11
+        b0 = P01 * s_ * thd1 * thd1 - self._g0 * math.sin(th0)     # (C thd + g)_0
+        b1 = -P01 * s_ * thd0 * thd0 - self._g1 * math.sin(th1)    # (C thd + g)_1
+        hip, knee = self.hip, self.knee
+        alpha_d = qd1 / ratio
+        # J = [[-1, 0], [-1, -1]]
+        m00 = H00 + 2 * H01 + H11 + hip.reflected_inertia
+        m01 = H01 + H11
+        m11 = H11 + knee.reflected_inertia / ratio**2
+        fric_h = hip.viscous * qd0 + hip.coulomb * math.tanh(qd0 / 0.01)
+        fric_k = knee.viscous * alpha_d + knee.coulomb * math.tanh(alpha_d / 0.01)
+        r0 = tau0 - fric_h + self._stop(q0, qd0, self.hip_range) + (b0 + b1)
+        r1 = (tau1 - fric_k) / ratio + self._stop(q1, qd1, self.knee_range) + b1
+        det = m00 * m11 - m01 * m01
+        return (m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det
+
+    def _stop(self, q, qd, rng):
+        """Hard-stop torque (N m, joint side) of one joint beyond its range ``rng`` (rad)."""
+        lo, hi = rng
+        if q < lo:
+            return self.STOP_K * (lo - q) - self.STOP_D * min(qd, 0.0)
+        if q > hi:
+            return self.STOP_K * (hi - q) - self.STOP_D * max(qd, 0.0)
+        return 0.0
 
     def step(self, dt: float, hip_cmd: float, knee_cmd: float, substep: float = 0.001):
         """Advance by dt (s) with module torque commands (N m, output shaft), semi-implicit Euler."""
-        cmd = np.array([np.clip(hip_cmd, -self.hip.max_torque_Nm, self.hip.max_torque_Nm),
-                        np.clip(knee_cmd, -self.knee.max_torque_Nm, self.knee.max_torque_Nm)])
-        lag = np.array([self.hip.torque_lag_s, self.knee.torque_lag_s])
-        n = max(1, int(np.ceil(dt / substep)))
+        mh, mk = self.hip.max_torque_Nm, self.knee.max_torque_Nm
+        c0, c1 = min(max(hip_cmd, -mh), mh), min(max(knee_cmd, -mk), mk)
+        n = max(1, math.ceil(dt / substep))
         h = dt / n
+        if h != self._lag_h:   # first-order lag over one substep; dt is the SYNC period: rarely changes
+            self._lag_h = h
+            self._lag = (1.0 - math.exp(-h / self.hip.torque_lag_s), 1.0 - math.exp(-h / self.knee.torque_lag_s))
+        a0, a1 = self._lag
+        q0, q1, qd0, qd1, t0, t1 = self._q0, self._q1, self._qd0, self._qd1, self._t0, self._t1
+        ratio, accel, table = self._ratio_now, self._accel, self._ratio
         for _ in range(n):
-            self.torque += (cmd - self.torque) * (1.0 - np.exp(-h / lag))
-            self.qd += h * self._accel(self.q, self.qd, self.torque)
-            self.q += h * self.qd
+            t0 += (c0 - t0) * a0
+            t1 += (c1 - t1) * a1
+            dd0, dd1 = accel(q0, q1, qd0, qd1, t0, t1, ratio)
+            qd0 += h * dd0
+            qd1 += h * dd1
+            q0 += h * qd0
+            q1 += h * qd1
+            ratio = table(q1)
+        self._set_state(q0, q1, qd0, qd1, t0, t1, ratio)

@@ -77,7 +77,7 @@ def test_plant_matches_the_generic_chain_dynamics():
         fric = [pl.hip.viscous * qd[0] + pl.hip.coulomb * np.tanh(qd[0] / 0.01),
                 pl.knee.viscous * alpha_d + pl.knee.coulomb * np.tanh(alpha_d / 0.01)]
         rhs = np.array([tau[0] - fric[0], (tau[1] - fric[1]) / ratio]) - bias
-        assert pl._accel(q, qd, tau) == pytest.approx(np.linalg.solve(M, rhs), rel=1e-4)
+        assert pl.accel(q, qd, tau) == pytest.approx(np.linalg.solve(M, rhs), rel=1e-4)
 
 
 def test_plant_hangs_still_and_stops_at_the_knee_limit():
