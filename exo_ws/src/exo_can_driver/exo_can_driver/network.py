@@ -53,10 +53,13 @@ class GuardedNetwork(canopen.Network):
             self.notifier.exception = None   # counted in self.receive; reception continues
 
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
+        # the log's time of a sent frame: when it was handed to the bus (the answer to it, received
+        # by another thread, can be stamped before this send call has returned)
+        handed = time.time() if self.frame_log is not None else 0.0
         super().send_message(can_id, data, remote)
         self.meter.count_sent(len(data))
         if self.frame_log is not None:
-            self.frame_log.sent(self.channel_name, can_id, bytes(data), remote)
+            self.frame_log.sent(self.channel_name, can_id, bytes(data), remote, timestamp=handed)
 
     def send_periodic(self, can_id: int, data: bytes, period: float, remote: bool = False):
         """canopen's periodic frame (the heartbeats); returns the task (``stop``, ``update``).

@@ -1,9 +1,14 @@
 """The driver's CAN log: every frame of both directions, in a file python-can (and can-utils'
-canplayer, for .log) reads back, with epoch timestamps in the order the frames went by."""
+canplayer, for .log) reads back, with epoch timestamps in time order (monotonic in file order)."""
+import random
+import struct
+import threading
 import time
 
 import can
 import pytest
+
+from exo_can_driver.can_log import CanLog
 
 
 def run_and_read(rig, tmp_path, suffix):
@@ -33,10 +38,68 @@ def test_can_log_holds_both_directions(rig, tmp_path, suffix):
     # every SYNC answered, but for the answers still in flight when the log closed (more on a busy machine)
     missing = drv.syncs - len(by_id[0x180 + node1])
     assert 0 <= missing <= max(3, 0.05 * drv.syncs), f"{missing} TPDO1 answers to {drv.syncs} SYNCs missing"
+    stamps = [f.timestamp for f in frames]
+    assert all(a <= b for a, b in zip(stamps, stamps[1:])), "the log is not in time order"
     if suffix == ".log":    # candump format keeps the absolute time: it lines up with the bag's
-        stamps = [f.timestamp for f in frames]
         assert t0 <= by_id[0x000][0].timestamp and stamps[-1] <= t1   # the first NMT command: after t0
-        # lines are in the order the frames were handled; a received frame carries its capture time,
-        # so it can sort before a frame the host sent just before it was handled (ms, or a VM stall)
-        assert max(a - b for a, b in zip(stamps, stamps[1:])) < 0.3
         assert {f.channel for f in frames} == set(cfg.channels)
+    # every TPDO1 after the SYNC it answers (the SYNC stamped when handed to the bus, the answer
+    # when the module put it on the bus)
+    syncs = [f.timestamp for f in by_id[0x080]]
+    answers = [f.timestamp for f in by_id[0x180 + node1]]
+    assert all(s <= a for s, a in zip(syncs[-len(answers):], answers))
+
+
+@pytest.mark.parametrize("suffix", (".log", ".asc"))
+def test_can_log_is_in_time_order_under_concurrent_handover(tmp_path, suffix):
+    """Two receive threads hand over frames stamped up to 30 ms in the past (receive latency),
+    one thread sends; the file has every frame, in timestamp order, as can.LogReader reads it."""
+    log = CanLog(tmp_path / f"c{suffix}")
+    n = 3000
+
+    def receive(base_id, seed):
+        rng, stamp = random.Random(seed), 0.0
+        for i in range(n):   # one bus's frames: received in order, each a random 0-30 ms before now
+            stamp = max(stamp, time.time() - rng.uniform(0, 0.03))
+            log.on_message_received(can.Message(timestamp=stamp, arbitration_id=base_id,
+                                                data=struct.pack("<I", i), is_extended_id=False, channel="can0"))
+            if i % 50 == 0:
+                time.sleep(0.001)
+
+    def send():
+        for i in range(n):
+            log.sent("can0", 0x080 + (i % 2), struct.pack("<I", i))
+            if i % 50 == 0:
+                time.sleep(0.001)
+
+    threads = [threading.Thread(target=receive, args=(0x181, 1)), threading.Thread(target=receive, args=(0x182, 2)),
+               threading.Thread(target=send)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    log.stop()
+    frames = list(can.LogReader(log.path))
+    assert len(frames) == log.frames == 3 * n
+    stamps = [f.timestamp for f in frames]
+    assert all(a <= b for a, b in zip(stamps, stamps[1:]))
+    assert log.late_frames == 0
+    for cob in (0x181, 0x182):   # each source complete, and its own order kept
+        assert [struct.unpack("<I", f.data)[0] for f in frames if f.arbitration_id == cob] == list(range(n))
+    assert sorted(struct.unpack("<I", f.data)[0] for f in frames if f.arbitration_id in (0x080, 0x081)) == list(range(n))
+
+
+def test_can_log_frame_later_than_its_window_is_written_in_order_and_counted(tmp_path):
+    log = CanLog(tmp_path / "late.log", reorder_s=0.0)
+    now = time.time()
+    log.sent("can0", 0x080, b"", timestamp=now)
+    log.flush()                                # written: the window is 0 s
+    log.on_message_received(can.Message(timestamp=now - 0.5, arbitration_id=0x181, data=b"\x01",
+                                        is_extended_id=False, channel="can0"))
+    log.stop()
+    frames = list(can.LogReader(log.path))
+    assert [f.arbitration_id for f in frames] == [0x080, 0x181]
+    assert frames[1].timestamp == frames[0].timestamp
+    assert log.late_frames == 1 and log.max_late_s == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="reorder_s"):
+        CanLog(tmp_path / "x.log", reorder_s=-1.0)
