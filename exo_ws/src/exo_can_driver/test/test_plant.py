@@ -92,33 +92,35 @@ def _in_range(pl):
     return pl.hip_range[0] <= pl.q[0] <= pl.hip_range[1] and pl.knee_range[0] <= pl.q[1] <= pl.knee_range[1]
 
 
-def test_plant_steps_as_the_matrix_reference():
-    """Each 2 ms step from the plant's own state, 4 s of random torque input through the hard stops:
-    the step error is rounding only. (Over a whole trajectory the leg, a double pendulum with
-    stops, amplifies rounding differences ~e-fold per 0.1 s: see the next test.)"""
+def _run_both(seconds, restart_each_step):
+    """The plant and the reference under the same input; ``restart_each_step``: the reference
+    starts each step from the plant's state. Returns the largest deviation, the number of steps
+    that ended beyond a hard stop, and both legs."""
     pl = LegPlant(ModuleDrive(), ModuleDrive())
     ref = MatrixLeg(LegPlant(ModuleDrive(), ModuleDrive()))
     worst, stops = 0.0, 0
-    for hip_cmd, knee_cmd in _random_torque_steps(4.0):
-        ref.q, ref.qd, ref.torque = np.array(pl.q), np.array(pl.qd), np.array(pl.torque)
+    for hip_cmd, knee_cmd in _random_torque_steps(seconds):
+        if restart_each_step:
+            ref.q, ref.qd, ref.torque = np.array(pl.q), np.array(pl.qd), np.array(pl.torque)
         pl.step(0.002, hip_cmd, knee_cmd)
         ref.step(0.002, hip_cmd, knee_cmd)
         worst = max(worst, _deviation(pl, ref))
         stops += not _in_range(pl)
+    return worst, stops, pl, ref
+
+
+def test_plant_steps_as_the_matrix_reference():
+    """Each 2 ms step from the plant's own state, 4 s of random torque input through the hard stops:
+    the step error is rounding only. (Over a whole trajectory the leg, a double pendulum with
+    stops, amplifies rounding differences ~e-fold per 0.1 s: see the next test.)"""
+    worst, stops, _, _ = _run_both(4.0, restart_each_step=True)
     assert stops > 50, "the input did not exercise the hard stops"
     assert worst < 1e-12
 
 
 def test_plant_trajectory_equals_the_matrix_reference():
     """1.6 s of the same input integrated separately by both, the cached module-side views too."""
-    pl = LegPlant(ModuleDrive(), ModuleDrive())
-    ref = MatrixLeg(LegPlant(ModuleDrive(), ModuleDrive()))
-    worst, stops = 0.0, 0
-    for hip_cmd, knee_cmd in _random_torque_steps(1.6):
-        pl.step(0.002, hip_cmd, knee_cmd)
-        ref.step(0.002, hip_cmd, knee_cmd)
-        worst = max(worst, _deviation(pl, ref))
-        stops += not _in_range(pl)
+    worst, stops, pl, ref = _run_both(1.6, restart_each_step=False)
     assert stops > 20, "the input did not exercise the hard stops"
     assert worst < 1e-9
     assert pl.module_angles() == pytest.approx((ref.q[0], float(pl.table.motor_angle(ref.q[1]))), abs=1e-9)
