@@ -154,6 +154,7 @@ class ModuleEmulator:
                                     for i in (0, 1)]) for plant in self.plants.values())
         self.network.connect()
         self._last_sync = self._last_idle = time.monotonic()
+        self._plant_t = 0.0   # s since the epoch up to which the plants are integrated
         self._stop = threading.Event()
         self._watchdog = threading.Thread(target=self._watch, name="module-watchdog", daemon=True)
         self._watchdog.start()
@@ -279,6 +280,13 @@ class ModuleEmulator:
         integrate the plant to SYNC k+1 (see the module's docstring)."""
         with self._lock:
             self._last_sync = time.monotonic()
+            # the plant is the leg, which moves in real time: it was integrated one period ahead at
+            # the last SYNC; a SYNC that comes later (a skipped cycle, a stall of the host) first
+            # brings it to this SYNC's time, under the torque the drives held meanwhile
+            t = timestamp or time.time()
+            gap = t - self._plant_t
+            if 0.0 < gap <= IDLE_AFTER_S:
+                self._advance(gap)
             send = self.network.send_message
             for mod in self._mods:
                 if mod.node.nmt.state != "OPERATIONAL":
@@ -299,7 +307,9 @@ class ModuleEmulator:
                     cob_id, encode, every = mod.tpdo2
                     if mod.sync_count % every == 0:
                         send(cob_id, encode())
-            self._advance(self._sync_period())
+            period = self._sync_period()
+            self._advance(period)
+            self._plant_t = t + period
 
     def _sync_period(self) -> float:
         """SYNC period (s) the host configured in 0x1006 (the plant's integration step per SYNC)."""
@@ -334,12 +344,11 @@ class ModuleEmulator:
                     self._check_faults(mod, now)
                 # no SYNC for IDLE_AFTER_S (host silent or stopped): time goes on for the plant, which
                 # then moves under gravity and whatever torque the drives still produce (none once
-                # their watchdogs have tripped). Shorter gaps are host stalls that the host's cycle
-                # catches up with SYNCs, each integrating one period: advancing here as well would
-                # count that time twice.
+                # their watchdogs have tripped). Shorter gaps are brought up to time by the next SYNC.
                 if now - self._last_sync > IDLE_AFTER_S:
                     self._advance(now - max(self._last_sync, self._last_idle))
                     self._last_idle = now
+                    self._plant_t = time.time()
 
     def _check_faults(self, mod: _Module, now: float):
         if mod.operational_since is None:
