@@ -1,8 +1,11 @@
 """Motor-module torque and speed requirements over one gait cycle (paper Sec. III.C, Figs. 11-14).
 
-Joint side: hip and knee torques of both legs from the Lagrange models, switching by the support
-schedule of the gait reference: single support -> SingleSupportModel with the stance leg as rods
-1-2; double support -> DoubleSupportModel (two 3-rod chains, upper body split by Eq. 27).
+Joint side: hip and knee torques of both legs from the chosen model (``load``):
+- "ground" (default): the ground model with the measured ground reaction (ground.py,
+  ground_feed_forward.py);
+- "ground_paper": the paper's Lagrange models, switching by the support schedule of the gait
+  reference: single support -> SingleSupportModel with the stance leg as rods 1-2; double support
+  -> DoubleSupportModel (two 3-rod chains, upper body split by Eq. 27).
 "Motor side" is the module's output shaft: rod AF for the knee (angle, speed and torque through the
 knee linkage, virtual work), the joint itself for the hip. Power = torque x speed (W, + = the
 module delivers energy). Torques: N m, + in the + angle sense (hip flexion, knee extension).
@@ -19,9 +22,12 @@ import numpy as np
 from . import params as _params
 from .dynamics import DoubleSupportModel, SingleSupportModel
 from .gait import DOUBLE, JOINT_NAMES, SINGLE_LEFT, SINGLE_RIGHT, GaitReference
+from .ground_feed_forward import GroundFeedForward
 from .knee_linkage import KneeLinkage
 
 MODULES = ("hip", "knee")
+#: Models of a person walking that the requirements can be computed from.
+WALKING_LOADS = ("ground", "ground_paper")
 _COL = {n: i for i, n in enumerate(JOINT_NAMES)}
 
 
@@ -99,22 +105,34 @@ class InverseDynamics:
         return tau
 
 
-def joint_torques(ref: GaitReference, t, p: dict | None = None, dynamics: InverseDynamics | None = None):
-    """Joint torques (N m, (N, 6) JOINT_NAMES) at times t following the reference."""
-    dynamics = dynamics or InverseDynamics(p)
+def check_load(load: str) -> str:
+    if load not in WALKING_LOADS:
+        raise ValueError(f"load must be one of {', '.join(WALKING_LOADS)}; got {load!r}")
+    return load
+
+
+def joint_torques(ref: GaitReference, t, p: dict | None = None, dynamics=None, load: str = "ground"):
+    """Joint torques (N m, (N, 6) JOINT_NAMES) at times t following the reference, by the model
+    ``load``; ``dynamics`` (an InverseDynamics or a GroundFeedForward to match) saves building it."""
     pos, vel, acc = ref.evaluate(t)
     phase = ref.phase(t)
     support = ref.support(phase)
-    return dynamics(pos, vel, acc, support, ref.hind_leg_is_right(phase)), pos, vel, support
+    if check_load(load) == "ground_paper":
+        dynamics = dynamics or InverseDynamics(p)
+        return dynamics(pos, vel, acc, support, ref.hind_leg_is_right(phase)), pos, vel, support
+    dynamics = dynamics or GroundFeedForward(p)
+    T = ref.stride_time
+    th, d1, d2 = dynamics.torso_phase(phase)
+    return dynamics(pos, vel, acc, (th, d1 / T, d2 / T**2), phase, T), pos, vel, support
 
 
 def compute_cycle(ref: GaitReference | None = None, p: dict | None = None, n: int = 1000,
-                  linkage: KneeLinkage | None = None) -> Cycle:
+                  linkage: KneeLinkage | None = None, load: str = "ground") -> Cycle:
     p = p or _params.load()
     ref = ref or GaitReference.from_parameters(p)
     linkage = linkage or KneeLinkage.from_parameters(p)
     t = np.arange(n) / n * ref.stride_time
-    tau, pos, vel, support = joint_torques(ref, t, p)
+    tau, pos, vel, support = joint_torques(ref, t, p, load=load)
     m_ang, m_spd, m_tau = pos.copy(), vel.copy(), tau.copy()
     for leg in ("left", "right"):
         k = _COL[f"{leg}_knee"]

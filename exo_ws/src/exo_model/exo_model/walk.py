@@ -13,9 +13,16 @@ scaled by the assist ratio.
   over one stride with the same quintic (the phase rate changes continuously, so the velocity
   does too; the acceleration includes the phase-rate change).
 - Support while standing: double support, upper body shared equally.
-- ``load``: "ground" (default) = the paper's walking human-machine system (single/double support
-  models); "suspended" = each leg hanging from a fixed hip (dynamics.SuspendedLeg), the test-stand
-  configuration in which the exo walks in the air, which is what the module emulator's plant is.
+- ``load`` (``LOADS``): "ground" (default for a person) = the human-machine system walking with the
+  measured ground reaction in the Lagrange model (ground_feed_forward.GroundFeedForward: torso
+  following the measured pelvis tilt, forces blended with standing's by the same weight w as the
+  motion); "ground_paper" = the paper's pinned-ankle models (single/double support), kept for
+  comparison; "suspended" = each leg hanging from a fixed hip (dynamics.SuspendedLeg), the
+  test-stand configuration in which the exo walks in the air, which is what the module emulator's
+  plant is.
+- ``set_load`` waits for the next stride boundary like speed and assist, then cross-fades the
+  feed-forward from the old model's to the new one's over one stride with the same quintic (both
+  are computed meanwhile), so the effort has no step.
 """
 from __future__ import annotations
 
@@ -26,7 +33,19 @@ import numpy as np
 from . import params as _params
 from .gait import DOUBLE, JOINT_NAMES, GaitReference
 from .dynamics import SuspendedLeg
+from .ground_feed_forward import GroundFeedForward
 from .requirements import InverseDynamics
+
+#: Feed-forward models of WalkReference (see the module docstring).
+LOADS = ("suspended", "ground", "ground_paper")
+
+
+def blend_motion(g, gd, gdd, rate, rate_d, w, wd, wdd):
+    """(position, velocity, acceleration) of w(t) * g(phase(t)) from g and its phase derivatives
+    gd, gdd, the phase rate (1/s) and its derivative, and the blend weight w with its derivatives."""
+    vel_g = gd * rate
+    acc_g = gdd * rate**2 + gd * rate_d
+    return w * g, w * vel_g + wd * g, w * acc_g + 2 * wd * vel_g + wdd * g
 
 
 def quintic(u):
@@ -73,11 +92,13 @@ class WalkReference:
         self.joints = list(self.p["joints"])
         self._cols = [JOINT_NAMES.index(j) for j in self.joints]
         self.ramp_time = float(mp["ramp_time_s"])
-        self.load = str(mp.get("load", "ground"))
-        if self.load not in ("ground", "suspended"):
-            raise ValueError(f"load must be 'ground' or 'suspended', got {self.load!r}")
+        self.load = self._check_load(mp.get("load", "ground"))
         self.dynamics = InverseDynamics(self.p)
         self.suspended = SuspendedLeg(self.p)
+        self.ground = GroundFeedForward(self.p)
+        self._pending_load = None
+        self._load_from = self.load                      # the model faded out of, after set_load
+        self._load_fade = _Transition(1.0, 1.0, 0.0, 1.0)  # weight of self.load's torque
         self.speed = float(self.p["gait"]["speed_m_s"] if speed is None else speed)
         self.ref = GaitReference.from_parameters(self.p, speed=self.speed)
         self.assist = self._check_assist(mp["assist_ratio"] if assist is None else assist)
@@ -99,6 +120,13 @@ class WalkReference:
             raise ValueError(f"assist ratio must be within 0..1, got {a}")
         return a
 
+    @staticmethod
+    def _check_load(load):
+        load = str(load)
+        if load not in LOADS:
+            raise ValueError(f"load must be one of {', '.join(LOADS)}; got {load!r}")
+        return load
+
     def start(self):
         """Begin walking (a right heel strike now), blending in over ramp_time."""
         if self.walking:
@@ -119,6 +147,10 @@ class WalkReference:
     def set_assist(self, assist: float):
         self._pending_assist = self._check_assist(assist)
 
+    def set_load(self, load: str):
+        """Change the feed-forward model (LOADS) at the next stride boundary (cross-faded)."""
+        self._pending_load = self._check_load(load)
+
     # ------------------------------------------------------------------ time
     def _stride_boundary(self, t):
         self.stride += 1
@@ -131,6 +163,11 @@ class WalkReference:
             a = self._assist.at(t)[0]
             self._assist = _Transition(a, self._pending_assist, t, self.ref.stride_time)
             self.assist, self._pending_assist = self._pending_assist, None
+        if self._pending_load is not None:
+            if self._pending_load != self.load:
+                self._load_from, self.load = self.load, self._pending_load
+                self._load_fade = _Transition(0.0, 1.0, t, self.ref.stride_time)
+            self._pending_load = None
         if self._stop_requested:
             self._stop_requested = False
             self._blend = _Transition(self._blend.at(t)[0], 0.0, t, self.ramp_time)
@@ -152,21 +189,27 @@ class WalkReference:
         if self.walking and w == 0.0 and self._blend.done(t) and self._blend.b == 0.0:
             self.walking = False
         g, gd, gdd = self.ref.evaluate_phase(np.array([self.phase]))
-        g, gd, gdd = g[0], gd[0], gdd[0]   # d/dphase
-        vel_g = gd * rate
-        acc_g = gdd * rate**2 + gd * rate_d
-        pos = w * g
-        vel = w * vel_g + wd * g
-        acc = w * acc_g + 2 * wd * vel_g + wdd * g
+        blend = (rate, rate_d, w, wd, wdd)
+        pos, vel, acc = blend_motion(g[0], gd[0], gdd[0], *blend)   # g, gd, gdd: d/dphase
         support = int(self.ref.support(self.phase)) if w > 0.0 else DOUBLE
-        hind = bool(self.ref.hind_leg_is_right(self.phase))
-        if self.load == "ground":
-            tau = self.dynamics(pos, vel, acc, support, hind)[0]
-        else:
-            tau = np.zeros_like(pos)
-            for leg in ("left", "right"):
-                c = [JOINT_NAMES.index(f"{leg}_hip"), JOINT_NAMES.index(f"{leg}_knee")]
-                tau[c] = self.suspended.inverse_dynamics(pos[c], vel[c], acc[c])
+        motion = (pos, vel, acc, support, T, blend)
+        fade = self._load_fade.at(t)[0]
+        tau = self._torque(self.load, *motion)
+        if fade < 1.0:
+            tau = fade * tau + (1.0 - fade) * self._torque(self._load_from, *motion)
         a = self._assist.at(t)[0]
         return Sample(t, pos[self._cols], vel[self._cols], acc[self._cols], a * tau[self._cols],
                       self.phase, support, self.walking, self.stride, w, self.speed, a)
+
+    def _torque(self, load, pos, vel, acc, support, period, blend):
+        """Feed-forward joint torques (6,) JOINT_NAMES, N m, of model ``load`` for this step."""
+        if load == "ground_paper":
+            return self.dynamics(pos, vel, acc, support, bool(self.ref.hind_leg_is_right(self.phase)))[0]
+        if load == "ground":
+            torso = blend_motion(*self.ground.torso_phase(self.phase), *blend)
+            return self.ground(pos, vel, acc, torso, self.phase, period, blend[2])
+        tau = np.zeros_like(pos)
+        for leg in ("left", "right"):
+            c = [JOINT_NAMES.index(f"{leg}_hip"), JOINT_NAMES.index(f"{leg}_knee")]
+            tau[c] = self.suspended.inverse_dynamics(pos[c], vel[c], acc[c])
+        return tau

@@ -70,4 +70,9 @@
       assist_ratio: 1.0            # 0..1 scaling of the feed-forward torque
       ramp_time_s: 2.0             # standing <-> walking blend (quintic, C2)
       start_walking: false         # start walking at launch (else call ~/start)
-      load: ground                 # ground: walking with a wearer (the paper); suspended: exo on a test stand
+      load: ground                 # ground: a wearer walking, ground reaction in the model (ground.py);
+                                   # ground_paper: the paper's pinned-ankle models; suspended: exo on a test stand
+
+    ground_model:                  # the "ground" feed-forward (ground.py, ground_feed_forward.py)
+      cop_min_grf_N_per_kg: 1.0    # CoP derived from the published ankle moment where the vertical GRF
+                                   # exceeds this (about 10 % body weight); held at the nearest such sample below
