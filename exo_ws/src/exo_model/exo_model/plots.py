@@ -113,3 +113,28 @@ def knee_linkage_map(linkage, path: Path) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
     return _save(fig, path)
+
+
+def model_comparison(curves: dict, path: Path, title: str) -> Path:
+    """Hip and knee of both legs over the right cycle: the paper's model, the ground model and the
+    published moments (published_comparison.comparison_curves), double support shaded."""
+    from .gait import JOINT_NAMES
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    ph = curves["phase"]
+    for r, joint in enumerate(("hip", "knee")):
+        for c, leg in enumerate(("left", "right")):
+            ax, i = axes[r, c], JOINT_NAMES.index(f"{leg}_{joint}")
+            ax.plot(ph, curves["ground_paper"][:, i], "C3-", label="paper model (pinned ankle)")
+            ax.plot(ph, curves["ground"][:, i], "C0-", label="ground model (human + exo)")
+            ax.plot(ph, curves["ground_bare"][:, i], "C0:", label="ground model, bare subject")
+            ax.plot(ph, curves["published"][:, i], "k--", label="published moment x subject mass")
+            _shade_double_support(ax, ph, curves["support"])
+            ax.axhline(0, color="k", lw=0.5)
+            ax.grid(alpha=0.3)
+            ax.set(title=f"{leg} {joint}", ylabel="torque (N m, + flexion / extension)" if c == 0 else None)
+    for ax in axes[1]:
+        ax.set(xlabel="phase of the right cycle (right heel strike = 0)")
+    axes[0, 0].legend(fontsize=7, loc="best")
+    fig.suptitle(title + " (grey: double support)")
+    return _save(fig, path)

@@ -1,9 +1,13 @@
-"""``exo-model`` command line: ``exo-model report --speed 0.8 --out DIR``.
+"""``exo-model`` command line: ``exo-model report --speed 0.8 --load ground --out DIR``.
 
-Writes DIR/summary.json (module and joint requirements, reference ranges, knee-linkage end points),
+``--load`` chooses the model the requirements are computed from: ``ground`` (default, the ground
+reaction in the model) or ``ground_paper`` (the paper's pinned-ankle models). Writes
+DIR/summary.json (module and joint requirements, reference ranges, knee-linkage end points, the
+load, ``left_cycle_offset``, and ``published_comparison``: r / RMS / peak ratio of the models
+against the data set's published moments), 
 DIR/cycle.csv (time series over one gait cycle), DIR/ankle_workspace.csv, DIR/torso_com.csv,
-DIR/torque_speed_envelope.csv and PNG figures analogous to the paper's Figs. 4, 11, 12, 13, 14, and
-prints a short table.
+DIR/torque_speed_envelope.csv and PNG figures analogous to the paper's Figs. 4, 11, 12, 13, 14 plus
+model_comparison.png (paper model, ground model, published moments), and prints a short table.
 """
 from __future__ import annotations
 
@@ -15,10 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import kinematics, params, plots
-from .gait import JOINT_NAMES, SUPPORT_NAMES, GaitReference
+from . import kinematics, params, plots, published_comparison
+from .gait import JOINT_NAMES, LEFT_PHASE_OFFSET, SUPPORT_NAMES, GaitReference
+from .ground_loads import MeasuredLoads
 from .knee_linkage import KneeLinkage
-from .requirements import MODULES, compute_cycle, summarize, torque_speed_envelope
+from .requirements import MODULES, check_load, compute_cycle, summarize, torque_speed_envelope
 from .segments import total_mass
 from .torso_path import torso_com_path
 
@@ -30,13 +35,25 @@ def _write_csv(path: Path, header, rows):
         w.writerows(rows)
 
 
-def build_report(speed: float, out: Path, samples: int = 1000, param_file=None) -> dict:
+def build_report(speed: float, out: Path, samples: int = 1000, param_file=None, load: str = "ground") -> dict:
     p = params.load(param_file)
-    out.mkdir(parents=True, exist_ok=True)
+    check_load(load)
     ref = GaitReference.from_parameters(p, speed=speed)
+    out.mkdir(parents=True, exist_ok=True)
     linkage = KneeLinkage.from_parameters(p)
-    cycle = compute_cycle(ref, p, n=samples, linkage=linkage)
+    cycle = compute_cycle(ref, p, n=samples, linkage=linkage, load=load)
     summary = summarize(cycle)
+    summary["load"] = load
+    summary["left_cycle_offset"] = LEFT_PHASE_OFFSET
+    summary["left_cycle_offset_from_pelvis_tilt"] = MeasuredLoads(p).left_offset_from_pelvis_tilt()
+    curves = published_comparison.comparison_curves(p)
+    summary["published_comparison"] = {
+        "speed_m_s": float(p["gait"]["source_speed_m_s"]), "subject_mass_kg": float(p["subject"]["mass_kg"]),
+        **published_comparison.compare(curves),
+        "steps_at_support_switches_Nm": {
+            k: {ev: dict(zip(JOINT_NAMES, map(float, v))) for ev, v in per.items()}
+            for k, per in published_comparison.event_steps(
+                curves, GaitReference.from_parameters(p, speed=float(p["gait"]["source_speed_m_s"])).events).items()}}
     # the reference as followed (after the Table 1 limits), both legs pooled
     summary["reference_range_deg"] = {mod: summary["joints"][mod]["range_deg"] for mod in MODULES}
     summary["knee_linkage"] = {"assist_range": linkage.endpoints(),
@@ -84,7 +101,9 @@ def build_report(speed: float, out: Path, samples: int = 1000, param_file=None) 
                plots.torso_com(t_com, fwd, up, out / "fig13_torso_com.png", speed),
                plots.module_speed(cycle, out / "fig14_module_speed.png"),
                plots.torque_speed(cycle, envelopes, out / "torque_speed_envelope.png"),
-               plots.knee_linkage_map(linkage, out / "knee_linkage_map.png")]
+               plots.knee_linkage_map(linkage, out / "knee_linkage_map.png"),
+               plots.model_comparison(curves, out / "model_comparison.png",
+                                      f"Joint torques at {p['gait']['source_speed_m_s']} m/s against the published moments")]
     summary["figures"] = [f.name for f in figures]
     with open(out / "summary.json", "w", encoding="utf-8") as fh:
         json.dump(summary, fh, indent=2)
@@ -92,7 +111,7 @@ def build_report(speed: float, out: Path, samples: int = 1000, param_file=None) 
 
 
 def format_table(summary: dict) -> str:
-    lines = [f"{'':14s}{'peak N m':>10s}{'RMS N m':>10s}{'peak rad/s':>12s}{'peak rpm':>10s}{'peak W':>9s}"]
+    lines = [f"model: {summary['load']}", f"{'':14s}{'peak N m':>10s}{'RMS N m':>10s}{'peak rad/s':>12s}{'peak rpm':>10s}{'peak W':>9s}"]
     for side, label in (("joints", "joint"), ("modules", "module")):
         for mod in MODULES:
             s = summary[side][mod]
@@ -110,6 +129,8 @@ def format_table(summary: dict) -> str:
     for n, r in clipped.items():
         lines.append(f"reference clipped to the Table 1 assist range: {n} over "
                      f"{100 * r['clipped_fraction']:.1f} % of the cycle, by up to {r['max_excess_deg']:.2f} deg")
+    lines.append(f"against the published moments at {summary['published_comparison']['speed_m_s']} m/s:")
+    lines.append(published_comparison.format_table(summary["published_comparison"]))
     return "\n".join(lines)
 
 
@@ -121,10 +142,11 @@ def main(argv=None) -> int:
     rp.add_argument("--out", type=Path, default=Path("out/report"), help="output directory")
     rp.add_argument("--samples", type=int, default=1000, help="samples over the gait cycle")
     rp.add_argument("--params", type=Path, default=None, help="parameter file (default: the package's)")
+    rp.add_argument("--load", default="ground", help="model: ground (default) or ground_paper")
     args = ap.parse_args(argv)
     speed = args.speed if args.speed is not None else params.load(args.params)["gait"]["speed_m_s"]
     try:
-        summary = build_report(float(speed), args.out, args.samples, args.params)
+        summary = build_report(float(speed), args.out, args.samples, args.params, args.load)
     except ValueError as exc:
         print(f"exo-model: {exc}", file=sys.stderr)
         return 2

@@ -73,3 +73,20 @@ def test_speed_changes_only_the_timing():
     assert slow.stride_time > fast.stride_time
     ph = np.linspace(0, 1, 50)
     assert slow.evaluate_phase(ph)[0] == pytest.approx(fast.evaluate_phase(ph)[0])
+
+
+def test_report_loads_write_the_same_keys_and_columns(tmp_path):
+    out = {}
+    for load in ("ground", "ground_paper"):
+        d = tmp_path / load
+        assert report.main(["report", "--speed", "0.8", "--load", load, "--out", str(d), "--samples", "200"]) == 0
+        s = json.loads((d / "summary.json").read_text())
+        assert s["load"] == load and s["left_cycle_offset"] == 0.5
+        assert abs(s["left_cycle_offset_from_pelvis_tilt"] - 0.5) < 0.01
+        assert (d / "model_comparison.png").stat().st_size > 10_000
+        header = (d / "cycle.csv").read_text().splitlines()[0].split(",")
+        assert {"phase"} | {f"{l}_{j}_torque_Nm" for l in ("left", "right") for j in ("hip", "knee")} <= set(header)
+        out[load] = (set(s), header, s["joints"]["knee"]["peak_torque_Nm"])
+    assert out["ground"][0] == out["ground_paper"][0] and out["ground"][1] == out["ground_paper"][1]
+    assert out["ground"][2] < 0.75 * out["ground_paper"][2]   # the pinned ankle overstates the knee
+    assert report.main(["report", "--load", "water", "--out", str(tmp_path / "x")]) == 2
