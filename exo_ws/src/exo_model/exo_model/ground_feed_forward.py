@@ -15,7 +15,9 @@ joint above; the derived CoP needs no assumption beyond the ankle height. Where 
 is below ``ground_model.cop_min_grf_N_per_kg`` the quotient is ill-conditioned: the CoP is held at
 the nearest sample above it (heel at contact, toe at push-off); the moment there is that small
 force times a bounded lever. The derived CoP is checked to progress from heel to toe within the
-foot's length (tests). What this costs: the bare subject's ankle torque equals the published one by
+foot's length (tests). The forces the model uses are filtered (ground_loads.py); their CoP is the
+filtered moment of the vertical force about the ankle over the filtered vertical force (a
+force-weighted mean of the derived CoPs, ``filtered_cop``). What this costs: the bare subject's ankle torque equals the published one by
 construction, so the comparison's independent joints are the knee and the hip.
 
 Forces on the system: the measured GRF per kg x the system mass (human + exo): the exo's weight and
