@@ -13,9 +13,10 @@ Publishes at ``model_node.publish_rate_hz`` (<= 50 Hz; own thread, absolute dead
   double, 1 single right, 2 single left), walking (0/1), strides, blend 0..1 (standing..walking),
   speed m/s, assist ratio].
 - /diagnostics (2 Hz): state, speed, strides, loop period p50/p99/max (levels: exo_model.diagnostics).
-Services: ~/start, ~/stop (std_srvs/Trigger). Parameters: speed_m_s and assist_ratio may change at
-run time (applied at the next stride boundary, smoothly); subject_height_m / subject_mass_kg,
-publish_rate_hz, horizon_s, point_period_s, step_s, ramp_time_s, load, data_file are read at start.
+Services: ~/start, ~/stop (std_srvs/Trigger). Parameters: speed_m_s, assist_ratio and load
+(suspended | ground | ground_paper) may change at run time (applied at the next stride boundary,
+smoothly); subject_height_m / subject_mass_kg, publish_rate_hz, horizon_s, point_period_s, step_s,
+ramp_time_s, data_file are read at start.
 The walk runs ahead of wall time by the horizon: start, stop, speed and assist take effect at the
 walk's clock, up to horizon_s + point_period_s later in wall time than the call.
 """
@@ -41,7 +42,7 @@ from .walk import WalkReference
 
 GAIT_STATE_LABELS = ("phase", "support", "walking", "strides", "blend", "speed_m_s", "assist_ratio")
 STREAM = ("publish_rate_hz", "horizon_s", "point_period_s", "step_s")
-READ_AT_START = ("subject_height_m", "subject_mass_kg", *STREAM, "ramp_time_s", "load", "data_file")
+READ_AT_START = ("subject_height_m", "subject_mass_kg", *STREAM, "ramp_time_s", "data_file")
 
 
 def _time_msg(cls, s: float):
@@ -144,6 +145,9 @@ class ModelNode(Node):
                 elif prm.name == "assist_ratio":
                     with self._lock:
                         self.walk.set_assist(prm.value)
+                elif prm.name == "load":
+                    with self._lock:
+                        self.walk.set_load(prm.value)
                 elif prm.name in READ_AT_START:
                     return SetParametersResult(successful=False, reason=f"{prm.name} is read at start: restart the node")
             except ValueError as exc:
