@@ -57,6 +57,16 @@ class Probe(Collector):
                 out.append((s, value(m)))
         return out[::-1]
 
+    def reference_since(self, t: float):
+        """(s since the epoch, joint positions) of the points of the /exo/reference chunks stamped
+        after ``t``, in time order (where chunks overlap, the newer one's point)."""
+        points = {}
+        for s, m in self.since("ref", t, lambda m: m):
+            for pt in m.points:
+                if len(pt.positions) == len(JOINTS):
+                    points[round(s + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9, 6)] = list(pt.positions)
+        return sorted(points.items())
+
     def largest_state_gap(self, t0: float, t1: float) -> float:
         """Longest time (s) between two consecutive /exo/motor_states stamps within [t0, t1]: ~1/RATE_HZ
         normally; much more means the driver's process (bus cycle and in-process modules) was stalled."""

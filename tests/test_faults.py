@@ -1,10 +1,10 @@
-"""Fault injection on the full graph walking (model, controller, driver with the emulated modules on
-python-can's virtual bus, recorder), checked on the wire: the modules' own torques in
+"""Fault injection on the full graph walking (model; the control process: driver and controller,
+with the emulated modules on python-can's virtual bus; recorder), checked on the wire: the modules' own torques in
 /exo/motor_states, the controller's state in /diagnostics, the driver's module statuses, the bag.
 Each fault ends with /exo/recover (where recovery is possible) and the graph walking again, without
 a process restarted; each writes a row of docs/faults.md (tests/conftest.py's fault_record).
-Faults that need the emulated modules outside the driver's process (driver stopped, CAN traffic)
-are in tests/hil/test_faults_hil.py."""
+Faults that need the emulated modules outside the control process (it stopped or killed, CAN
+traffic) are in tests/hil/test_faults_hil.py."""
 import contextlib
 import math
 import os
@@ -25,9 +25,10 @@ from exo_can_driver import config as can_config
 from exo_model.knee_linkage import KneeLinkage
 from rig import JOINTS, MOTORS, TRACKING_RMS_DEG, stamp_s, wait, walking_graph, zero_torque_after
 
-# The graph's timeouts on this VM (exo_bringup.bringup.SIM_TIMEOUTS): reference/state 0.4 s at the
-# controller, 0.03 s command validity at the driver; the modules' heartbeat consumer 0.4 s.
-REFERENCE_TIMEOUT_S, STALE_COMMAND_S = 0.4, 0.03
+# The graph's timeouts on this VM (exo_bringup.bringup.SIM_TIMEOUTS): the reference chunks' horizon
+# 0.4 s (a gap longer than it faults the controller), motor states 0.4 s; the modules' heartbeat
+# consumer 0.4 s.
+REFERENCE_TIMEOUT_S = 0.4
 TOLERANCE_S = 0.5          # this VM stalls whole processes for up to ~0.3 s now and then (measured)
 # After a recovery the torque ramps in over soft_start_s (0.5 s) and takes up a leg that hung during
 # the fault: how far it hung depends on the gait phase. Measured over 0.5 s windows after 12
@@ -71,8 +72,7 @@ def recover(p) -> float:
 
 def rms_between(p, t0: float, t1: float) -> np.ndarray:
     """Per-joint RMS (deg) of the measured joints against the model's reference, stamps in [t0, t1]."""
-    ref = [r for r in p.since("ref", t0 - 0.5, lambda m: list(m.points[0].positions) if m.points else [])
-           if len(r[1]) == 4]
+    ref = p.reference_since(t0 - 0.5)
     js = [r for r in p.since("js", t0, lambda m: list(m.position)) if r[0] <= t1]
     ref_t, ref_q = np.array([r[0] for r in ref]), np.array([r[1] for r in ref])
     t, q = np.array([r[0] for r in js]), np.array([r[1] for r in js])
@@ -135,27 +135,26 @@ def test_nonfinite_reference_faults_then_recovers(walk, fault_record, bad):
                  zero_torque_s=f"{dt:.3f}", walking_again_s=f"{back:.2f}", **tracking)
 
 
-@pytest.mark.parametrize("label,names,effort,age", [
-    ("inf effort", MOTORS, [math.inf, 0.0, 0.0, 0.0], 0.0),
-    ("NaN effort", MOTORS, [0.0, math.nan, 0.0, 0.0], 0.0),
-    ("unknown joint name", ["left_ankle_motor"], [40.0], 0.0),
-    ("3 efforts for 4 names", MOTORS, [40.0, 40.0, 40.0], 0.0),
-    ("stamp 5 s old", MOTORS, [40.0, 40.0, 40.0, 40.0], 5.0)])
-def test_bad_motor_commands_never_reach_the_modules(walk, fault_record, label, names, effort, age):
+def test_motor_commands_from_outside_reach_nothing(walk, fault_record):
+    """The controller's update runs in the CAN driver's cycle (the control process): a second
+    publisher on /exo/motor_commands -- a monitoring topic there -- has no subscriber in the control
+    process and moves no module. (The driver alone, with its /exo/motor_commands input, rejects bad
+    commands: tests/hil and exo_can_driver's tests.)"""
     _, p, _ = walk
-    before, t0 = rejected(p), time.time()
+    subs = {i.node_name for i in p.node.get_subscriptions_info_by_topic("/exo/motor_commands")}
+    assert not subs & {"can_driver", "can_driver_io", "controller", "controller_io"}, subs
+    t0 = time.time()
     for _ in range(20):
-        p.fake_cmd.publish(cmd_msg(names, effort, age))
+        p.fake_cmd.publish(cmd_msg(MOTORS, [math.nan, 80.0, -80.0, 170.0]))
         time.sleep(0.01)
-    wait(lambda: rejected(p) >= before + 15, 5, f"the driver rejecting '{label}'")
+    time.sleep(0.3)
     torques = np.array([e for _, e in p.module_torques_since(t0)])
-    # what the modules applied stays finite and within their limits (exo_can_driver's max_torque_Nm);
-    # the HIL suite checks on the emulated modules themselves that a rejected command never arrives
     assert np.all(np.isfinite(torques)) and np.all(np.abs(torques) <= MODULE_MAX_NM), np.abs(torques).max(axis=0)
-    assert p.controller() == "WALKING", controller_message(p)   # the controller's own commands went on
-    fault_record("bad input", f"/exo/motor_commands with {label}", "20 messages from a second publisher",
-                 "driver rejects each (counted in /diagnostics), nothing of it sent; walk goes on",
-                 rejected=rejected(p) - before, max_module_torque_Nm=f"{np.abs(torques).max():.1f}")
+    assert rejected(p) == 0   # nothing of them was even looked at
+    assert p.controller() == "WALKING", controller_message(p)
+    fault_record("bad input", "/exo/motor_commands from a second publisher (NaN, 80-170 N m)",
+                 "20 messages", "no subscriber in the control process: nothing sent, walk goes on",
+                 subscribers=",".join(sorted(subs)) or "none", max_module_torque_Nm=f"{np.abs(torques).max():.1f}")
 
 
 @pytest.mark.parametrize("label,names,positions", [
@@ -227,24 +226,6 @@ def test_model_node_stopped(walk, fault_record):
                  f"controller FAULT 'reference stream stale' (timeout {REFERENCE_TIMEOUT_S} s), zero torque; "
                  "/exo/recover -> WALKING", fault_s=f"{t_fault:.3f}", zero_torque_s=f"{dt:.3f}",
                  walking_again_s=f"{back:.2f}")
-
-
-def test_controller_stopped(walk, fault_record):
-    graph, p, _ = walk
-    t0 = time.time()
-    with frozen(graph.procs["controller_node"][0]):
-        dt = zero_torque_after(p, t0)
-        wait(lambda: p.value("exo_can_driver: bus exo", "commands_silent") == "True", 3, "commands silent")
-    # the driver applies a command for stale_command_s, the modules report torque every 10th SYNC
-    assert dt < STALE_COMMAND_S + 0.1 + TOLERANCE_S, (
-        dt, f"longest gap between the driver's motor states meanwhile: {p.largest_state_gap(t0, t0 + dt):.3f} s")
-    time.sleep(0.5)
-    state = p.controller()
-    back = recover(p)
-    fault_record("stale stream", "controller frozen (SIGSTOP), then SIGCONT", "kill -STOP controller_node",
-                 f"driver: commands expire after {STALE_COMMAND_S} s -> zero torque every SYNC, "
-                 "'commands_silent'; /exo/recover -> WALKING", zero_torque_s=f"{dt:.3f}",
-                 controller_after_sigcont=state, walking_again_s=f"{back:.2f}")
 
 
 # -------------------------------------------------------------------- 3. module faults
@@ -332,14 +313,20 @@ def test_recorder_killed_mid_walk(walk, fault_record):
 
 
 # -------------------------------------------------------------------- 2'. processes killed (last)
-def test_processes_killed(walk, fault_record):
+def test_model_node_killed(walk, fault_record):
+    """The model node gone for good: the controller faults when the last chunk's horizon has passed,
+    zero torque, and stays there (the control process itself going silent is the modules' watchdogs'
+    case: tests/hil/test_faults_hil.py)."""
     graph, p, _ = walk
     t0 = time.time()
-    graph.procs["controller_node"][0].kill()
+    graph.procs["model_node"][0].kill()
+    wait(lambda: p.controller() == "FAULT", REFERENCE_TIMEOUT_S + 3, "FAULT on the lost reference")
+    t_fault = time.time() - t0
+    assert "reference stream stale" in controller_message(p)
     dt = zero_torque_after(p, t0)
-    assert dt < STALE_COMMAND_S + 0.1 + TOLERANCE_S, (
-        dt, f"longest gap between the driver's motor states meanwhile: {p.largest_state_gap(t0, t0 + dt):.3f} s")
-    wait(lambda: p.value("exo_can_driver: bus exo", "commands_silent") == "True", 3, "commands silent")
-    fault_record("stale stream", "controller killed (SIGKILL)", "kill -KILL controller_node",
-                 "driver: commands expire -> zero torque; modules stay enabled holding zero torque",
-                 zero_torque_s=f"{dt:.3f}")
+    assert dt < REFERENCE_TIMEOUT_S + 0.1 + TOLERANCE_S, dt
+    time.sleep(1.0)
+    assert p.controller() == "FAULT"
+    fault_record("stale stream", "model node killed (SIGKILL)", "kill -KILL model_node",
+                 "controller FAULT 'reference stream stale' once the last chunk's horizon passed, zero "
+                 "torque, stays FAULT", fault_s=f"{t_fault:.3f}", zero_torque_s=f"{dt:.3f}")

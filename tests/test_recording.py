@@ -18,7 +18,7 @@ from exo_bringup.bringup import BIN, Graph, node_commands, ros_env
 from exo_bringup.demo import Collector, stamp_s
 
 JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
-RATE_HZ = 500.0 if (os.cpu_count() or 1) >= 4 else 250.0   # as tests/test_walk_graph.py
+from rig import RATE_HZ  # noqa: E402 - the walking graph's rate, one place
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +67,7 @@ def assert_holds_what_was_published(msgs, probe):
     """Every message the probe got within the bag's span is in the bag, with the same content."""
     for topic, key in (("/exo/motor_states", "ms"), ("/exo/reference", "ref"), ("/exo/motor_commands", "cmd")):
         got = msgs[topic]
-        assert len(got) > 400, (topic, len(got))
+        assert len(got) > (40 if key == "ref" else 400), (topic, len(got))
         stamps = [stamp_s(m.header) for _, _, m in got]
         seen = {stamp_s(m.header): m for _, m in probe.messages(key)}
         window = [s for s in seen if stamps[0] <= s <= stamps[-1]]

@@ -24,7 +24,7 @@ def rss_mb(pid: int) -> float:
 
 
 def snapshot(graph, p) -> dict:
-    ctl = {k: int(p.value("exo_control: controller", k)) for k in ("cycles", "missed", "overruns")}
+    ctl = {k: int(p.value("exo_control: controller", k)) for k in ("cycles",)}   # updates, in the bus cycle
     model = {k: int(p.value("exo_model: model_node", k)) for k in ("cycles", "missed")}
     bus = {k: int(p.value("exo_can_driver: bus exo", k)) for k in ("syncs", "missed", "overruns")}
     tpdo1 = {m: int(p.value(f"exo_can_driver: {m}", "tpdo1_frames")) for m in MOTORS}
@@ -51,12 +51,12 @@ def test_soak(tmp_path, request, fault_record):
     syncs = b["bus"]["syncs"] - a["bus"]["syncs"]
     lost = {m: syncs - (b["tpdo1"][m] - a["tpdo1"][m]) for m in MOTORS}
     cycles = b["controller"]["cycles"] - a["controller"]["cycles"]
-    missed = {k: b[k]["missed"] - a[k]["missed"] for k in ("controller", "model", "bus")}
-    late = b["controller"]["overruns"] - a["controller"]["overruns"]
+    missed = {k: b[k]["missed"] - a[k]["missed"] for k in ("model", "bus")}
+    late = b["bus"]["overruns"] - a["bus"]["overruns"]
     growth = {n: b["rss"][n] - a["rss"][n] for n in a["rss"]}
     print(f"\nsoak {span_min:.1f} min at {RATE_HZ:.0f} Hz: {syncs} SYNCs ({syncs / (span_min * 60):.0f}/s), "
           f"{cycles} control cycles")
-    print(f"  cycles skipped: {missed}; controller overruns (late): {late}")
+    print(f"  cycles skipped: {missed}; bus cycle overruns (write after the next deadline): {late}")
     print(f"  TPDO1 frames lost per module: {lost}")
     print("  memory (RSS MB, start -> end): " + ", ".join(f"{n} {a['rss'][n]:.0f} -> {b['rss'][n]:.0f}"
                                                            for n in a["rss"]))

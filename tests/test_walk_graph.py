@@ -1,7 +1,7 @@
-"""The full node graph as separate processes (model, controller, CAN driver with emulated modules on
-python-can's virtual bus), in its own ROS domain, checked on the wire: topic types and rates,
-tracking after the ramp-in, and the knee motor command = linkage map of the knee reference. The
-safety reactions are in tests/test_faults.py.
+"""The full node graph as processes (model; the control process: CAN driver and controller, with
+the emulated modules on python-can's virtual bus), in its own ROS domain, checked on the wire:
+topic types and rates, tracking after the ramp-in, and the knee motor command = linkage map of the
+knee reference sampled at the command's time. The safety reactions are in tests/test_faults.py.
 The probe is the demo's Collector (serialized messages, decoded when a test looks at them)."""
 import os
 import time
@@ -9,8 +9,13 @@ import time
 import numpy as np
 import pytest
 
+from scipy.interpolate import BPoly
+
+from exo_model import params as model_params
 from exo_model.knee_linkage import KneeLinkage
 from rig import JOINTS, RATE_HZ, TRACKING_RMS_DEG, stamp_s, walking_graph
+
+REFERENCE_HZ = float(model_params.load()["model_node"]["publish_rate_hz"])   # chunks, 50 Hz
 
 
 @pytest.fixture(scope="module")
@@ -39,12 +44,13 @@ def test_rates_are_at_least_95_percent_of_nominal(walking):
     time.sleep(10.0)
     t1 = p.node.get_clock().now().nanoseconds * 1e-9
     time.sleep(1.5)
-    for name, key in (("/exo/reference", "ref"), ("/exo/motor_commands", "cmd"), ("/exo/motor_states", "ms")):
+    for name, key, nominal in (("/exo/reference", "ref", REFERENCE_HZ), ("/exo/motor_commands", "cmd", RATE_HZ),
+                               ("/exo/motor_states", "ms", RATE_HZ), ("/joint_states", "js", RATE_HZ)):
         stamps = [stamp_s(m.header) for _, m in p.messages(key)]
         n = sum(1 for s in stamps if t0 <= s < t1)
         bus = {kv.key: kv.value for kv in p.diag["exo_can_driver: bus exo"].values}
         ctl = {kv.key: kv.value for kv in p.diag["exo_control: controller"].values}
-        assert n / (t1 - t0) >= 0.95 * RATE_HZ, (f"{name} at {n / (t1 - t0):.0f} Hz", bus, ctl)
+        assert n / (t1 - t0) >= 0.95 * nominal, (f"{name} at {n / (t1 - t0):.0f} Hz", bus, ctl)
 
 
 def test_tracking_after_the_ramp_in(walking):
@@ -63,25 +69,39 @@ def test_tracking_after_the_ramp_in(walking):
     assert p.controller() == "WALKING"
 
 
+def chunk_knees(m):
+    """(stamp s, first and last point s from it, piecewise quintic of the two knee angles over the
+    time from the stamp) of one /exo/reference chunk, built
+    with scipy's BPoly from the points' positions, velocities and accelerations -- independently of
+    the controller's sampler (exo_control.trajectory)."""
+    t0 = stamp_s(m.header)
+    t = np.array([pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9 for pt in m.points])
+    k = [JOINTS.index("left_knee"), JOINTS.index("right_knee")]
+    # per point: (value, first, second derivative) x the two knees
+    y = [np.array([[pt.positions[i] for i in k], [pt.velocities[i] for i in k], [pt.accelerations[i] for i in k]])
+         for pt in m.points]
+    return t0, t[0], t[-1], BPoly.from_derivatives(t, y, orders=5)   # in s from t0: no epoch-sized knots
+
+
 def test_knee_motor_command_is_the_linkage_map_of_the_knee_reference(walking):
+    """Each knee position command is the linkage map of the knee reference at the command's stamp (the
+    SYNC time of the motor states it was computed from), clipped to the assist range."""
     _, p = walking
     lk = KneeLinkage.default()
-    cmds = p.messages("cmd")[-400:]   # before the references: each of these has its reference in them
-    time.sleep(0.1)
-    refs = p.ref[-500:]
-    ref_t = np.array([r[0] for r in refs])
-    ref_k = np.array([[r[1][1], r[1][3]] for r in refs])
+    cmds = p.messages("cmd")[-400:]
+    refs = [m for _, m in p.messages("ref")[-60:] if len(m.points) > 1]
+    chunks = [chunk_knees(m) for m in refs]
     matched, bad = 0, []
     for received, c in cmds:
-        # the reference the controller used was published before the command reached this probe
-        # (give or take the two streams' own delivery delays to the probe)
-        knees = ref_k[(ref_t <= received + 0.05) & (ref_t > received - 0.5)]
-        if knees.size == 0:
+        t = stamp_s(c.header)
+        covering = [(t0, f) for t0, a, b, f in chunks if a <= t - t0 <= b]
+        if not covering:
             continue
-        want = lk.motor_angle(np.clip(knees, np.deg2rad(-68), 0.0))
+        t0, f = covering[-1]
+        want = lk.motor_angle(np.clip(f(t - t0), np.deg2rad(-68), 0.0))
         got = np.array([c.position[1], c.position[3]])
-        if np.min(np.abs(want - got).max(axis=1)) < 1e-5:
+        if np.abs(want - got).max() < 1e-5:
             matched += 1
         else:
-            bad.append((received, stamp_s(c.header), list(np.round(c.effort, 2)), got, knees[-1]))
+            bad.append((t, list(np.round(c.effort, 2)), got, want))
     assert not bad and matched > 100, (matched, len(bad), bad[:5])

@@ -79,7 +79,7 @@ def bus_layout(bus: str, buses: int) -> list[str]:
     """ROS arguments of the bus layout: the channels and, for two buses, one leg on each."""
     if buses not in (1, 2):
         raise ValueError(f"buses must be 1 or 2, got {buses}")
-    names = {"vcan": ["vcan0", "vcan1"], "virtual": ["exo0", "exo1"]}[bus][:buses]
+    names = {"vcan": ["vcan0", "vcan1"], "virtual": ["exo"] if buses == 1 else ["exo0", "exo1"]}[bus][:buses]
     args = ["-p", f"channels:=[{', '.join(names)}]"]
     if buses == 2:
         args += ["-p", "modules.bus:=[0, 0, 1, 1]"]
