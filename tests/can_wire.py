@@ -2,9 +2,10 @@
 independent of exo_can_driver: its own parser, COB-ID map and CAN bit counts).
 
 A log line is ``(TIMESTAMP) CHANNEL ID#DATA [R|T]`` (TIMESTAMP in s; ID 3 hex digits standard, 8
-extended; ``ID#R`` a remote frame; python-can's writer adds R = received, T = sent). python-can's
-writer never writes a timestamp below the line before it (it repeats the previous one instead), so
-in its logs file order and time order agree and a late-handled frame shows as a repeated stamp.
+extended; ``ID#R`` a remote frame; python-can's writer adds R = received, T = sent). File order
+is the order a writer handled the frames, not necessarily time order (the driver logs received
+frames from another thread than its sends; python-can's writer only raises a stamp below the
+file's first one to it): the analyses sort by time (stably), ``monotonic`` counts the steps back.
 
 CANopen predefined connection set, ``node`` = 1..127: SYNC 0x080, EMCY 0x080+node, TPDO1
 0x180+node, RPDO1 0x200+node, TPDO2 0x280+node, heartbeat 0x700+node, NMT 0x000, SDO 0x580+node
@@ -352,7 +353,7 @@ def bus_load(frames, bitrate: float, window_s: float = 0.1, span=None) -> dict[s
 
 def monotonic(frames) -> dict:
     """Timestamps in file order: lines, steps back in time (count, largest in ms, first line),
-    steps of zero (a repeated stamp: python-can's writer's mark of a frame handled late)."""
+    steps of zero (two frames with one stamp)."""
     t = np.array([f.t for f in frames])
     d = np.diff(t) if t.size > 1 else np.zeros(0)
     back = np.flatnonzero(d < 0)

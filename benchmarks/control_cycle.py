@@ -1,0 +1,462 @@
+"""The real-time control cycle judged from the wire (issue 12): runs the demo per scenario, reads
+its CAN log with tests/can_wire.py (not with the driver's code), runs the empty-loop baseline
+(benchmarks/empty_loop.py) at the same rate and SCHED_FIFO priority for the same duration right
+after each demo under the same load, and prints one table of figures, ratios and PASS/FAIL.
+
+Scenarios (``--scenarios``, comma-separated):
+  500      ``demo --rate 500``
+  1000x2   ``demo --rate 1000 --buses 2`` (skipped, said so, when the demo has no --buses)
+  load     500 Hz with two busy-loop processes at the demo's own (normal) priority, one per core
+           (the baseline runs under the same load)
+  freeze   500 Hz; the recorder, the model node and an exo-monitor started against the demo's ROS
+           domain are each stopped (SIGSTOP) for ``--freeze-s`` (0.3 s) ``--freezes`` (50) times,
+           one at a time in turn every ``--freeze-every`` s (1.0) from the start of the walk
+
+Targets (from the wire over the span in which every module answered SYNC): no SYNC period under
+80 % of nominal; the fractions of periods over 150 % and over 300 % at most twice the baseline's;
+>= 99.9 % of cycles SYNC, every TPDO1, every RPDO1, next SYNC; last TPDO1 -> first RPDO1 p99
+< 1 ms; from the demo's summary.json: expired_command_cycles 0, tracking RMS < 2 deg on every
+joint. Printed only: the graph's CPU (summary.json ``cpu`` when the demo writes it, and measured
+here from /proc over the walk: the demo's descendants' CPU time / wall time), bus load, TPDO1 lag,
+timestamp order. For ``freeze`` only the SYNC periodicity is judged.
+
+    benchmarks/control_cycle.py --scenarios 500,load,freeze --strides 8 --json out/control_cycle.json \\
+        [--demo .venv/bin/exo-demo] [--priority 50] [--out out/control_cycle]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import random
+import shlex
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import can_wire  # noqa: E402
+import empty_loop  # noqa: E402
+
+SCENARIOS = {   # name -> (rate Hz, buses, load, freezes)
+    "500": (500.0, 1, False, False),
+    "1000x2": (1000.0, 2, False, False),
+    "load": (500.0, 1, True, False),
+    "freeze": (500.0, 1, False, True),
+}
+TRACKING_RMS_MAX_DEG = 2.0
+ORDER_MIN = 0.999
+LATENCY_P99_MAX_MS = 1.0
+RATIO_MAX = 2.0
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+# ---------------------------------------------------------------------------------------------
+# processes
+
+def _stat(pid: int) -> tuple[int, float] | None:
+    """(parent pid, user + system CPU s) of a process from /proc, None if it is gone."""
+    try:
+        rest = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return int(rest[1]), (int(rest[11]) + int(rest[12])) / CLK_TCK
+
+
+def _name(pid: int) -> str:
+    """The program a process runs: the first argv entry that is not an interpreter or ``nice``."""
+    try:
+        argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return "?"
+    for a in argv:
+        base = os.path.basename(a.decode(errors="replace"))
+        if base and not base.startswith("python") and base not in ("nice", "-n", "10", "env"):
+            return base
+    return "?"
+
+
+def descendants(root: int) -> list[int]:
+    parent = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit() and (s := _stat(int(d))) is not None:
+            parent[int(d)] = s[0]
+    out, todo = [], [root]
+    while todo:
+        p = todo.pop()
+        kids = [c for c, pp in parent.items() if pp == p]
+        out += kids
+        todo += kids
+    return out
+
+
+def cpu_snapshot(root: int) -> dict[int, tuple[str, float]]:
+    """pid -> (program, CPU s) of ``root`` and its descendants."""
+    out = {}
+    for pid in [root] + descendants(root):
+        s = _stat(pid)
+        if s is not None:
+            out[pid] = (_name(pid), s[1])
+    return out
+
+
+def cpu_between(a: dict, b: dict, wall_s: float, root: int) -> dict:
+    """CPU share (CPU s / wall s) per program over two snapshots; ``graph`` = every descendant
+    of the demo (its nodes), ``demo`` = the demo's own process (its probe)."""
+    per = {}
+    for pid, (name, cpu1) in b.items():
+        if pid in a:
+            key = "exo-demo (probe)" if pid == root else name
+            per[key] = per.get(key, 0.0) + (cpu1 - a[pid][1]) / wall_s
+    graph = sum(v for k, v in per.items() if k != "exo-demo (probe)")
+    return {"wall_s": wall_s, "per_process": per, "graph": graph, "graph_and_probe": sum(per.values())}
+
+
+def summary_cpu(s: dict) -> dict | None:
+    """summary.json's ``cpu`` (per process CPU s and wall s; its shape not fixed yet) -> CPU shares
+    per process and their sum; None if absent; the raw value if its shape is not understood."""
+    cpu = s.get("cpu")
+    if cpu is None:
+        return None
+    try:
+        wall_all = cpu.get("wall_s") if isinstance(cpu, dict) else None
+        procs = cpu.get("processes", cpu) if isinstance(cpu, dict) else cpu
+        per = {}
+        for name, v in procs.items():
+            if name == "wall_s":
+                continue
+            if isinstance(v, dict):
+                c = v.get("cpu_s", v.get("cpu"))
+                w = v.get("wall_s", v.get("wall", wall_all))
+            elif isinstance(v, (list, tuple)):
+                c, w = v[0], v[1]
+            else:
+                c, w = v, wall_all
+            per[name] = float(c) / float(w)
+        return {"per_process": per, "graph": sum(per.values())}
+    except (AttributeError, TypeError, ValueError, IndexError, ZeroDivisionError):
+        return {"raw": cpu}
+
+
+def busy_loops(n: int) -> list[subprocess.Popen]:
+    """``n`` processes spinning at this process's scheduling priority, process i on core i mod N."""
+    cores = sorted(os.sched_getaffinity(0))
+    code = "import os,sys; os.sched_setaffinity(0, {int(sys.argv[1])})\nwhile True: pass"
+    return [subprocess.Popen([sys.executable, "-c", code, str(cores[i % len(cores)])]) for i in range(n)]
+
+
+def stop(procs):
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGCONT)
+            p.terminate()
+    for p in procs:
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+class Freezer(threading.Thread):
+    """Stops each target pid for ``hold_s`` in turn, ``times`` each, one every ``every_s`` / number
+    of targets; records each stop's real duration (s)."""
+
+    def __init__(self, targets: dict[str, int], times: int, hold_s: float, every_s: float):
+        super().__init__(daemon=True)
+        self.targets, self.times, self.hold_s, self.every_s = targets, times, hold_s, every_s
+        self.done = {n: [] for n in targets}
+        self.halt = threading.Event()
+
+    def run(self):
+        t0 = time.monotonic()
+        step = self.every_s / len(self.targets)
+        k = 0
+        for r in range(self.times):
+            for name, pid in self.targets.items():
+                if self.halt.wait(max(0.0, t0 + k * step - time.monotonic())):
+                    return
+                k += 1
+                try:
+                    os.kill(pid, signal.SIGSTOP)
+                except ProcessLookupError:
+                    continue   # gone (the graph stopping): counted as not done
+                a = time.monotonic()
+                try:
+                    time.sleep(self.hold_s)
+                finally:
+                    os.kill(pid, signal.SIGCONT)
+                self.done[name].append(time.monotonic() - a)
+
+
+# ---------------------------------------------------------------------------------------------
+# one scenario
+
+def demo_has_buses(demo: list[str], env: dict) -> bool:
+    r = subprocess.run(demo + ["--help"], env=env, capture_output=True, text=True, timeout=120)
+    return "--buses" in r.stdout
+
+
+def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, env: dict,
+             freeze: dict | None) -> dict:
+    """The demo as a child (stdout to out/demo.out); CPU snapshots at the walk's start and at its
+    last stride; with ``freeze`` (times, hold_s, every_s) the Freezer runs from the walk's start."""
+    out.mkdir(parents=True, exist_ok=True)
+    argv = demo + ["--rate", f"{rate:g}", "--strides", str(strides), "--out", str(out)]
+    if buses > 1:
+        argv += ["--buses", str(buses)]
+    monitor = None
+    if freeze:
+        mon = Path(demo[0]).parent / "exo-monitor"
+        monitor = subprocess.Popen([str(mon)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    print(f"[control_cycle] {' '.join(shlex.quote(a) for a in argv)}  (ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']})",
+          flush=True)
+    t_start = time.time()
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
+    res = {"argv": argv, "walk": None, "cpu": None, "freezes": None}
+    snap0 = None
+    freezer = None
+    last = f"{strides:3d}/{strides}"
+    with open(out / "demo.out", "w") as log:
+        for text in proc.stdout:
+            log.write(text)
+            if "walking" in text and snap0 is None:
+                snap0 = (time.time(), time.monotonic(), cpu_snapshot(proc.pid))
+                if freeze:
+                    kids = {_name(p): p for p in descendants(proc.pid)}
+                    targets = {n: kids[n] for n in ("recorder", "model_node") if n in kids}
+                    targets["exo-monitor"] = monitor.pid
+                    res["freeze_targets"] = sorted(targets)
+                    freezer = Freezer(targets, *freeze)
+                    freezer.start()
+            if snap0 is not None and f"stride {last}" in text and res["walk"] is None:
+                snap1 = cpu_snapshot(proc.pid)
+                res["walk"] = [snap0[0], time.time()]
+                res["cpu"] = cpu_between(snap0[2], snap1, time.monotonic() - snap0[1], proc.pid)
+                if freezer:
+                    freezer.halt.set()
+    res["returncode"] = proc.wait()
+    res["duration_s"] = time.time() - t_start
+    if freezer:
+        freezer.halt.set()
+        freezer.join()
+        res["freezes"] = {n: {"count": len(v), "mean_s": sum(v) / len(v) if v else math.nan}
+                          for n, v in freezer.done.items()}
+    if monitor:
+        stop([monitor])
+    summ = out / "summary.json"
+    res["summary"] = json.loads(summ.read_text()) if summ.exists() else None
+    return res
+
+
+def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
+    rate, buses, load, freeze = SCENARIOS[name]
+    if buses > 1 and not has_buses:
+        return {"name": name, "skipped": "this demo has no --buses option"}
+    loads = busy_loops(2) if load else []
+    try:
+        time.sleep(0.5 if load else 0.0)
+        d = run_demo(a.demo, rate, buses, a.freeze_strides if freeze else a.strides, a.out / name, env,
+                     (a.freezes, a.freeze_s, a.freeze_every) if freeze else None)
+        r = {"name": name, "rate_hz": rate, "buses": buses, "load": load, "freeze": freeze, "demo": d}
+        log = a.out / name / "can.log"
+        try:
+            r["wire"] = can_wire.analyse(log, nominal_s=1.0 / rate)
+        except ValueError as exc:
+            r["wire_error"] = str(exc)
+            return r
+        secs = r["wire"]["span"][1] - r["wire"]["span"][0]
+        print(f"[control_cycle] {name}: baseline empty loop {rate:g} Hz, {secs:.1f} s"
+              + (" under the same load" if load else ""), flush=True)
+        r["baseline"] = run_baseline(rate, secs, a.priority)
+    finally:
+        stop(loads)
+    r["targets"] = judge(r)
+    return r
+
+
+def run_baseline(rate: float, seconds: float, priority: int) -> dict:
+    """The empty loop in its own process (its scheduling policy stays its own)."""
+    out = Path(os.environ.get("TMPDIR", "/tmp")) / f"empty_loop_{os.getpid()}.json"
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "empty_loop.py"), "--rate", f"{rate:g}",
+                    "--seconds", f"{seconds:.3f}", "--priority", str(priority), "--json", str(out)], check=True)
+    r = json.loads(out.read_text())
+    out.unlink()
+    return r
+
+
+# ---------------------------------------------------------------------------------------------
+# targets
+
+def _ratio(x: float, base: float) -> float:
+    if x == 0:
+        return 0.0
+    return x / base if base > 0 else math.inf
+
+
+def judge(r: dict) -> list[dict]:
+    """[{target, channel, value, baseline, ratio, limit, ok}] for one scenario."""
+    w, base = r["wire"], r["baseline"]["periods"]
+    out = []
+    for ch, s in w["sync"].items():
+        out.append({"target": "SYNC periods < 80 %", "channel": ch, "value": s["under_80"], "limit": "0",
+                    "baseline": base["under_80"], "ok": s["under_80"] == 0})
+        for k, label in (("over_150", "> 150 %"), ("over_300", "> 300 %")):
+            ratio = _ratio(s[k + "_frac"], base[k + "_frac"])
+            out.append({"target": f"SYNC periods {label}", "channel": ch, "value": s[k + "_frac"],
+                        "count": s[k], "baseline": base[k + "_frac"], "baseline_count": base[k],
+                        "ratio": ratio, "limit": f"<= {RATIO_MAX:g} x baseline", "ok": ratio <= RATIO_MAX})
+    if r["freeze"]:
+        return out
+    for ch, o in w["order"].items():
+        out.append({"target": "cycles in order", "channel": ch, "value": o["fraction"],
+                    "limit": f">= {100 * ORDER_MIN:g} %", "ok": o["fraction"] >= ORDER_MIN})
+    for ch, lat in w["tpdo_to_rpdo"].items():
+        out.append({"target": "last TPDO1 -> first RPDO1 p99 ms", "channel": ch, "value": lat["p99_ms"],
+                    "limit": f"< {LATENCY_P99_MAX_MS:g} ms", "ok": lat["p99_ms"] < LATENCY_P99_MAX_MS})
+    s = r["demo"]["summary"] or {}
+    exp = s.get("expired_command_cycles")
+    out.append({"target": "expired command module-cycles", "channel": "", "value": exp, "limit": "0",
+                "ok": exp == 0})
+    rms = s.get("tracking_rms_deg") or {}
+    out.append({"target": "tracking RMS deg (worst joint)", "channel": max(rms, key=rms.get) if rms else "",
+                "value": max(rms.values()) if rms else None, "limit": f"< {TRACKING_RMS_MAX_DEG:g} every joint",
+                "ok": bool(rms) and all(v < TRACKING_RMS_MAX_DEG for v in rms.values())})
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# the table
+
+def _f(v, fmt="{:.3g}"):
+    if v is None:
+        return "-"
+    if isinstance(v, float) and math.isinf(v):
+        return "inf"
+    return fmt.format(v) if isinstance(v, (int, float)) else str(v)
+
+
+def _pct(v):
+    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{100 * v:.3f} %"
+
+
+def table(results: list[dict]) -> str:
+    L = []
+    for r in results:
+        L.append("")
+        if r.get("skipped"):
+            L.append(f"== {r['name']}: skipped ({r['skipped']})")
+            continue
+        d = r["demo"]
+        L.append(f"== {r['name']}: {r['rate_hz']:g} Hz, {r['buses']} bus(es)"
+                 + (", 2 busy loops" if r["load"] else "") + (", freezes" if r["freeze"] else "")
+                 + f"; demo exit {d['returncode']}, {d['duration_s']:.0f} s")
+        if "wire_error" in r:
+            L.append(f"   wire: {r['wire_error']}")
+            continue
+        w, b = r["wire"], r["baseline"]
+        bp = b["periods"]
+        L.append(f"   span judged {w['span'][1] - w['span'][0]:.1f} s (every module answering SYNC); "
+                 f"baseline {b['policy']}" + (f" ({b['refused']})" if b["refused"] else ""))
+        L.append(f"   {'':34s}{'channel':>10s}{'wire':>18s}{'baseline':>16s}{'ratio':>8s}  {'target':22s}result")
+        for t in r["targets"]:
+            val = t["value"]
+            if t["target"].startswith("SYNC periods >"):
+                vs, bs = f"{_pct(val)} ({t['count']})", f"{_pct(t['baseline'])} ({t['baseline_count']})"
+            elif t["target"] == "cycles in order":
+                vs, bs = _pct(val), ""
+            else:
+                vs, bs = _f(val, "{:.4g}"), _f(t.get("baseline"), "{:.4g}")
+            L.append(f"   {t['target']:34s}{t['channel']:>10s}{vs:>18s}{bs:>16s}{_f(t.get('ratio'), '{:.2f}'):>8s}  "
+                     f"{t['limit']:22s}{'PASS' if t['ok'] else 'FAIL'}")
+        for ch, s in w["sync"].items():
+            L.append(f"   SYNC period p50/p99/max ms [{ch}]: {s['p50_ms']:.3f} / {s['p99_ms']:.3f} / {s['max_ms']:.2f}"
+                     f" ({s['n']} periods); baseline {bp['p50_ms']:.3f} / {bp['p99_ms']:.3f} / {bp['max_ms']:.2f}"
+                     f" ({bp['n']}); min {s['min_ms']:.3f} vs {bp['min_ms']:.3f}")
+        for ch, o in w["order"].items():
+            lat, lag, bl = w["tpdo_to_rpdo"][ch], w["tpdo1_lag"][ch]["last"], w["bus_load"][ch]
+            L.append(f"   [{ch}] cycles {o['cycles']}: missing TPDO1 {o['missing_tpdo1']}, missing RPDO1 "
+                     f"{o['missing_rpdo1']}, duplicate {o['duplicate']}, RPDO1 before a TPDO1 {o['rpdo_before_tpdo']}")
+            L.append(f"   [{ch}] TPDO1 -> RPDO1 p50/p99/max {lat['p50_ms']:.3f} / {lat['p99_ms']:.3f} / "
+                     f"{lat['max_ms']:.2f} ms (after the next SYNC: {lat['after_next_sync']} of {lat['n']}); "
+                     f"last TPDO1 after SYNC p50/p99/max {lag['p50_ms']:.3f} / {lag['p99_ms']:.3f} / {lag['max_ms']:.2f} ms")
+            L.append(f"   [{ch}] bus load mean/p99/max {100 * bl['mean']:.1f} / {100 * bl['p99']:.1f} / "
+                     f"{100 * bl['max']:.1f} % (0.1 s windows)")
+        m = w["monotonic"]
+        L.append(f"   log timestamps: {m['lines']} lines, {m['backward']} steps back (max {m['max_backward_ms']:.3f} ms),"
+                 f" {m['equal']} repeated stamps")
+        s = d["summary"] or {}
+        if s:
+            rms = s.get("tracking_rms_deg", {})
+            L.append("   summary: tracking RMS deg " + ", ".join(f"{j} {v:.2f}" for j, v in rms.items())
+                     + f"; expired {s.get('expired_command_cycles')}; cycles missed {s.get('cycles_missed')}; "
+                     f"faults {len(s.get('faults', []))}")
+        else:
+            L.append("   summary: none (the demo wrote no summary.json)")
+        c = d["cpu"]
+        if c:
+            per = ", ".join(f"{k} {v:.2f}" for k, v in sorted(c["per_process"].items(), key=lambda kv: -kv[1]))
+            L.append(f"   CPU over the walk ({c['wall_s']:.1f} s, /proc): graph {c['graph']:.2f} cores "
+                     f"(+ probe: {c['graph_and_probe']:.2f}); {per}")
+        sc = summary_cpu(s)
+        if sc is None:
+            L.append("   CPU from summary.json: absent (this demo writes no `cpu`)")
+        elif "raw" in sc:
+            L.append(f"   CPU from summary.json (shape not understood): {json.dumps(sc['raw'])[:200]}")
+        else:
+            L.append(f"   CPU from summary.json: graph {sc['graph']:.2f} cores; "
+                     + ", ".join(f"{k} {v:.2f}" for k, v in sc["per_process"].items()))
+        if d.get("freezes"):
+            L.append("   freezes: " + ", ".join(f"{n} {v['count']} x {v['mean_s']:.3f} s" for n, v in d["freezes"].items()))
+    return "\n".join(L)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenarios", default="500,1000x2,load,freeze",
+                    help=f"comma-separated, of {', '.join(SCENARIOS)}")
+    ap.add_argument("--strides", type=int, default=8)
+    ap.add_argument("--freeze-strides", type=int, default=None,
+                    help="strides of the freeze scenario (default: enough for the freezes at ~1.2 s a stride)")
+    ap.add_argument("--freezes", type=int, default=50, help="stops of each frozen process")
+    ap.add_argument("--freeze-s", type=float, default=0.3)
+    ap.add_argument("--freeze-every", type=float, default=1.0, help="s between two stops of one process")
+    ap.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority of the baseline (0: none)")
+    ap.add_argument("--demo", default=str(ROOT / ".venv" / "bin" / "exo-demo"), help="the demo command")
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "control_cycle")
+    ap.add_argument("--json", type=Path, default=None, help="write every figure here")
+    a = ap.parse_args(argv)
+    names = [s.strip() for s in a.scenarios.split(",") if s.strip()]
+    bad = [n for n in names if n not in SCENARIOS]
+    if bad:
+        ap.error(f"unknown scenario(s) {', '.join(bad)}; known: {', '.join(SCENARIOS)}")
+    a.demo = shlex.split(a.demo)
+    if not Path(a.demo[0]).exists():
+        ap.error(f"no demo at {a.demo[0]} (give --demo)")
+    if a.freeze_strides is None:
+        a.freeze_strides = max(a.strides, math.ceil(a.freezes * a.freeze_every / 1.2) + 3)
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = env.get("CONTROL_CYCLE_DOMAIN") or str(random.randint(1, 100))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    has_buses = demo_has_buses(a.demo, env) if any(SCENARIOS[n][1] > 1 for n in names) else False
+    results = []
+    for n in names:
+        results.append(scenario(n, a, env, has_buses))
+    print(table(results))
+    if a.json:
+        a.json.parent.mkdir(parents=True, exist_ok=True)
+        a.json.write_text(json.dumps(results, indent=1, default=str))
+        print(f"[control_cycle] figures in {a.json}")
+    judged = [t for r in results for t in r.get("targets", [])]
+    return 0 if judged and all(t["ok"] for t in judged) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
