@@ -220,8 +220,31 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
     t_start = time.time()
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
     res = {"argv": argv, "walk": None, "cpu": None, "freezes": None}
+    try:
+        _follow(proc, out, strides, freeze, monitor, res)
+    finally:   # also on Ctrl-C: nothing left stopped, no demo left running
+        if res.get("freezer"):
+            res["freezer"].halt.set()
+            res["freezer"].join()
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        res["returncode"] = proc.wait()
+        if monitor:
+            stop([monitor])
+    freezer = res.pop("freezer", None)
+    res["duration_s"] = time.time() - t_start
+    if freezer:
+        res["freezes"] = {n: {"count": len(v), "mean_s": sum(v) / len(v) if v else math.nan}
+                          for n, v in freezer.done.items()}
+    summ = out / "summary.json"
+    res["summary"] = json.loads(summ.read_text()) if summ.exists() else None
+    return res
+
+
+def _follow(proc, out: Path, strides: int, freeze, monitor, res: dict) -> None:
+    """Copy the demo's output to out/demo.out; at its "walking" line a CPU snapshot (and the
+    Freezer started), at its last stride the second snapshot (and the Freezer halted)."""
     snap0 = None
-    freezer = None
     last = f"{strides:3d}/{strides}"
     with open(out / "demo.out", "w") as log:
         for text in proc.stdout:
@@ -233,26 +256,14 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
                     targets = {n: kids[n] for n in ("recorder", "model_node") if n in kids}
                     targets["exo-monitor"] = monitor.pid
                     res["freeze_targets"] = sorted(targets)
-                    freezer = Freezer(targets, *freeze)
-                    freezer.start()
+                    res["freezer"] = Freezer(targets, *freeze)
+                    res["freezer"].start()
             if snap0 is not None and f"stride {last}" in text and res["walk"] is None:
                 snap1 = cpu_snapshot(proc.pid)
                 res["walk"] = [snap0[0], time.time()]
                 res["cpu"] = cpu_between(snap0[2], snap1, time.monotonic() - snap0[1], proc.pid)
-                if freezer:
-                    freezer.halt.set()
-    res["returncode"] = proc.wait()
-    res["duration_s"] = time.time() - t_start
-    if freezer:
-        freezer.halt.set()
-        freezer.join()
-        res["freezes"] = {n: {"count": len(v), "mean_s": sum(v) / len(v) if v else math.nan}
-                          for n, v in freezer.done.items()}
-    if monitor:
-        stop([monitor])
-    summ = out / "summary.json"
-    res["summary"] = json.loads(summ.read_text()) if summ.exists() else None
-    return res
+                if res.get("freezer"):
+                    res["freezer"].halt.set()
 
 
 def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
