@@ -186,6 +186,10 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
     for key in ("commands_rejected", "expired_command_cycles", "skipped", "feedback_late", "monitor_dropped"):
         out[key] = max((int(c.value(n, key) or 0) for n in bus_diag), default=0)
     out["cycles_skipped"] = out.pop("skipped")
+    # where a cycle's time goes: wake-up after the deadline, waiting for the TPDO1s, update, write
+    out["cycle_phases_ms"] = {ph: {k: max((float(c.value(n, f"{ph}_{k}_ms") or "nan") for n in bus_diag),
+                                         default=float("nan")) for k in ("p50", "p99", "max")}
+                              for ph in ("wake", "read", "update", "write")}
     out["command_age_ms"] = {k: max((float(c.value(n, f"command_age_{k}_ms") or "nan") for n in bus_diag),
                                     default=float("nan")) for k in ("p50", "p99", "max")}
     out["faults"] = list(c.transitions)
@@ -326,6 +330,8 @@ def format_table(s: dict) -> str:
                  f"measurement -> command (SYNC -> RPDO1) p50 {s['command_age_ms']['p50']:.2f} ms, p99 "
                  f"{s['command_age_ms']['p99']:.2f} ms, max {s['command_age_ms']['max']:.1f} ms; "
                  f"graph CPU {s.get('cpu', {}).get('cores', float('nan')):.2f} cores\n"
+                 "cycle phases p50/p99 ms: " + ", ".join(f"{k} {v['p50']:.2f}/{v['p99']:.2f}"
+                                                       for k, v in s.get("cycle_phases_ms", {}).items()) + "\n"
                  f"driver: {s['commands_rejected']} commands rejected, {s['expired_command_cycles']} module-cycles "
                  f"at zero torque because the command had expired; faults: {s['faults'] or 'none'}")
     rec = s.get("recording")

@@ -43,6 +43,7 @@ from . import cia402, realtime
 from .can_log import CanLog
 from .driver import CanDriver, DriverError
 from .emulator import ModuleEmulator
+from .virtual_bus import attach_inline
 from .ros_shell import bus_config, declare_bus_parameters
 
 AUTOSTART_TRIES = 3
@@ -59,6 +60,12 @@ class CanDriverNode(Node):
         declare_bus_parameters(self, {"emulate_modules": False, "emulator_seed": 0, "inject": ""})
         self.cfg = bus_config(self)
         self.stale_s = self.get_parameter("stale_command_s").value
+        try:
+            self.realtime = realtime.Settings.from_parameters(
+                {k.split(".", 1)[1]: self.get_parameter(k).value for k in realtime.PARAMETERS})
+        except ValueError as exc:
+            raise SystemExit(f"can_driver: {exc}") from None
+        self.realtime_report = {"process_priority": realtime.apply_to_process(self.realtime)}
         self.emulators = []
         buses = None
         if self.get_parameter("emulate_modules").value:
@@ -69,10 +76,9 @@ class CanDriverNode(Node):
             buses = [can.Bus(interface="virtual", channel=ch) for ch in self.cfg.channels]
             for b, ch in enumerate(self.cfg.channels):
                 ebus = can.Bus(interface="virtual", channel=ch)
-                self.emulators.append((ebus, ModuleEmulator(ebus, self.cfg, seed=self.get_parameter(
-                    "emulator_seed").value, bus_index=b)))
-        self.realtime = realtime.Settings.from_parameters(
-            {k.split(".", 1)[1]: self.get_parameter(k).value for k in realtime.PARAMETERS})
+                emu = ModuleEmulator(ebus, self.cfg, seed=self.get_parameter("emulator_seed").value, bus_index=b)
+                attach_inline(ebus, emu.network)   # the modules see each frame as it is sent, as on a wire
+                self.emulators.append((ebus, emu))
         log_path = self.get_parameter("can_log").value
         try:
             self.driver = CanDriver(self.cfg, buses=buses, can_log=CanLog(log_path) if log_path else None)
@@ -107,7 +113,6 @@ class CanDriverNode(Node):
         self._faults_published = ()
         self.create_timer(0.05, self.check_command_stream)
         self.driver.on_cycle = self._on_cycle
-        self.realtime_report: dict = {}
         self.driver.on_thread_start = lambda: self.realtime_report.update(realtime.apply_to_thread(self.realtime))
         self.io.start()  # last: its callbacks use everything above
         self.add_on_set_parameters_callback(self.on_parameters)
@@ -290,6 +295,8 @@ class CanDriverNode(Node):
                     ("cycle_p50_ms", f"{timing['p50_ms']:.3f}"), ("cycle_p99_ms", f"{timing['p99_ms']:.3f}"),
                     ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
                     ("missed", timing["missed"]), ("skipped", timing["skipped"]),
+                    *((k, f"{v:.3f}") for k, v in timing.items() if k.startswith(("wake_", "read_", "update_", "write_"))),
+                    *((f"realtime_{k}", v) for k, v in self.realtime_report.items()),
                     ("feedback_late", timing["feedback_late"]), ("update_errors", self.driver.update_errors),
                     ("monitor_dropped", self.monitor.dropped), ("monitor_high_water", self.monitor.high_water),
                     ("syncs", self.driver.syncs), ("commands_rejected", self.rejected),

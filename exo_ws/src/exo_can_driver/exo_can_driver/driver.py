@@ -189,6 +189,9 @@ class CanDriver:
         # per cycle, for the bus cycle's figures: SYNC send times (monotonic s), SYNC -> last RPDO1 (s)
         self.sync_times: collections.deque = collections.deque(maxlen=5000)
         self.write_delays: collections.deque = collections.deque(maxlen=5000)
+        # where a cycle's time goes (s): wake-up after its deadline, the read's wait for the TPDO1s,
+        # the update, the write (RPDO1s)
+        self.phases = {k: collections.deque(maxlen=5000) for k in ("wake", "read", "update", "write")}
         self.feedback_late = 0    # module-cycles whose TPDO1 missed the window
         self.overruns = 0         # cycles whose write ended after the next deadline
         # update(feedback) -> (positions, torques) in ``names`` order (rad, N m) or None (zero torque):
@@ -307,10 +310,11 @@ class CanDriver:
         period = self.cfg.sync_period_s
         self.schedule = sched = SyncSchedule(period, time.monotonic())
         while not self._stop.is_set():
-            wait = sched.deadline - time.monotonic()
+            wait = sched.wake_at() - time.monotonic()
             if wait > 0:
                 time.sleep(wait)   # not Event.wait: no lock shared with another thread here
             now = time.monotonic()
+            self.phases["wake"].append(now - sched.wake_at())
             if sched.late(now):
                 sched.skip(now)
                 continue
@@ -323,19 +327,19 @@ class CanDriver:
         self.syncs += 1
         fb = self.feedback
         self._all_fed.clear()
-        t_sync = None
+        t_sync = time.monotonic()   # the SYNC is on the wire when its send begins
         for entry in self.buses:
             try:
                 entry.network.sync.transmit()
             except (can.CanError, OSError) as exc:
                 self._bus_error(entry, exc)
-            if t_sync is None:
-                t_sync = time.monotonic()
         self.schedule.sent(t_sync)
         self.sync_times.append(t_sync)
         fb.cycle, fb.t_mono, fb.t_sync = self.syncs, t_sync, time.time()
         # read: the TPDO1 of this SYNC from every module, until the window closes
-        self._all_fed.wait(max(0.0, t_sync + self.cfg.feedback_window * self.cfg.sync_period_s - time.monotonic()))
+        self._read(t_sync + self.cfg.feedback_window * self.cfg.sync_period_s)
+        t_read = time.monotonic()
+        self.phases["read"].append(t_read - t_sync)
         faults = ""
         for i, name in enumerate(self.names):
             st = self.state[name]
@@ -361,6 +365,8 @@ class CanDriver:
                 for i, name in enumerate(self.names):
                     self._cmd[name] = _Cmd(float(pos[i]), float(tau[i]), self.syncs)
                 commanded = True
+        t_update = time.monotonic()
+        self.phases["update"].append(t_update - t_read)
         # write: one RPDO1 per module, applied by the modules at the next SYNC
         for entry in self.buses:
             try:
@@ -372,13 +378,39 @@ class CanDriver:
                             self._set_fault(m, 0, f"{m.name}: command not encodable ({exc}); zero torque")
             except (can.CanError, OSError) as exc:
                 self._bus_error(entry, exc)
-        self.write_delays.append(time.monotonic() - t_sync)
+        t_write = time.monotonic()
+        self.write_delays.append(t_write - t_sync)
+        self.phases["write"].append(t_write - t_update)
         self._check_timeouts(now)
         if self.on_cycle is not None:
             try:
                 self.on_cycle(fb, commanded)
             except Exception:  # noqa: BLE001 - a monitoring error must not stop the bus cycle
                 log.exception("cycle callback failed")
+
+    def _read(self, until: float) -> None:
+        """Take this SYNC's TPDO1s in this thread: the frames waiting on the buses go through the
+        same listeners as the Notifier's (canopen's dispatch, meter, log) until every module's TPDO1
+        is in or ``until`` (monotonic s). The Notifier threads take frames as well (heartbeats,
+        EMCY, SDO between the cycles); whichever takes a TPDO1 first handles it, once. Reading here
+        saves a hand-over between two threads per frame under the GIL."""
+        single = len(self.buses) == 1
+        while min(self._fed_at) != self.syncs:
+            remaining = until - time.monotonic()
+            if remaining <= 0:
+                return
+            got = False
+            for entry in self.buses:
+                try:
+                    msg = entry.network.bus.recv(timeout=remaining if single else 0.0)
+                except (can.CanError, OSError):
+                    return   # counted and reported by the Notifier's error path
+                if msg is not None:
+                    got = True
+                    for callback in entry.network.notifier.listeners:
+                        callback(msg)
+            if not got and not single:
+                self._all_fed.wait(min(remaining, 5e-5))
 
     def _bus_error(self, entry, exc):
         self.bus_errors += 1
@@ -605,12 +637,16 @@ class CanDriver:
 
     def cycle_timing(self, last: int = 1000) -> dict:
         """The bus cycle over the last cycles: SYNC period p50/p99/max (ms), SYNC -> last RPDO1
-        (``write_*_ms``), and totals: cycles skipped (periods without SYNC), overruns (write after the
+        (``sync_to_rpdo_*_ms``), the phases (``wake_*``: after the deadline, ``read_*``: waiting for
+        the TPDO1s, ``update_*``, ``write_*``: the RPDO1s; ms), and totals: cycles skipped (periods without SYNC), overruns (write after the
         next deadline), module-cycles whose TPDO1 missed the read window."""
         times = list(self.sync_times)[-last:]
         delays = list(self.write_delays)[-last:]
         out = {**spread_ms(np.diff(np.array(times)) if len(times) > 1 else ()),
-               **{f"write_{k}": v for k, v in spread_ms(delays).items()}}
+               **{f"sync_to_rpdo_{k}": v for k, v in spread_ms(delays).items()}}
+        for k, q in self.phases.items():
+            v = list(q)[-last:]
+            out.update({f"{k}_{q_}": x for q_, x in spread_ms(v).items()})
         out.update(skipped=self.schedule.skipped if self.schedule else 0, overruns=self.overruns,
                    feedback_late=self.feedback_late, missed=self.schedule.skipped if self.schedule else 0)
         return out

@@ -10,11 +10,13 @@ keeps checking (and the plant keeps moving, torque-free) when the host falls sil
 
 On SYNC k, as a drive does: the RPDO received since SYNC k-1 is latched (controlword, set-points),
 the inputs are sampled -- the plant's state at the instant of SYNC k -- and every module's TPDO1 is
-sent at once; then the TPDO2s that are due, and only then the work that is not needed for the
-answer: the plant integrated over the period to SYNC k+1 under the latched commands, the thermal
-model. The host's cycle waits for the TPDO1s of SYNC k within the period, so they go first and
-cost little (the plant in plain floats, the TPDO encoders built at NMT start; see
-benchmarks/emulator_sync.py).
+sent at once; then the TPDO2s that are due. The work not needed for the answer -- the plant
+integrated over the period to SYNC k+1 under the latched commands, the thermal model -- waits for
+the first RPDO after the SYNC (the host has read its TPDO1s by then; in one process with the host
+it would otherwise hold the GIL while the host's cycle waits for them), or for the next SYNC if no
+RPDO comes. The plant is the leg, so it runs in real time: a SYNC later than the period (a skipped
+cycle, a host stall) first brings it to that SYNC's time. The TPDO1s cost little (the plant in
+plain floats, the TPDO encoders built at NMT start; see benchmarks/emulator_sync.py).
 
 Faults to inject (``Fault``): overcurrent (EMCY 0x2310 -> FAULT), overtemperature (temperature
 ramps past 80 degC -> EMCY 0x4310 -> FAULT), heartbeat_stop (the module stops its heartbeat),
@@ -155,6 +157,7 @@ class ModuleEmulator:
         self.network.connect()
         self._last_sync = self._last_idle = time.monotonic()
         self._plant_t = 0.0   # s since the epoch up to which the plants are integrated
+        self._step_due = None  # (SYNC time s, period s) of the plant step still to integrate
         self._stop = threading.Event()
         self._watchdog = threading.Thread(target=self._watch, name="module-watchdog", daemon=True)
         self._watchdog.start()
@@ -244,6 +247,17 @@ class ModuleEmulator:
         with self._lock:
             mod.pending = (vals.get(CW_INDEX, mod.last_cw), vals.get(0x6071, 0), vals.get(0x607A, 0))
             mod.last_rpdo = time.monotonic()
+            self._integrate()   # the host has read this cycle's TPDO1s: the plant's step now costs it nothing
+
+    def _integrate(self):
+        """Integrate the plants from the last SYNC to the next one (``_step_due``), once per SYNC: on
+        the first RPDO after it (the host's read is over, so in one process this step does not hold
+        up the host's reception of the TPDO1s), else at the next SYNC."""
+        if self._step_due is not None:
+            t, period = self._step_due
+            self._step_due = None
+            self._advance(period)
+            self._plant_t = t + period
 
     def _on_host_heartbeat(self, can_id, data, timestamp):
         now = time.monotonic()
@@ -276,14 +290,15 @@ class ModuleEmulator:
 
     # --------------------------------------------------------------------- cyclic
     def _on_sync(self, can_id, data, timestamp):
-        """SYNC k: latch the RPDOs, send every TPDO1 (state at SYNC k), the TPDO2s due, then
-        integrate the plant to SYNC k+1 (see the module's docstring)."""
+        """SYNC k: latch the RPDOs, send every TPDO1 (state at SYNC k), the TPDO2s due; the plant's
+        step to SYNC k+1 follows on the first RPDO (``_integrate``)."""
         with self._lock:
             self._last_sync = time.monotonic()
             # the plant is the leg, which moves in real time: it was integrated one period ahead at
             # the last SYNC; a SYNC that comes later (a skipped cycle, a stall of the host) first
             # brings it to this SYNC's time, under the torque the drives held meanwhile
             t = timestamp or time.time()
+            self._integrate()   # no RPDO since the last SYNC: its step now
             gap = t - self._plant_t
             if 0.0 < gap <= IDLE_AFTER_S:
                 self._advance(gap)
@@ -307,9 +322,7 @@ class ModuleEmulator:
                     cob_id, encode, every = mod.tpdo2
                     if mod.sync_count % every == 0:
                         send(cob_id, encode())
-            period = self._sync_period()
-            self._advance(period)
-            self._plant_t = t + period
+            self._step_due = (t, self._sync_period())
 
     def _sync_period(self) -> float:
         """SYNC period (s) the host configured in 0x1006 (the plant's integration step per SYNC)."""

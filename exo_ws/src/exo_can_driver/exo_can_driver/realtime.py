@@ -4,8 +4,13 @@ Each measure is a setting of ``realtime.*`` in config/can_driver.yaml, because e
 (README "The control cycle"): kept on by default only where it helped on the wire.
 
 - ``priority``: SCHED_FIFO priority of the cycle thread (1..99; 0 = the normal scheduler). Linux
-  applies sched_setscheduler(0, ...) to the calling thread only: the ROS threads of the process stay
-  at normal priority. Needs root or CAP_SYS_NICE / an rtprio limit; refused -> reported, not fatal.
+  applies sched_setscheduler(0, ...) to the calling thread only. Needs root or CAP_SYS_NICE / an
+  rtprio limit; refused -> reported, not fatal.
+- ``process_priority``: SCHED_FIFO priority (below ``priority``) of the process's other threads,
+  set on the thread that builds the node, so that the threads started after it inherit it; 0 =
+  normal. Why: the cycle thread waits for the GIL whenever another thread of the process holds it;
+  a holder at normal priority preempted by other processes (the model, the recorder) keeps the
+  GIL -- and the cycle -- waiting for as long (priority inversion through the GIL).
 - ``mlockall``: lock the process's pages (no page fault on the cycle); refused -> reported.
 - ``cpus``: CPU affinity of the cycle thread ([-1] = any: a ROS parameter list cannot be empty).
 - ``switch_interval_s``: sys.setswitchinterval, how long another Python thread may hold the GIL
@@ -22,14 +27,15 @@ import os
 import sys
 from dataclasses import dataclass
 
-PARAMETERS = ("realtime.priority", "realtime.mlockall", "realtime.cpus", "realtime.switch_interval_s",
-              "realtime.gc")
+PARAMETERS = ("realtime.priority", "realtime.process_priority", "realtime.mlockall", "realtime.cpus",
+              "realtime.switch_interval_s", "realtime.gc")
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 
 
 @dataclass(frozen=True)
 class Settings:
     priority: int = 0
+    process_priority: int = 0
     mlockall: bool = False
     cpus: tuple = ()
     switch_interval_s: float = 0.0
@@ -37,16 +43,30 @@ class Settings:
 
     @classmethod
     def from_parameters(cls, p: dict) -> "Settings":
-        s = cls(int(p.get("priority", 0)), bool(p.get("mlockall", False)),
+        s = cls(int(p.get("priority", 0)), int(p.get("process_priority", 0)), bool(p.get("mlockall", False)),
                 tuple(int(c) for c in (p.get("cpus") or ()) if int(c) >= 0), float(p.get("switch_interval_s", 0.0)),
                 str(p.get("gc", "default")))
         if not 0 <= s.priority <= 99:
             raise ValueError(f"realtime.priority must be 0 (off) or 1..99 (SCHED_FIFO), got {s.priority}")
+        if not 0 <= s.process_priority <= 99 or (s.priority and s.process_priority >= s.priority):
+            raise ValueError(f"realtime.process_priority must be 0 (off) or below realtime.priority "
+                             f"({s.priority}), got {s.process_priority}")
         if s.gc not in ("default", "freeze"):
             raise ValueError(f"realtime.gc must be 'default' or 'freeze', got {s.gc!r}")
         if s.switch_interval_s < 0:
             raise ValueError(f"realtime.switch_interval_s must be >= 0, got {s.switch_interval_s}")
         return s
+
+
+def apply_to_process(s: Settings) -> str:
+    """``process_priority`` on the calling thread (the threads it starts later inherit it)."""
+    if not s.process_priority:
+        return "off"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(s.process_priority))
+        return f"SCHED_FIFO {s.process_priority}"
+    except (PermissionError, OSError) as exc:
+        return f"refused: {exc.strerror or exc}"
 
 
 def apply_to_thread(s: Settings) -> dict:

@@ -6,11 +6,13 @@ integrates one 0x1006 period per SYNC) assumes it. So a cycle never makes up for
 - deadlines lie on the grid ``t0 + k P`` (P = the SYNC period, s, monotonic clock);
 - a cycle that wakes later than ``LATE_TOLERANCE`` P after its deadline is skipped: the next
   deadline is the next grid point, and the skipped periods are counted;
-- after a SYNC actually went out at time s, the next one is never before s + ``MIN_SPACING`` P
-  (a SYNC sent at the very end of its tolerance pushes the next one a grid point further).
+- after a SYNC actually went out at time s, the next one is never before s + ``MIN_SPACING`` P:
+  a SYNC sent late within its tolerance delays the next one by what is missing to that spacing
+  (so it is late by less, on the same grid), and skips it only if that would be late beyond
+  the tolerance.
 
 Together: no two SYNCs closer than 0.8 P, whatever the host's stalls -- a stall shows on the wire
-as one long period, never as a burst.
+as one long period, never as a burst -- and the mean rate is that of the grid.
 """
 from __future__ import annotations
 
@@ -25,8 +27,13 @@ class SyncSchedule:
         if not period_s > 0:
             raise ValueError(f"SYNC period must be positive, got {period_s} s")
         self.period = float(period_s)
-        self.deadline = float(start_s)   # of the next cycle, s (monotonic)
+        self.deadline = float(start_s)   # of the next cycle on the grid, s (monotonic)
+        self.earliest = -math.inf        # the next SYNC not before this (MIN_SPACING after the last)
         self.skipped = 0                 # cycles skipped since start (each a period without SYNC)
+
+    def wake_at(self) -> float:
+        """When the next cycle is to start (monotonic s)."""
+        return max(self.deadline, self.earliest)
 
     def late(self, now: float) -> bool:
         """True if a cycle starting at ``now`` is too late for its deadline (skip it)."""
@@ -40,9 +47,11 @@ class SyncSchedule:
         return n
 
     def sent(self, sync_at: float) -> None:
-        """The cycle's SYNC went out at ``sync_at``: the next deadline, at least MIN_SPACING P later."""
+        """The cycle's SYNC went out at ``sync_at``: the next deadline on the grid whose tolerance
+        reaches MIN_SPACING P after it (the grid points before that are skipped)."""
+        self.earliest = sync_at + MIN_SPACING * self.period
         self.deadline += self.period
-        while self.deadline < sync_at + MIN_SPACING * self.period:
+        while self.earliest - self.deadline > LATE_TOLERANCE * self.period:
             self.deadline += self.period
             self.skipped += 1
 

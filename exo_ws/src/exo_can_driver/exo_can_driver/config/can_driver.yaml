@@ -26,6 +26,7 @@
     can_log: ""                   # every frame sent and received to this file: .log (candump) or .asc; "" = none
     realtime:                     # the cycle thread (realtime.py; README "The control cycle" has what each did)
       priority: 50                # SCHED_FIFO priority of the cycle thread, 0 = normal scheduling
+      process_priority: 10        # SCHED_FIFO priority of the process's other threads (GIL holders), 0 = normal
       mlockall: true              # lock the process's memory (no page faults on the cycle)
       cpus: [-1]                  # CPU affinity of the cycle thread; [-1] = any
       switch_interval_s: 0.0005   # sys.setswitchinterval: longest GIL hold by another thread; 0 = CPython's 5 ms

@@ -1,0 +1,39 @@
+"""The simulated walk's in-process CAN bus: python-can's virtual interface with the emulated
+modules' side delivered in the sender's thread (rclpy-free; test equipment of the demo).
+
+On python-can's VirtualBus every frame goes through a queue to a Notifier thread of each other
+bus. With the emulated modules in the control process, that put their SYNC answer behind two
+thread hand-overs under one GIL (measured: SYNC -> the 4th TPDO1 processed 0.5 ms at p50, several
+ms at p99 on this 2-core VM). A wire has no such queue: every node sees a frame when it is sent.
+``attach_inline(bus, network)`` makes ``bus`` (the emulator's) take the frames others send on its
+channel in the sender's thread, straight into ``network``'s listeners; what the emulator sends goes
+to the other buses' queues as usual. On vcan the emulator is a process of its own and none of this
+applies.
+"""
+from __future__ import annotations
+
+import queue
+import time
+
+
+class _InlineDelivery:
+    """Stands in for a VirtualBus's receive queue: ``put`` (called by the sending bus) hands the
+    frame to the listeners at once; ``get`` (the bus's own Notifier) never has one."""
+
+    def __init__(self, listeners):
+        self.listeners = listeners
+
+    def put(self, msg, block=True, timeout=None):
+        for callback in self.listeners:
+            callback(msg)
+
+    def get(self, block=True, timeout=None):
+        time.sleep(0.1 if timeout is None else timeout)
+        raise queue.Empty
+
+
+def attach_inline(bus, network) -> None:
+    """``bus``: a python-can VirtualBus whose canopen ``network`` is connected (its Notifier made)."""
+    inline = _InlineDelivery(network.notifier.listeners)
+    i = next(k for k, q in enumerate(bus.channel) if q is bus.queue)
+    bus.channel[i] = bus.queue = inline
