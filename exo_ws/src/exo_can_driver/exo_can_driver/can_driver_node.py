@@ -91,6 +91,7 @@ class CanDriverNode(Node):
         self._last_reject_log = 0.0
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.state_pub = self.create_publisher(JointState, "/exo/motor_states", qos)
+        self._state_msg = JointState(name=self.names)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # commands: only the newest matters; a deeper queue would hand a loaded driver old ones
         self.io = FastSubscriptions("can_driver_io", context=self.context)  # the commands, on their own thread
@@ -98,7 +99,7 @@ class CanDriverNode(Node):
             self.io.subscribe(JointState, "/exo/motor_commands", self.on_command,
                               QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.monitor = QueuedPublisher("can_driver", int(MONITOR_DEPTH_S / self.cfg.sync_period_s),
-                                       self.cfg.sync_period_s, self.get_logger()).start()
+                                       self.get_logger()).start()
         self._cycle_extra = None    # attach(): the controller's part of each cycle's monitoring
         self.composed = composed
         walk_s = self.get_parameter("state_change_timeout_s").value   # CiA 402 state walks
@@ -224,14 +225,18 @@ class CanDriverNode(Node):
                                                 fb.torque.tolist()))
         if self._cycle_extra is not None:
             self.monitor.put(*self._cycle_extra())
+        self.monitor.wake()
 
     def _publish_states(self, data):
-        """In the publisher thread."""
+        """In the publisher thread. One message object, filled anew each time (publish serializes it
+        at once): building a JointState field by field costs several times the filling."""
         t, pos, vel, tau = data
         if not self.context.ok():  # shutting down
             return
-        self.state_pub.publish(JointState(header=Header(stamp=stamp_msg(t)), name=self.names,
-                                          position=pos, velocity=vel, effort=tau))
+        msg = self._state_msg
+        msg.header.stamp = stamp_msg(t)
+        msg.position, msg.velocity, msg.effort = pos, vel, tau
+        self.state_pub.publish(msg)
 
     def publish_diagnostics(self):
         """One status per module and per bus; levels by exo_model.diagnostics' rules. Module: ERROR

@@ -70,6 +70,7 @@ class ControllerNode(Node):
         self.io.start()
         self.cmd_pub = self.create_publisher(JointState, "/exo/motor_commands", qos)
         self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
+        self._cmd_msg, self._js_msg = JointState(name=self.motors), JointState(name=self.joints)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(SetBool, "/exo/enable", self.on_enable)
         self.create_service(Trigger, "/exo/estop", self.on_estop)
@@ -97,12 +98,17 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ the publisher thread
     def _publish_cycle(self, data):
+        """One message object per topic, filled anew each time (publish serializes it at once)."""
         t, mpos, mvel, mtau, q, qd, tau = data
         if not self.context.ok():
             return
-        header = Header(stamp=stamp_msg(t))
-        self.cmd_pub.publish(JointState(header=header, name=self.motors, position=mpos, velocity=mvel, effort=mtau))
-        self.js_pub.publish(JointState(header=header, name=self.joints, position=q, velocity=qd, effort=tau))
+        stamp = stamp_msg(t)
+        cmd, js = self._cmd_msg, self._js_msg
+        cmd.header.stamp, js.header.stamp = stamp, stamp
+        cmd.position, cmd.velocity, cmd.effort = mpos, mvel, mtau
+        js.position, js.velocity, js.effort = q, qd, tau
+        self.cmd_pub.publish(cmd)
+        self.js_pub.publish(js)
 
     # ------------------------------------------------------------------ ROS inputs
     def on_reference(self, msg: JointTrajectory):

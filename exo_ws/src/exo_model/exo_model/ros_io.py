@@ -11,6 +11,8 @@ rosout), taken by a plain wait-set loop on their own thread.
 from __future__ import annotations
 
 import collections
+import os
+import select
 import threading
 import time
 import traceback
@@ -160,17 +162,21 @@ class QueuedPublisher:
 
     ``put(fn, data)`` (the real-time thread) appends to a bounded queue and returns: it takes no
     lock, makes no rclpy call; a full queue drops its oldest entry and counts it (``dropped``).
-    A thread of its own takes the entries in order and calls ``fn(data)``, which builds and
-    publishes the messages. A stopped subscriber or a slow DDS write then delays this thread only.
-    ``depth`` entries, polled every ``period_s``."""
+    ``wake()`` (the real-time thread, once its cycle's entries are in) writes to an eventfd, a
+    system call without a Python lock. A thread of its own, blocked on that eventfd (GIL released),
+    then takes the entries in order and calls ``fn(data)``, which builds and publishes the
+    messages. So the publishing runs right after the cycle's write, in the idle part of the
+    period, instead of at a random phase where it would hold the GIL when the cycle wakes; and a
+    stopped subscriber or a slow DDS write delays this thread only. ``depth`` entries."""
 
-    def __init__(self, name: str, depth: int, period_s: float, logger=None):
-        self.depth, self.period = int(depth), float(period_s)
+    def __init__(self, name: str, depth: int, logger=None):
+        self.depth = int(depth)
         self._q: collections.deque = collections.deque()
         self.dropped = self.published = self.errors = 0
         self.high_water = 0
         self._logger = logger
         self._stop = threading.Event()
+        self._fd = os.eventfd(0, os.EFD_NONBLOCK)
         self._thread = threading.Thread(target=self._run, name=f"{name}-publish", daemon=True)
 
     def start(self):
@@ -190,9 +196,23 @@ class QueuedPublisher:
             self.high_water = n
         q.append((fn, data))
 
+    def wake(self) -> None:
+        try:
+            os.eventfd_write(self._fd, 1)
+        except BlockingIOError:   # the counter is full: the thread is awake anyway
+            pass
+
     def _run(self):
-        q = self._q
+        q, fd = self._q, self._fd
+        poller = select.poll()
+        poller.register(fd, select.POLLIN)
         while not self._stop.is_set():
+            if not poller.poll(500):   # ms; wakes up to look at the stop flag
+                continue
+            try:
+                os.eventfd_read(fd)
+            except BlockingIOError:
+                pass
             while q:
                 fn, data = q.popleft()
                 try:
@@ -200,18 +220,20 @@ class QueuedPublisher:
                     self.published += 1
                 except Exception:  # noqa: BLE001 - one failed publish must not end monitoring
                     self.errors += 1
-                    if self._logger is not None and self._stop.is_set() is False:
+                    if self._logger is not None and not self._stop.is_set():
                         self._logger.error("publish failed:\n" + traceback.format_exc(), throttle_duration_sec=1.0)
-            time.sleep(self.period)
 
     def close(self, drain_s: float = 1.0):
         """Publish what is queued (up to ``drain_s``), then stop the thread."""
         end = time.monotonic() + drain_s
         while self._q and time.monotonic() < end and self._thread.is_alive():
+            self.wake()
             time.sleep(0.01)
         self._stop.set()
+        self.wake()
         if self._thread.is_alive():
             self._thread.join(timeout=2)
+        os.close(self._fd)
 
     @property
     def queued(self) -> int:
