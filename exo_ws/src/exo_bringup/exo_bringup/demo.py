@@ -247,6 +247,9 @@ def start_walking(c: Collector, graph: Graph, record: bool) -> float:
     wait(lambda: all(c.value(n, "cia402") == "OPERATION ENABLED" for n in drv),
          60, "the modules to be OPERATION ENABLED", graph)
     wait(lambda: c.received("ref") > 20 and c.received("js") > 20, 30, "references and joint states", graph)
+    ctl = "exo_control: controller"   # and the controller has them too (DDS matches each pair on its own)
+    wait(lambda: ctl in c.diag and "no reference" not in c.diag[ctl].message, 30, "the controller's first reference",
+         graph)
     if record:   # no walk before its recording is on: every configured topic has reached the bag
         wait(lambda: recording_every_topic(c), 60, "the recorder to record every topic", graph)
     r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))

@@ -34,13 +34,14 @@ def generate_launch_description():
         DeclareLaunchArgument("can_log", default_value="", description="CAN log of the driver (.log / .asc); '' = none"),
         Node(package="exo_model", executable="model_node", name="model_node",
              parameters=[{"load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])}]),
-        Node(package="exo_control", executable="controller_node", name="controller",
-             parameters=[params("exo_control", "exo_control.yaml")]),
         Node(package="exo_can_driver", executable="module_emulator", name="module_emulator",
              parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": ["vcan0"]}],
              condition=IfCondition(emulate)),
-        Node(package="exo_can_driver", executable="can_driver_node", name="can_driver",
-             parameters=[params("exo_can_driver", "can_driver.yaml"),
+        # the CAN driver and the controller composed in one process (nodes can_driver, controller):
+        # the controller's update runs in the driver's bus cycle. Both parameter files apply to both
+        # nodes ('/**'); each node declares its own.
+        Node(package="exo_bringup", executable="control_process",
+             parameters=[params("exo_can_driver", "can_driver.yaml"), params("exo_control", "exo_control.yaml"),
                          {"channels": channels, "autostart": True, "can_log": LaunchConfiguration("can_log")}]),
         Node(package="exo_bringup", executable="recorder", name="recorder",
              parameters=[params("exo_bringup", "recorder.yaml"), {"output": LaunchConfiguration("bag")}],

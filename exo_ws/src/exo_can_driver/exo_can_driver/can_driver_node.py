@@ -25,7 +25,6 @@ import collections
 import math
 import time
 
-import can
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -43,7 +42,7 @@ from . import cia402, realtime
 from .can_log import CanLog
 from .driver import CanDriver, DriverError
 from .emulator import ModuleEmulator
-from .virtual_bus import attach_inline
+from .virtual_bus import FastVirtualBus, attach_inline
 from .ros_shell import bus_config, declare_bus_parameters
 
 AUTOSTART_TRIES = 3
@@ -73,9 +72,9 @@ class CanDriverNode(Node):
             if self.cfg.interface != "virtual":
                 raise SystemExit("can_driver: emulate_modules needs interface:=virtual (on vcan run "
                                  "module_emulator as its own process)")
-            buses = [can.Bus(interface="virtual", channel=ch) for ch in self.cfg.channels]
+            buses = [FastVirtualBus(channel=ch) for ch in self.cfg.channels]
             for b, ch in enumerate(self.cfg.channels):
-                ebus = can.Bus(interface="virtual", channel=ch)
+                ebus = FastVirtualBus(channel=ch)
                 emu = ModuleEmulator(ebus, self.cfg, seed=self.get_parameter("emulator_seed").value, bus_index=b)
                 attach_inline(ebus, emu.network)   # the modules see each frame as it is sent, as on a wire
                 self.emulators.append((ebus, emu))

@@ -55,6 +55,7 @@ log = logging.getLogger(__name__)
 # at boot and does not change while cycling.
 logging.getLogger("canopen.profiles.p402").setLevel(logging.ERROR)
 MODES = {"CSP": 8, "CST": 10}
+READ_SLICE_S = 2e-4   # the read step waits for frames in slices of this (s)
 
 
 class DriverError(RuntimeError):
@@ -327,13 +328,15 @@ class CanDriver:
         self.syncs += 1
         fb = self.feedback
         self._all_fed.clear()
-        t_sync = time.monotonic()   # the SYNC is on the wire when its send begins
+        t_sync = time.monotonic()   # the sampling instant: the SYNC's send begins
         for entry in self.buses:
             try:
                 entry.network.sync.transmit()
             except (can.CanError, OSError) as exc:
                 self._bus_error(entry, exc)
-        self.schedule.sent(t_sync)
+        # the frame reached the wire somewhere within the send: the next SYNC's spacing is counted
+        # from its end, so it holds for the wire time whatever it was
+        self.schedule.sent(time.monotonic())
         self.sync_times.append(t_sync)
         fb.cycle, fb.t_mono, fb.t_sync = self.syncs, t_sync, time.time()
         # read: the TPDO1 of this SYNC from every module, until the window closes
@@ -402,7 +405,8 @@ class CanDriver:
             got = False
             for entry in self.buses:
                 try:
-                    msg = entry.network.bus.recv(timeout=remaining if single else 0.0)
+                    # in short slices: a TPDO1 the Notifier took meanwhile ends the wait as well
+                    msg = entry.network.bus.recv(timeout=min(remaining, READ_SLICE_S) if single else 0.0)
                 except (can.CanError, OSError):
                     return   # counted and reported by the Notifier's error path
                 if msg is not None:

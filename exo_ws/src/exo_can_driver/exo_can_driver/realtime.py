@@ -16,8 +16,9 @@ Each measure is a setting of ``realtime.*`` in config/can_driver.yaml, because e
 - ``switch_interval_s``: sys.setswitchinterval, how long another Python thread may hold the GIL
   while the cycle thread waits for it (CPython's default 5 ms is 2.5 periods at 500 Hz); 0 = keep.
 - ``gc``: "freeze" = gc.freeze() once started (the start-up objects leave the collector's
-  generations, so a collection in the cycle has little to traverse) and generation-0 threshold
-  raised; "default" = CPython's.
+  generations, so a collection in the cycle has little to traverse); "default" = CPython's. The
+  thresholds stay CPython's: many short collections, each far below a period (a generation-0
+  threshold raised to 50,000 made rare collections of several ms, and skipped cycles with them).
 """
 from __future__ import annotations
 
@@ -103,6 +104,5 @@ def apply_to_thread(s: Settings) -> dict:
     if s.gc == "freeze":
         gc.collect()
         gc.freeze()
-        gc.set_threshold(50_000, 50, 100)
     out["gc"] = s.gc
     return out

@@ -18,7 +18,11 @@ from __future__ import annotations
 
 import math
 
-LATE_TOLERANCE = 0.2   # of the period: a cycle later than this is skipped
+# of the period: a cycle later than this is skipped. Half a period: a host that wakes up to half a
+# period late (a GIL hand-over, a short stall of this VM) sends SYNC late -- one period up to 1.5 P,
+# the next ones back on the grid at >= 0.8 P -- rather than dropping a whole period (measured at
+# 500 Hz on this 2-core VM with 0.2: a quarter of the periods were 2 P or more)
+LATE_TOLERANCE = 0.5
 MIN_SPACING = 0.8      # of the period: SYNC to SYNC, never less
 
 

@@ -15,6 +15,9 @@ from __future__ import annotations
 import queue
 import time
 
+from can import CanOperationError, Message
+from can.interfaces.virtual import VirtualBus
+
 
 class _InlineDelivery:
     """Stands in for a VirtualBus's receive queue: ``put`` (called by the sending bus) hands the
@@ -37,3 +40,24 @@ def attach_inline(bus, network) -> None:
     inline = _InlineDelivery(network.notifier.listeners)
     i = next(k for k, q in enumerate(bus.channel) if q is bus.queue)
     bus.channel[i] = bus.queue = inline
+
+
+class FastVirtualBus(VirtualBus):
+    """python-can's VirtualBus with a direct copy of each frame instead of ``deepcopy`` (6.7 us ->
+    1.3 us a frame, measured by benchmarks/emulator_sync.py's author; ~10 frames a cycle per bus)."""
+
+    def send(self, msg: Message, timeout=None) -> None:
+        self._check_if_open()
+        timestamp = msg.timestamp if self.preserve_timestamps else time.time()
+        data = bytes(msg.data)
+        for bus_queue in self.channel:
+            if bus_queue is self.queue and not self.receive_own_messages:
+                continue
+            copy = Message(timestamp=timestamp, arbitration_id=msg.arbitration_id,
+                           is_extended_id=msg.is_extended_id, is_remote_frame=msg.is_remote_frame,
+                           is_error_frame=msg.is_error_frame, dlc=msg.dlc, data=data,
+                           channel=self.channel_id, is_rx=bus_queue is not self.queue, check=False)
+            try:
+                bus_queue.put(copy, block=True, timeout=timeout)
+            except queue.Full:
+                raise CanOperationError("Could not send message to one or more recipients") from None

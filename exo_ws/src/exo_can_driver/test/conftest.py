@@ -6,6 +6,7 @@ import pytest
 
 from exo_can_driver import config, driver, emulator
 from exo_can_driver.can_log import CanLog
+from exo_can_driver.virtual_bus import attach_inline
 
 _channels = itertools.count()
 STALL_TOLERANT = dict(feedback_timeout_s=0.5, module_timeout_s=0.6, heartbeat_timeout_s=0.4,
@@ -26,6 +27,8 @@ def rig(request, tmp_path):
     cfg = config.load(interface="virtual", channels=[ch], **{**STALL_TOLERANT, **(overrides.kwargs if overrides else {})})
     ebus, dbus = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
     emu = emulator.ModuleEmulator(ebus, cfg, faults=faults)
+    if request.node.get_closest_marker("inline"):   # as the demo's in-process modules (virtual_bus.py)
+        attach_inline(ebus, emu.network)
     log_marker = request.node.get_closest_marker("can_log")
     log = CanLog(tmp_path / f"bus{log_marker.args[0]}") if log_marker else None
     drv = driver.CanDriver(cfg, buses=[dbus], can_log=log)

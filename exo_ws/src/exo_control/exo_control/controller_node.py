@@ -85,8 +85,10 @@ class ControllerNode(Node):
     def update(self, fb):
         """driver.Feedback -> (positions, torques) in the driver's module order."""
         i = self._from_driver
+        # the motor states are this cycle's: a module whose feedback stays away is the driver's
+        # fault (feedback_timeout_s), which reaches the update in fb.fault
         out = self.core.update(fb.t_sync, fb.t_mono, fb.position[i], fb.velocity[i], fb.torque[i],
-                               float(fb.stamp.min()), fb.fault)
+                               fb.t_mono, fb.fault)
         j = self._to_driver
         return out.position[j], out.torque[j]
 

@@ -1,0 +1,89 @@
+"""The bus cycle with an update attached (read -> update -> write in the cycle thread), against the
+emulated modules on python-can's virtual bus; judged on the CAN log, decoded here by COB-ID alone."""
+import math
+import time
+
+import numpy as np
+import pytest
+
+from exo_can_driver import cia402
+
+
+def enabled(drv):
+    drv.init()
+    drv.enable()
+    assert all(s.cia402 == cia402.ENABLED for s in drv.state.values())
+
+
+def frames(log_path):
+    """(time s, COB-ID, data) of every frame of a candump log, in file order."""
+    out = []
+    for line in open(log_path):
+        stamp, _, frame, *_ = line.split()
+        ident, data = frame.split("#")
+        out.append((float(stamp[1:-1]), int(ident, 16), bytes.fromhex(data)))
+    return out
+
+
+@pytest.mark.inline
+@pytest.mark.can_log(".log")
+def test_update_sees_this_syncs_feedback_and_its_commands_go_out_before_the_next_sync(rig, tmp_path):
+    drv, emu = rig
+    seen = []
+
+    def update(fb):
+        # what the update got: the SYNC count and whether every module's TPDO1 of it was in
+        seen.append((fb.cycle, bool(fb.fresh.all())))
+        return np.zeros(4), np.full(4, 1.5)   # 1.5 N m on every module, in the driver's order
+
+    drv.update = update
+    enabled(drv)
+    time.sleep(1.0)
+    drv.close()
+    assert len(seen) > 300 and np.mean([f for _, f in seen]) > 0.95, seen[-5:]
+    log = frames(next(tmp_path.glob("bus*")))
+    ids = [m.node_id for m in drv.cfg.modules]
+    cycles, cur = [], None
+    for t, cob, data in log:
+        if cob == 0x080:
+            if cur is not None:
+                cycles.append(cur)
+            cur = []
+        elif cur is not None and cob in [0x180 + i for i in ids] + [0x200 + i for i in ids]:
+            cur.append((cob, data))
+    in_order = [c for c in cycles if [cob for cob, _ in c] == [0x180 + i for i in ids] + [0x200 + i for i in ids]]
+    assert len(in_order) > 0.9 * len(cycles), (len(in_order), len(cycles), cycles[-3:])
+    # the RPDO1s carry the update's torque (0x6071 in per mille of the rated torque, bytes 2-3)
+    torque = [int.from_bytes(d[2:4], "little", signed=True) for c in in_order[-50:] for cob, d in c if cob >= 0x200]
+    rated = {m.node_id: m.scaling.rated_torque_Nm for m in drv.cfg.modules}
+    assert sorted(set(torque)) == sorted({round(1000 * 1.5 / r) for r in rated.values()})
+
+
+def test_a_failing_update_sends_zero_torque_and_the_cycle_goes_on(rig):
+    drv, emu = rig
+    calls = []
+
+    def update(fb):
+        calls.append(fb.cycle)
+        if len(calls) > 50:
+            raise ZeroDivisionError("controller bug")
+        return np.zeros(4), np.full(4, 20.0)
+
+    drv.update = update
+    enabled(drv)
+    time.sleep(0.5)
+    n = drv.syncs
+    time.sleep(0.3)
+    assert drv.syncs > n + 50 and drv.update_errors > 50
+    assert all(abs(v["torque_Nm"]) < 2.0 for v in emu.snapshot().values()), emu.snapshot()
+    assert drv.expired_cycles > 0
+
+
+def test_sync_on_the_wire_is_never_closer_than_0_8_periods(rig):
+    drv, emu = rig
+    enabled(drv)
+    time.sleep(1.0)
+    t = np.array(list(drv.sync_times))
+    assert t.size > 300 and np.diff(t).min() >= 0.8 * drv.cfg.sync_period_s - 1e-6
+    timing = drv.cycle_timing()
+    assert math.isfinite(timing["read_p50_ms"]) and timing["skipped"] >= 0
