@@ -118,11 +118,14 @@ def zero_torque_after(p: Probe, t: float, timeout: float = 3.0, tol: float = 2.0
 
 
 @contextlib.contextmanager
-def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=None):
-    """The graph walking at RATE_HZ (after the ramp-in) and its probe; stopped on exit (logs printed)."""
+def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=None, can_log=None):
+    """The graph walking at RATE_HZ (after the ramp-in) and its probe; stopped on exit (logs printed).
+    ``record_to``: a recorder's bag directory; ``can_log``: the driver's candump log file."""
     env = ros_env(domain=domain)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     cmds = node_commands("virtual", 0.8, extra, rate_hz=RATE_HZ)
+    if can_log is not None:
+        cmds["control_process"] += ["-p", f"can_log:={can_log}"]
     if record_to is not None:
         cmds["recorder"] = [str(BIN / "recorder"), "--ros-args", "-p", f"output:={record_to}",
                             "-p", "flush_period_s:=0.2"]

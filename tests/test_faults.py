@@ -23,7 +23,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from exo_bringup.bringup import BIN
 from exo_can_driver import config as can_config
 from exo_model.knee_linkage import KneeLinkage
-from rig import JOINTS, MOTORS, TRACKING_RMS_DEG, stamp_s, wait, walking_graph, zero_torque_after
+import can_wire
+from rig import JOINTS, MOTORS, RATE_HZ, TRACKING_RMS_DEG, stamp_s, wait, walking_graph, zero_torque_after
 
 # The graph's timeouts on this VM (exo_bringup.bringup.SIM_TIMEOUTS): the reference chunks' horizon
 # 0.4 s (a gap longer than it faults the controller), motor states 0.4 s; the modules' heartbeat
@@ -38,13 +39,14 @@ TOLERANCE_S = 0.5          # this VM stalls whole processes for up to ~0.3 s now
 # the walk coming back: a 2 s window under the walk's own tracking bound within RECOVERED_WITHIN_S;
 # the time until that window ends goes in docs/faults.md.
 TRACKING_WINDOW_S, RECOVERED_WITHIN_S = 2.0, 8.0
+FREEZES, FREEZE_S = 10, 0.3   # the short version of benchmarks/control_cycle.py's 50 x 0.3 s per process
 MODULE_MAX_NM = np.array([m.max_torque_Nm for m in can_config.load().modules])   # in MOTORS order
 
 
 @pytest.fixture(scope="module")
 def graph_walking(tmp_path_factory):
     d = tmp_path_factory.mktemp("faults")
-    with walking_graph(d / "logs", 30 + os.getpid() % 30, record_to=d / "bag") as (graph, p):
+    with walking_graph(d / "logs", 30 + os.getpid() % 30, record_to=d / "bag", can_log=d / "can.log") as (graph, p):
         yield graph, p, d / "bag"
 
 
@@ -226,6 +228,46 @@ def test_model_node_stopped(walk, fault_record):
                  f"controller FAULT 'reference stream stale' (timeout {REFERENCE_TIMEOUT_S} s), zero torque; "
                  "/exo/recover -> WALKING", fault_s=f"{t_fault:.3f}", zero_torque_s=f"{dt:.3f}",
                  walking_again_s=f"{back:.2f}")
+
+
+def test_frozen_processes_do_not_delay_sync(walk, fault_record):
+    """The bus cycle publishes through a queue and an asynchronous DDS writer: the recorder, the
+    model node and exo-monitor stopped for 0.3 s (SIGSTOP), in turn, do not hold up SYNC. Judged on
+    the driver's CAN log (tests/can_wire.py, decoded from the log alone): over the freezes as over
+    the seconds before them, no period under 80 % of nominal and none as long as a freeze."""
+    graph, p, bag = walk
+    log = bag.parent / "can.log"
+    monitor = subprocess.Popen([str(BIN / "exo-monitor")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(3.0)   # exo-monitor subscribed
+        t_base = time.time()
+        time.sleep(4.0)
+        t0 = time.time()
+        procs = {"recorder": graph.procs["recorder"][0], "model_node": graph.procs["model_node"][0],
+                 "exo-monitor": monitor}
+        for _ in range(FREEZES):
+            for proc in procs.values():
+                with frozen(proc):
+                    time.sleep(FREEZE_S)
+                time.sleep(0.2)
+        t1 = time.time()
+    finally:
+        monitor.terminate()
+        monitor.wait(5)
+    time.sleep(1.0)   # the log's writer keeps a short reorder window
+    frames = can_wire.read_log(log)
+    nominal = 1.0 / RATE_HZ
+    base = next(iter(can_wire.sync_periods(frames, nominal, (t_base, t0)).values()))
+    during = next(iter(can_wire.sync_periods(frames, nominal, (t0, t1)).values()))
+    assert during["n"] > 0.5 * (t1 - t0) * RATE_HZ, during
+    assert base["under_80"] == 0 and during["under_80"] == 0, (base, during)
+    assert during["max_ms"] < 0.5 * FREEZE_S * 1e3, (during, "a freeze held up the bus cycle")
+    assert p.controller() == "WALKING", controller_message(p)
+    fault_record("stale stream", f"recorder, model node and exo-monitor frozen (SIGSTOP {FREEZE_S} s), "
+                 f"{FREEZES} times each", "kill -STOP / -CONT in turn", "SYNC on the CAN log as before the "
+                 "freezes: none under 80 %, none held up; walk goes on",
+                 sync_max_ms=f"{during['max_ms']:.1f}", over_150_pct=f"{100 * during['over_150_frac']:.2f}",
+                 over_150_pct_before=f"{100 * base['over_150_frac']:.2f}", periods=during["n"])
 
 
 # -------------------------------------------------------------------- 3. module faults

@@ -40,7 +40,9 @@ def test_update_sees_this_syncs_feedback_and_its_commands_go_out_before_the_next
     enabled(drv)
     time.sleep(1.0)
     drv.close()
-    assert len(seen) > 300 and np.mean([f for _, f in seen]) > 0.95, seen[-5:]
+    # after the boot and the CiA 402 walk: every module's TPDO1 of the SYNC in (nearly) every cycle
+    steady = [f for _, f in seen[-300:]]
+    assert len(seen) > 300 and np.mean(steady) > 0.95, (np.mean(steady), seen[-5:])
     log = frames(next(tmp_path.glob("bus*")))
     ids = [m.node_id for m in drv.cfg.modules]
     cycles, cur = [], None

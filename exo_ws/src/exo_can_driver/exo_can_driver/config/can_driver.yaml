@@ -29,8 +29,8 @@
       process_priority: 10        # SCHED_FIFO priority of the process's other threads (GIL holders), 0 = normal
       mlockall: true              # lock the process's memory (no page faults on the cycle)
       cpus: [-1]                  # CPU affinity of the cycle thread; [-1] = any
-      switch_interval_s: 0.0005   # sys.setswitchinterval: longest GIL hold by another thread; 0 = CPython's 5 ms
-      gc: freeze                  # freeze = gc.freeze() after start-up; default = CPython's collector
+      switch_interval_s: 0.0      # sys.setswitchinterval (s), 0 = CPython's 5 ms (0.5 or 0.1 ms did not help here)
+      gc: default                 # freeze = gc.freeze() after start-up (did not help here); default = CPython's
     modules:
       names: [left_hip_motor, left_knee_motor, right_hip_motor, right_knee_motor]
       node_ids: [1, 2, 3, 4]
