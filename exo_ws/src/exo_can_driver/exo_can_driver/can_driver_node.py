@@ -34,6 +34,7 @@ from std_srvs.srv import Trigger
 
 from exo_model import diagnostics
 from exo_model.periodic import spread_ms
+from rclpy._rclpy_pybind11 import RCLError
 from std_msgs.msg import Header
 
 from exo_model.ros_io import FastSubscriptions, QueuedPublisher, diagnostic_status, run, stamp_msg
@@ -235,7 +236,11 @@ class CanDriverNode(Node):
         msg = self._state_msg
         msg.header.stamp = stamp_msg(t)
         msg.position, msg.velocity, msg.effort = pos, vel, tau
-        self.state_pub.publish(msg)
+        try:
+            self.state_pub.publish(msg)
+        except RCLError:
+            if self.context.ok():
+                raise   # else: Ctrl-C shut the context down between the check and the publish
 
     def publish_diagnostics(self):
         """One status per module and per bus; levels by exo_model.diagnostics' rules. Module: ERROR

@@ -33,6 +33,11 @@ from pathlib import Path
 import can
 
 
+# frames formatted per GIL hold: python-can's writer takes ~10 us a frame, and a write of the whole
+# window at once (~250 frames at 500 Hz) held the GIL for ms while the bus cycle waited for it
+YIELD_EVERY = 16
+
+
 class CanLog(can.Listener):
     REORDER_S = 0.25   # s a frame waits to be written: a received frame this late still sorts in
     WRITE_S = 0.05     # s between the writer's rounds
@@ -87,7 +92,11 @@ class CanLog(can.Listener):
             while q:
                 m = q.popleft()
                 heapq.heappush(heap, (m.timestamp, next(seq), m))
+            n = 0
             while heap and heap[0][0] <= upto:
+                n += 1
+                if n % YIELD_EVERY == 0:
+                    time.sleep(0)   # let a waiting thread (the bus cycle) have the GIL between batches
                 ts, _, m = heapq.heappop(heap)
                 if ts < self._last:   # arrived after the window: keep the file monotonic, count it
                     self.late_frames += 1

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -109,8 +110,12 @@ class ControllerNode(Node):
         cmd.header.stamp, js.header.stamp = stamp, stamp
         cmd.position, cmd.velocity, cmd.effort = mpos, mvel, mtau
         js.position, js.velocity, js.effort = q, qd, tau
-        self.cmd_pub.publish(cmd)
-        self.js_pub.publish(js)
+        try:
+            self.cmd_pub.publish(cmd)
+            self.js_pub.publish(js)
+        except RCLError:
+            if self.context.ok():
+                raise   # else: Ctrl-C shut the context down between the check and the publish
 
     # ------------------------------------------------------------------ ROS inputs
     def on_reference(self, msg: JointTrajectory):

@@ -29,7 +29,7 @@
       process_priority: 10        # SCHED_FIFO priority of the process's other threads (GIL holders), 0 = normal
       mlockall: true              # lock the process's memory (no page faults on the cycle)
       cpus: [-1]                  # CPU affinity of the cycle thread; [-1] = any
-      switch_interval_s: 0.0      # sys.setswitchinterval (s), 0 = CPython's 5 ms (0.5 or 0.1 ms did not help here)
+      switch_interval_s: 0.0005   # sys.setswitchinterval: the longest GIL hold by another thread (s); 0 = CPython's 5 ms
       gc: default                 # freeze = gc.freeze() after start-up (did not help here); default = CPython's
     modules:
       names: [left_hip_motor, left_knee_motor, right_hip_motor, right_knee_motor]
