@@ -27,6 +27,11 @@ from exo_bringup.bringup import Graph as Processes
 # (measured: ~310 Hz with the CPU saturated), so the cycle runs at 250 Hz; natively at the YAML's.
 SYNC_PERIOD_S = os.environ.get("EXO_HIL_SYNC_PERIOD", "0.004" if os.environ.get("UML_GUEST") else "0.002")
 RATE = ["-p", f"sync_period_s:={SYNC_PERIOD_S}"]
+# In the guest the modules' emulator shares the one CPU with the driver: a SCHED_FIFO driver starved
+# it (measured: CiA 402 walks timed out, the closed loop of test_can_hil oscillated), so there the
+# driver runs at normal priority; natively with the YAML's real-time set-up
+GUEST_REALTIME = (["-p", "realtime.priority:=0", "-p", "realtime.process_priority:=0"]
+                  if os.environ.get("UML_GUEST") else [])
 TOLERANT = ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
             "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.5", "-p", "state_change_timeout_s:=3.0"]
 
@@ -39,7 +44,8 @@ class Graph:
         self.log_dir = log_dir or Path("/tmp")
         self.processes = Processes({   # in this order: the modules are up before the driver resets them
             "module_emulator": [str(BIN / "module_emulator"), "--ros-args", *RATE, *TOLERANT[:-4], *emulator_args],
-            "can_driver_node": [str(BIN / "can_driver_node"), "--ros-args", *RATE, *TOLERANT, *driver_args]},
+            "can_driver_node": [str(BIN / "can_driver_node"), "--ros-args", *RATE, *TOLERANT, *GUEST_REALTIME,
+                                *driver_args]},
             self.env, self.log_dir)
         self.procs = self.processes.procs
         os.environ.update({k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})

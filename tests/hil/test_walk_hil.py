@@ -16,6 +16,7 @@ import yaml
 
 from exo_bringup import demo
 from exo_bringup.bringup import effective_rate_hz, machine_rate_hz
+from graph import GUEST_REALTIME
 
 UML = bool(os.environ.get("UML_GUEST"))
 RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", 250.0 if UML else effective_rate_hz(machine_rate_hz())))
@@ -25,7 +26,7 @@ TRACKING_BOUND_DEG = {"hip": 3.0, "knee": 5.0}
 # timeout during it): in the guest the watchdogs get 1-1.2 s. Natively: SIM_TIMEOUTS.
 GUEST_TIMEOUTS = ["-p", "feedback_timeout_s:=1.0", "-p", "module_timeout_s:=1.2", "-p", "heartbeat_timeout_s:=1.0",
                   "-p", "command_timeout_s:=1.0"]
-GUEST_ARGS = {"control_process": ["-p", "state_timeout_s:=1.0", *GUEST_TIMEOUTS],
+GUEST_ARGS = {"control_process": ["-p", "state_timeout_s:=1.0", *GUEST_TIMEOUTS, *GUEST_REALTIME],
               "module_emulator": ["-p", "heartbeat_timeout_s:=1.0", "-p", "command_timeout_s:=1.0"]}
 
 
