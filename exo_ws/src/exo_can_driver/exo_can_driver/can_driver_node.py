@@ -65,7 +65,7 @@ class CanDriverNode(Node):
                 {k.split(".", 1)[1]: self.get_parameter(k).value for k in realtime.PARAMETERS})
         except ValueError as exc:
             raise SystemExit(f"can_driver: {exc}") from None
-        self.realtime_report = {"process_priority": realtime.apply_to_process(self.realtime)}
+        self.realtime_report = realtime.apply_to_process(self.realtime)
         self.emulators = []
         buses = None
         if self.get_parameter("emulate_modules").value:

@@ -59,15 +59,24 @@ class Settings:
         return s
 
 
-def apply_to_process(s: Settings) -> str:
-    """``process_priority`` on the calling thread (the threads it starts later inherit it)."""
-    if not s.process_priority:
-        return "off"
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(s.process_priority))
-        return f"SCHED_FIFO {s.process_priority}"
-    except (PermissionError, OSError) as exc:
-        return f"refused: {exc.strerror or exc}"
+def apply_to_process(s: Settings) -> dict:
+    """``process_priority`` on the calling thread (the threads it starts later inherit it) and
+    ``mlockall``, at start-up: locking every page takes a while (over a second in the UML guest),
+    which the bus cycle, once running, cannot spare (the modules' RPDO watchdogs tripped)."""
+    out = {"process_priority": "off", "mlockall": "off"}
+    if s.process_priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(s.process_priority))
+            out["process_priority"] = f"SCHED_FIFO {s.process_priority}"
+        except (PermissionError, OSError) as exc:
+            out["process_priority"] = f"refused: {exc.strerror or exc}"
+    if s.mlockall:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) == 0:
+            out["mlockall"] = "locked"
+        else:
+            out["mlockall"] = f"refused: {os.strerror(ctypes.get_errno())}"
+    return out
 
 
 def apply_to_thread(s: Settings) -> dict:
@@ -82,14 +91,6 @@ def apply_to_thread(s: Settings) -> dict:
             out["priority"] = f"refused: {exc.strerror or exc}"
     else:
         out["priority"] = "off"
-    if s.mlockall:
-        libc = ctypes.CDLL(None, use_errno=True)
-        if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) == 0:
-            out["mlockall"] = "locked"
-        else:
-            out["mlockall"] = f"refused: {os.strerror(ctypes.get_errno())}"
-    else:
-        out["mlockall"] = "off"
     if s.cpus:
         try:
             os.sched_setaffinity(0, set(s.cpus))
