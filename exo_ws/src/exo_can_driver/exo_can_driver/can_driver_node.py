@@ -323,6 +323,9 @@ class CanDriverNode(Node):
         for ebus, emu in self.emulators:
             emu.close()
             ebus.shutdown()
+        if self.emulators:   # the driver's virtual buses were made here, not by the driver
+            for entry in self.driver.buses:
+                entry.network.bus.shutdown()
         super().destroy_node()
 
 

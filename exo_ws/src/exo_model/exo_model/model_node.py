@@ -42,7 +42,7 @@ from .walk import WalkReference
 
 GAIT_STATE_LABELS = ("phase", "support", "walking", "strides", "blend", "speed_m_s", "assist_ratio")
 STREAM = ("publish_rate_hz", "horizon_s", "point_period_s", "step_s")
-READ_AT_START = ("subject_height_m", "subject_mass_kg", *STREAM, "ramp_time_s", "data_file")
+READ_AT_START = ("subject_height_m", "subject_mass_kg", *STREAM, "ramp_time_s", "data_file", "loop_priority")
 
 
 def _time_msg(cls, s: float):
@@ -58,7 +58,8 @@ class ModelNode(Node):
         mp = p["model_node"]
         decl = {"speed_m_s": p["gait"]["speed_m_s"], "assist_ratio": mp["assist_ratio"],
                 **{k: float(mp[k]) for k in STREAM}, "ramp_time_s": mp["ramp_time_s"], "load": mp["load"],
-                "start_walking": mp["start_walking"], "subject_height_m": p["subject"]["height_m"],
+                "start_walking": mp["start_walking"], "loop_priority": int(mp.get("loop_priority", 0)),
+                "subject_height_m": p["subject"]["height_m"],
                 "subject_mass_kg": p["subject"]["mass_kg"], "data_file": p["gait"]["data_file"]}
         for k, v in decl.items():
             self.declare_parameter(k, v)
@@ -88,7 +89,8 @@ class ModelNode(Node):
         self._since = diagnostics.Delta()
         self.last = None   # the walk's sample at now of the latest chunk (walk.Sample)
         self.create_timer(0.5, self.publish_diagnostics)
-        self.loop = PeriodicLoop(self.dt, guarded_tick(self, self.tick), "model").start()
+        self.loop = PeriodicLoop(self.dt, guarded_tick(self, self.tick), "model",
+                                 priority=int(v["loop_priority"])).start()
         self.get_logger().info(f"gait reference: chunks of {v['horizon_s']} s every {v['point_period_s']} s at "
                                f"{v['publish_rate_hz']:g} Hz, {self.walk.speed} m/s, assist {self.walk.assist}, "
                                f"load {self.walk.load}")
@@ -113,7 +115,8 @@ class ModelNode(Node):
         t, s = self.loop.timing(), self.last
         level, why = diagnostics.loop_finding(t, self.dt, self._since("missed", t["missed"]))
         state = "no step yet" if s is None else ("walking" if s.walking else "standing")
-        values = [("state", state), ("speed_m_s", self.walk.speed), ("assist_ratio", self.walk.assist),
+        values = [("state", state), ("loop_priority", self.loop.priority_report),
+                  ("speed_m_s", self.walk.speed), ("assist_ratio", self.walk.assist),
                   ("load", self.walk.load), ("period_p50_ms", f"{t['p50_ms']:.3f}"),
                   ("period_p99_ms", f"{t['p99_ms']:.3f}"), ("period_max_ms", f"{t['max_ms']:.3f}"),
                   ("missed", t["missed"]), ("cycles", self.loop.cycles),

@@ -6,6 +6,7 @@ the missed cycles) only after a long one. Used by the nodes that must hold 500 H
 """
 from __future__ import annotations
 
+import os
 import threading
 import time
 
@@ -13,10 +14,13 @@ import numpy as np
 
 
 class PeriodicLoop:
-    def __init__(self, period_s: float, fn, name: str = "periodic", max_catch_up: int = 25):
+    def __init__(self, period_s: float, fn, name: str = "periodic", max_catch_up: int = 25, priority: int = 0):
+        """``priority``: SCHED_FIFO priority of the loop's thread (1..99; 0 = the normal scheduler);
+        refused (no privilege) -> ``priority_report`` says so and the loop runs at normal priority."""
         if not period_s > 0:
             raise ValueError(f"period must be positive, got {period_s}")
         self.period, self.fn, self.max_catch_up = float(period_s), fn, max_catch_up
+        self.priority, self.priority_report = int(priority), "off"
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self.starts: list[float] = []
@@ -32,6 +36,12 @@ class PeriodicLoop:
             self._thread.join(timeout)
 
     def _run(self):
+        if self.priority:
+            try:   # Linux: the calling thread only
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+                self.priority_report = f"SCHED_FIFO {self.priority}"
+            except (PermissionError, OSError) as exc:
+                self.priority_report = f"refused: {exc.strerror or exc}"
         next_t = time.monotonic()
         while not self._stop.is_set():
             now = time.monotonic()

@@ -74,6 +74,8 @@
       assist_ratio: 1.0            # 0..1 scaling of the feed-forward torque
       ramp_time_s: 2.0             # standing <-> walking blend (quintic, C2)
       start_walking: false         # start walking at launch (else call ~/start)
+      loop_priority: 20            # SCHED_FIFO priority of the publishing loop, 0 = normal: the reference
+                                   # feeds the control cycle (a starved model node faulted it under load)
       load: ground                 # ground: a wearer walking, ground reaction in the model (ground.py);
                                    # ground_paper: the paper's pinned-ankle models; suspended: exo on a test stand
 
