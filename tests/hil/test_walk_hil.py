@@ -5,11 +5,12 @@ The control process runs the controller's update in the driver's bus cycle (read
 write on each SYNC), so the loop's delay is one SYNC period. Natively (the demo's rate) the walk's
 bounds are asserted: no safety fault, hips < 3 deg and knees < 5 deg RMS after the ramp-in. In the
 UML guest every process (model, control process, emulator, recorder, this probe) shares one CPU and
-the walk runs at 100 Hz (EXO_HIL_WALK_HZ). Measured there today: at 250 Hz the CPU was saturated
-(SYNC p99 67 ms, 4,928 cycles skipped in a 3-stride walk, a knee overspeed FAULT); at 100 Hz no
-fault, hips 1.7-2.7 and knees 3.5-8.8 deg RMS, wake-ups of the cycle up to 36 ms late at p99; at 50
-Hz a right knee at 18 deg after a 0.4 s stall. So in the guest the tracking is printed, not
-asserted. Asserted in both: the modules driven over vcan0, the recording complete and consistent
+the walk runs at 50 Hz with the lower PD gains of the earlier guest runs (EXO_HIL_WALK_HZ).
+Measured there today: at 250 Hz the CPU was saturated (SYNC p99 67 ms, 4,928 cycles skipped in a
+3-stride walk, a knee overspeed FAULT); at 100 Hz one run without fault (hips 1.7-2.7, knees
+3.5-8.8 deg RMS), one in the clean-clone CI with SYNC p99 100 ms and a knee overspeed FAULT before
+the walk; at 50 Hz a right knee at 18 deg after a 0.4 s stall. So in the guest the tracking is
+printed, not asserted. Asserted in both: the modules driven over vcan0, the recording complete and consistent
 with the kernel's CAN log, and SYNC periodic on that log (no period under 80 % of nominal: a stall
 shows as a long period, never as a burst). The torque's sign over vcan0 is checked by
 tests/hil/test_can_hil.py's closed loop.
@@ -24,14 +25,18 @@ from exo_bringup.bringup import effective_rate_hz, machine_rate_hz
 from graph import GUEST_REALTIME
 
 UML = bool(os.environ.get("UML_GUEST"))
-RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", 100.0 if UML else effective_rate_hz(machine_rate_hz())))
+RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", 50.0 if UML else effective_rate_hz(machine_rate_hz())))
 TRACKING_BOUND_DEG = {"hip": 3.0, "knee": 5.0}
 # Six processes starting on the guest's one CPU stall each other for up to ~0.5 s (measured: all
 # modules' RPDO watchdogs (0.4 s) tripped before the walk started, the driver's 0.5 s feedback
 # timeout during it): in the guest the watchdogs get 1-1.2 s. Natively: SIM_TIMEOUTS.
 GUEST_TIMEOUTS = ["-p", "feedback_timeout_s:=1.0", "-p", "module_timeout_s:=1.2", "-p", "heartbeat_timeout_s:=1.0",
                   "-p", "command_timeout_s:=1.0"]
-GUEST_ARGS = {"control_process": ["-p", "state_timeout_s:=1.0", *GUEST_TIMEOUTS, *GUEST_REALTIME],
+# at 50 Hz the loop's delay is one period, 20 ms: the PD gains of the earlier guest runs (the
+# feed-forward of the suspended-leg model carries the walk; kp 60/50 at 50 Hz ran a knee away)
+GUEST_ARGS = {"control_process": ["-p", "state_timeout_s:=1.0", *GUEST_TIMEOUTS, *GUEST_REALTIME,
+                                  "-p", "kp_Nm_per_rad:=[40.0, 25.0, 40.0, 25.0]",
+                                  "-p", "kd_Nms_per_rad:=[4.0, 1.5, 4.0, 1.5]"],
               "module_emulator": ["-p", "heartbeat_timeout_s:=1.0", "-p", "command_timeout_s:=1.0"],
               # the walk integrated in 10 ms steps (its points come every 10 ms anyway): 5 x less CPU
               "model_node": ["-p", "step_s:=0.01", "-p", "loop_priority:=0"]}
