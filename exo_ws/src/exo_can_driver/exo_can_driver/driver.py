@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 import can
 import canopen
 import numpy as np
+from can.interfaces.virtual import VirtualBus
 from canopen.profiles.p402 import BaseNode402
 from exo_model.periodic import spread_ms
 
@@ -119,6 +120,7 @@ class _Bus:
     network: GuardedNetwork
     modules: list = field(default_factory=list)   # (ModuleConfig, BaseNode402)
     heartbeat_task: object = None
+    direct_read: bool = False   # the cycle thread may take frames itself (a queue-based bus: _read)
 
 
 def check_rate(config: BusConfig) -> list[CyclicTraffic]:
@@ -164,7 +166,7 @@ class CanDriver:
         for b, bus in enumerate(buses):
             net = GuardedNetwork(bus, config.bitrate, on_malformed=self._on_malformed, frame_log=can_log,
                                  channel=config.channels[b], on_bus_off=lambda b=b: self._on_bus_off(b))
-            entry = _Bus(net)
+            entry = _Bus(net, direct_read=isinstance(bus, VirtualBus))
             for m in (m for m in config.modules if m.bus == b):
                 node = BaseNode402(m.node_id, str(config.eds))
                 net.add_node(node)
@@ -392,28 +394,32 @@ class CanDriver:
                 log.exception("cycle callback failed")
 
     def _read(self, until: float) -> None:
-        """Take this SYNC's TPDO1s in this thread: the frames waiting on the buses go through the
-        same listeners as the Notifier's (canopen's dispatch, meter, log) until every module's TPDO1
-        is in or ``until`` (monotonic s). The Notifier threads take frames as well (heartbeats,
-        EMCY, SDO between the cycles); whichever takes a TPDO1 first handles it, once. Reading here
-        saves a hand-over between two threads per frame under the GIL."""
-        single = len(self.buses) == 1
+        """Wait until every module's TPDO1 of this SYNC is in or ``until`` (monotonic s).
+
+        On python-can's virtual bus the frames are taken in this thread: the waiting ones go through
+        the same listeners as the Notifier's (canopen's dispatch, meter, log), which saves a hand-over
+        between two threads per frame under the GIL; the Notifier takes frames as well, and whichever
+        takes a TPDO1 first handles it, once (the bus's queue is safe for two readers). On SocketCAN
+        the Notifier alone reads the socket -- a second reader could block in recvmsg for a frame the
+        other took, and with it the cycle (found: the modules' RPDO watchdogs tripped in the HIL
+        tests) -- and this thread waits for the last TPDO1's callback."""
+        direct = [entry for entry in self.buses if entry.direct_read]
+        if not direct:
+            self._all_fed.wait(max(0.0, until - time.monotonic()))
+            return
         while min(self._fed_at) != self.syncs:
             remaining = until - time.monotonic()
             if remaining <= 0:
                 return
             got = False
-            for entry in self.buses:
-                try:
-                    # in short slices: a TPDO1 the Notifier took meanwhile ends the wait as well
-                    msg = entry.network.bus.recv(timeout=min(remaining, READ_SLICE_S) if single else 0.0)
-                except (can.CanError, OSError):
-                    return   # counted and reported by the Notifier's error path
+            for entry in direct:
+                # in short slices: a TPDO1 the Notifier took meanwhile ends the wait as well
+                msg = entry.network.bus.recv(timeout=min(remaining, READ_SLICE_S) if len(direct) == 1 else 0.0)
                 if msg is not None:
                     got = True
                     for callback in entry.network.notifier.listeners:
                         callback(msg)
-            if not got and not single:
+            if not got and len(direct) > 1:
                 self._all_fed.wait(min(remaining, 5e-5))
 
     def _bus_error(self, entry, exc):
