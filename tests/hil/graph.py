@@ -29,10 +29,8 @@ SYNC_PERIOD_S = os.environ.get("EXO_HIL_SYNC_PERIOD", "0.004" if os.environ.get(
 RATE = ["-p", f"sync_period_s:={SYNC_PERIOD_S}"]
 # In the guest the modules' emulator shares the one CPU with the driver: a SCHED_FIFO driver starved
 # it (measured: CiA 402 walks timed out, the closed loop of test_can_hil oscillated), so there the
-# driver runs at normal priority; and without mlockall (with it, the driver's RPDOs stopped for over
-# the modules' 0.4 s watchdog now and then in the guest: 2 clean-clone runs; locking every page a
-# process maps is slow under UML). Natively with the YAML's real-time set-up.
-GUEST_REALTIME = (["-p", "realtime.priority:=0", "-p", "realtime.process_priority:=0", "-p", "realtime.mlockall:=false"]
+# driver runs at normal priority; natively with the YAML's real-time set-up
+GUEST_REALTIME = (["-p", "realtime.priority:=0", "-p", "realtime.process_priority:=0"]
                   if os.environ.get("UML_GUEST") else [])
 TOLERANT = ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
             "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.5", "-p", "state_change_timeout_s:=3.0"]
