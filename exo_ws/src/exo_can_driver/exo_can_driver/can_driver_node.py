@@ -307,6 +307,7 @@ class CanDriverNode(Node):
                     *((k, f"{v:.3f}") for k, v in timing.items() if k.startswith(("wake_", "read_", "update_", "write_"))),
                     *((f"realtime_{k}", v) for k, v in self.realtime_report.items()),
                     ("feedback_late", timing["feedback_late"]), ("update_errors", self.driver.update_errors),
+                    ("cycle_errors", self.driver.cycle_errors),
                     ("monitor_dropped", self.monitor.dropped), ("monitor_high_water", self.monitor.high_water),
                     ("syncs", self.driver.syncs), ("commands_rejected", self.rejected),
                     ("commands_silent", self.commands_silent), ("expired_command_cycles", self.driver.expired_cycles),

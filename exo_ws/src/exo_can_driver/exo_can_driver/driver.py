@@ -201,6 +201,7 @@ class CanDriver:
         # the controller, called in the cycle thread between read and write. None: set_command's.
         self.update = None
         self.update_errors = 0
+        self.cycle_errors = 0     # cycles that raised (logged; the cycle goes on)
         self.on_cycle = None      # on_cycle(feedback, commanded: bool): after the write (monitoring)
         self.on_thread_start = None   # called first in the cycle thread (real-time set-up)
 
@@ -321,7 +322,14 @@ class CanDriver:
             if sched.late(now):
                 sched.skip(now)
                 continue
-            self._cycle(now)
+            try:
+                self._cycle(now)
+            except Exception:  # noqa: BLE001 - the bus cycle must not end on a bug: log, count, go on
+                self.cycle_errors += 1
+                if worth_reporting(self.cycle_errors):
+                    log.exception("bus cycle failed (%d so far)", self.cycle_errors)
+                if sched.wake_at() <= now:   # it failed before its SYNC: that period is lost
+                    sched.skip(now)
             if time.monotonic() > sched.deadline + period:
                 self.overruns += 1
 
@@ -414,7 +422,10 @@ class CanDriver:
             got = False
             for entry in direct:
                 # in short slices: a TPDO1 the Notifier took meanwhile ends the wait as well
-                msg = entry.network.bus.recv(timeout=min(remaining, READ_SLICE_S) if len(direct) == 1 else 0.0)
+                try:
+                    msg = entry.network.bus.recv(timeout=min(remaining, READ_SLICE_S) if len(direct) == 1 else 0.0)
+                except (can.CanError, OSError):
+                    return   # a bus that failed or closed: counted and reported by the send path and the Notifier
                 if msg is not None:
                     got = True
                     for callback in entry.network.notifier.listeners:
