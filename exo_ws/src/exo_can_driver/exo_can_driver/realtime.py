@@ -28,6 +28,8 @@ import os
 import sys
 from dataclasses import dataclass
 
+from exo_model.periodic import set_fifo
+
 PARAMETERS = ("realtime.priority", "realtime.process_priority", "realtime.mlockall", "realtime.cpus",
               "realtime.switch_interval_s", "realtime.gc")
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
@@ -65,11 +67,7 @@ def apply_to_process(s: Settings) -> dict:
     which the bus cycle, once running, cannot spare (the modules' RPDO watchdogs tripped)."""
     out = {"process_priority": "off", "mlockall": "off"}
     if s.process_priority:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(s.process_priority))
-            out["process_priority"] = f"SCHED_FIFO {s.process_priority}"
-        except (PermissionError, OSError) as exc:
-            out["process_priority"] = f"refused: {exc.strerror or exc}"
+        out["process_priority"] = set_fifo(s.process_priority)
     if s.mlockall:
         libc = ctypes.CDLL(None, use_errno=True)
         if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) == 0:
@@ -83,14 +81,7 @@ def apply_to_thread(s: Settings) -> dict:
     """Apply ``s`` from the cycle thread itself; returns what each measure did (for /diagnostics
     and the log): {'priority': 'SCHED_FIFO 80' | 'refused: ...' | 'off', ...}."""
     out = {}
-    if s.priority:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(s.priority))
-            out["priority"] = f"SCHED_FIFO {s.priority}"
-        except (PermissionError, OSError) as exc:
-            out["priority"] = f"refused: {exc.strerror or exc}"
-    else:
-        out["priority"] = "off"
+    out["priority"] = set_fifo(s.priority) if s.priority else "off"
     if s.cpus:
         try:
             os.sched_setaffinity(0, set(s.cpus))

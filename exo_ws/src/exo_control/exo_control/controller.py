@@ -14,7 +14,6 @@ at the measured position. Units: rad, rad/s, N m; joint order = ``joints``, modu
 from __future__ import annotations
 
 import collections
-import math
 import threading
 import time
 
@@ -148,6 +147,3 @@ class Controller:
     def faulted(self) -> bool:
         return self.sm.state in (FAULT, ESTOP)
 
-
-def finite(values) -> bool:
-    return all(math.isfinite(v) for v in values)

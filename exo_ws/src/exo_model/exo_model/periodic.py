@@ -37,11 +37,7 @@ class PeriodicLoop:
 
     def _run(self):
         if self.priority:
-            try:   # Linux: the calling thread only
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
-                self.priority_report = f"SCHED_FIFO {self.priority}"
-            except (PermissionError, OSError) as exc:
-                self.priority_report = f"refused: {exc.strerror or exc}"
+            self.priority_report = set_fifo(self.priority)
         next_t = time.monotonic()
         while not self._stop.is_set():
             now = time.monotonic()
@@ -74,3 +70,14 @@ def spread_ms(samples_s) -> dict:
         return {"p50_ms": float("nan"), "p99_ms": float("nan"), "max_ms": float("nan")}
     p50, p99, top = np.percentile(t, [50, 99, 100]) * 1e3
     return {"p50_ms": float(p50), "p99_ms": float(p99), "max_ms": float(top)}
+
+
+def set_fifo(priority: int) -> str:
+    """SCHED_FIFO ``priority`` for the calling thread (Linux: that thread only; the threads it
+    starts later inherit it). Returns what happened, for /diagnostics: "SCHED_FIFO n" or
+    "refused: ..." (no privilege: not fatal, the thread stays at normal priority)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return f"SCHED_FIFO {priority}"
+    except (PermissionError, OSError) as exc:
+        return f"refused: {exc.strerror or exc}"
