@@ -58,7 +58,7 @@ class Controller:
         self.cycles = 0
         self.last_update = None   # monotonic s of the last update (None: the cycle never ran)
         self._active_since = None
-        self.transitions: collections.deque = collections.deque(maxlen=100)   # (from, to, reason), for the log
+        self._sample = np.empty((4, len(self.joints)))   # the chunk's sample, written in place each cycle
 
     # ------------------------------------------------------------------ requests (any thread)
     def request(self, fn):
@@ -93,12 +93,13 @@ class Controller:
                driver_fault: str) -> CycleOutput:
         """One cycle: ``t_sync`` s since the epoch (the sampling instant), ``t_mono`` the same on the
         monotonic clock, the measured motor state (``motors`` order; rad, rad/s, N m),
-        ``state_stamp`` monotonic s of the oldest module's last feedback, ``driver_fault`` the
-        driver's faults ("" none). Returns the commands (also in ``self.out``)."""
+        ``state_stamp`` monotonic s of those motor states (the driver's cycle passes its own: a
+        module whose feedback stays away is the driver's fault), ``driver_fault`` the driver's
+        faults ("" none). Returns the commands (also in ``self.out``)."""
         q, qd, tau = self.map.to_joint(motor_pos, motor_vel, motor_tau)
         finite_state = bool(np.all(np.isfinite(q)) and np.all(np.isfinite(qd)))
         chunk = self.reference
-        sample = chunk.sample(t_sync) if chunk is not None else None
+        sample = chunk.sample(t_sync, self._sample) if chunk is not None else None
         nonfinite = self.nonfinite_references > self._nonfinite_seen
         self._nonfinite_seen = self.nonfinite_references
         violations = tuple(self.limits.violations(q, motor_vel, t_mono)) if finite_state else ()
@@ -114,10 +115,7 @@ class Controller:
             fn, done, box = self._requests.popleft()
             box.append(fn(i))
             done.set()
-        prev = self.sm.state
         self.sm.update(i)
-        if self.sm.state != prev:
-            self.transitions.append((prev, self.sm.state, self.sm.reason))
         out = self.out
         if not self.sm.torque_enabled:
             self._active_since = None

@@ -57,7 +57,6 @@ class ControllerNode(Node):
             raise SystemExit(f"controller: the CAN driver has no modules {missing} (it has {names})")
         self._from_driver = np.array([names.index(m) for m in self.motors])
         self._to_driver = np.array([self.motors.index(n) for n in names])
-        self._sample = np.zeros((4, len(self.joints)))
         self.rejected_references = 0
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         # on a thread of their own: /exo/recover blocks this node's executor for a while, and the
@@ -177,9 +176,11 @@ class ControllerNode(Node):
         gone quiet outside a fault (e.g. DISABLED, the model node stopped); WARN for torque clipped
         since the last report. The cycle's timing is the driver's (its /diagnostics)."""
         core, sm = self.core, self.core.sm
-        for prev, new, why in list(core.transitions)[self._logged_transitions:]:
+        transitions = sm.transitions   # appended to by the cycle thread: read up to a length once
+        n = len(transitions)
+        for prev, new, why in transitions[self._logged_transitions:n]:
             self.get_logger().warn(f"{prev} -> {new}: {why}")
-        self._logged_transitions = len(core.transitions)
+        self._logged_transitions = n
         late = core.inputs.reference_late
         quiet = "no reference ever" if late is None else (f"reference {late:.1f} s past its end" if late > 0 else "")
         clipped = self._since("clipped", core.clipped)
