@@ -32,7 +32,7 @@ from exo_model.ros_io import FastSubscriptions, diagnostic_status, stamp_msg
 from . import params as control_params
 from .controller import Controller
 from .safety import ESTOP, FAULT
-from .trajectory import chunk_from_msg
+from .trajectory import NonFiniteReference, chunk_from_msg
 
 
 class ControllerNode(Node):
@@ -120,11 +120,12 @@ class ControllerNode(Node):
     def on_reference(self, msg: JointTrajectory):
         try:
             chunk = chunk_from_msg(msg, self.joints, self.reference_hold_s, self.get_clock().now().nanoseconds * 1e-9)
+        except NonFiniteReference as exc:
+            self.core.nonfinite_references += 1   # never used, and the next update faults on it
+            self.get_logger().error(f"reference ignored: {exc}", throttle_duration_sec=1.0)
+            return
         except ValueError as exc:
-            if "non-finite" in str(exc):
-                self.core.nonfinite_references += 1   # never used, and the next update faults on it
-            else:
-                self.rejected_references += 1
+            self.rejected_references += 1
             self.get_logger().error(f"reference ignored: {exc}", throttle_duration_sec=1.0)
             return
         self.core.reference = chunk

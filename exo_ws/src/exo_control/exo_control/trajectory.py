@@ -36,6 +36,11 @@ import numpy as np
 _DERIV = np.array([[1, 1, 1, 1, 1, 1], [0, 1, 2, 3, 4, 5], [0, 0, 2, 6, 12, 20]], dtype=float)
 
 
+class NonFiniteReference(ValueError):
+    """A trajectory with NaN or inf: a fault of its source (the controller faults on it), not only
+    a malformed message to ignore."""
+
+
 def _hermite(h, p0, v0, a0, p1, v1, a1) -> np.ndarray:
     """(6, m, J) coefficients c_k of the m segments' p(tau) = sum c_k tau^k, tau in s from a
     segment's start, h (m, 1) their durations, p0 ... a1 (m, J) the values at their two ends:
@@ -100,7 +105,7 @@ class Chunk:
             if a.shape != (n, nj):
                 raise ValueError(f"{name} has shape {a.shape}, expected ({n}, {nj})")
             if not np.all(np.isfinite(a)):
-                raise ValueError(f"non-finite {name} in the trajectory")
+                raise NonFiniteReference(f"non-finite {name} in the trajectory")
             a.setflags(write=False)
             return a
 
@@ -230,7 +235,7 @@ def chunk_from_msg(msg, joints, hold_s: float, now: float) -> Chunk:
         a = np.array(rows, dtype=float)[:, cols]
         finite = np.all(np.isfinite(a), axis=1)
         if not finite.all():
-            raise ValueError(f"point {int(np.argmin(finite))}: non-finite {name}")
+            raise NonFiniteReference(f"point {int(np.argmin(finite))}: non-finite {name}")
         return a
 
     pos = field_("positions", True)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import BPoly
 
-from exo_control.trajectory import Chunk, chunk_from_msg
+from exo_control.trajectory import Chunk, NonFiniteReference, chunk_from_msg
 
 JOINTS = ("left_hip", "left_knee", "right_hip", "right_knee")
 START = 1.7e9 + 0.123   # s since the epoch, as a header stamp would be
@@ -213,6 +213,8 @@ def test_bad_messages_raise_a_one_line_reason(case, match):
     with pytest.raises(ValueError, match=match) as exc:
         chunk_from_msg(msg(pts, names=names), JOINTS, 0.1, now=START)
     assert "\n" not in str(exc.value)
+    # NaN/inf is the source's fault (the controller faults on it); the rest is a message to ignore
+    assert isinstance(exc.value, NonFiniteReference) == case.startswith(("nan", "inf"))
 
 
 def test_real_jointtrajectory_message_converts():
