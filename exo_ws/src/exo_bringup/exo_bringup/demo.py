@@ -183,9 +183,9 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
     # the bus cycle (the driver's SYNC), the one clock of the control path
     out["sync_period_ms"] = {k: max((float(c.value(n, f"cycle_{k}_ms") or "nan") for n in bus_diag),
                                     default=float("nan")) for k in ("p50", "p99", "max")}
-    for key in ("commands_rejected", "expired_command_cycles", "skipped", "feedback_late", "monitor_dropped"):
+    for key in ("commands_rejected", "expired_command_cycles", "missed", "feedback_late", "monitor_dropped"):
         out[key] = max((int(c.value(n, key) or 0) for n in bus_diag), default=0)
-    out["cycles_skipped"] = out.pop("skipped")
+    out["cycles_skipped"] = out.pop("missed")   # the bus cycle's: late cycles skipped (sync_cycle)
     # where a cycle's time goes: wake-up after the deadline, waiting for the TPDO1s, update, write
     out["cycle_phases_ms"] = {ph: {k: max((float(c.value(n, f"{ph}_{k}_ms") or "nan") for n in bus_diag),
                                          default=float("nan")) for k in ("p50", "p99", "max")}

@@ -303,7 +303,7 @@ class CanDriverNode(Node):
                     ("receive_errors", b["receive_errors"]),
                     ("cycle_p50_ms", f"{timing['p50_ms']:.3f}"), ("cycle_p99_ms", f"{timing['p99_ms']:.3f}"),
                     ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
-                    ("missed", timing["missed"]), ("skipped", timing["skipped"]),
+                    ("missed", timing["missed"]),
                     *((k, f"{v:.3f}") for k, v in timing.items() if k.startswith(("wake_", "read_", "update_", "write_"))),
                     *((f"realtime_{k}", v) for k, v in self.realtime_report.items()),
                     ("feedback_late", timing["feedback_late"]), ("update_errors", self.driver.update_errors),

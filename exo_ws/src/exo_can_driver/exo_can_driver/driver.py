@@ -97,9 +97,8 @@ class Feedback:
     the same arrays every cycle (the update must copy what it keeps).
 
     position rad, velocity rad/s (output shaft, TPDO1 of this SYNC, or the last one received when a
-    module missed the window), torque N m (TPDO2, every tpdo2_divider-th SYNC), stamp: monotonic s
-    at which each module's last TPDO1 was processed, fresh: its TPDO1 of this SYNC arrived in the
-    window, enabled: OPERATION ENABLED without a driver fault; fault: the driver's faults ("" none);
+    module missed the window), torque N m (TPDO2, every tpdo2_divider-th SYNC), fresh: its TPDO1
+    of this SYNC arrived in the window; fault: the driver's faults ("" none);
     cycle: SYNC count; t_sync: s since the epoch at which SYNC went out (the sampling instant, the
     stamp of everything derived from this cycle); t_mono: the same on the monotonic clock."""
 
@@ -107,9 +106,7 @@ class Feedback:
         self.names = tuple(names)
         n = len(self.names)
         self.position, self.velocity, self.torque = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
-        self.stamp = np.zeros(n)
         self.fresh = np.zeros(n, dtype=bool)
-        self.enabled = np.zeros(n, dtype=bool)
         self.fault = ""
         self.cycle = 0
         self.t_sync = self.t_mono = 0.0
@@ -356,9 +353,8 @@ class CanDriver:
         faults = ""
         for i, name in enumerate(self.names):
             st = self.state[name]
-            fb.position[i], fb.velocity[i], fb.torque[i], fb.stamp[i] = st.position, st.velocity, st.torque, st.stamp
+            fb.position[i], fb.velocity[i], fb.torque[i] = st.position, st.velocity, st.torque
             fb.fresh[i] = self._fed_at[i] == self.syncs
-            fb.enabled[i] = st.cia402 == cia402.ENABLED and not st.fault
             if st.fault:
                 faults = f"{faults}; {name}: {st.fault}" if faults else f"{name}: {st.fault}"
         fb.fault = faults
@@ -659,8 +655,9 @@ class CanDriver:
     def cycle_timing(self, last: int = 1000) -> dict:
         """The bus cycle over the last cycles: SYNC period p50/p99/max (ms), SYNC -> last RPDO1
         (``sync_to_rpdo_*_ms``), the phases (``wake_*``: after the deadline, ``read_*``: waiting for
-        the TPDO1s, ``update_*``, ``write_*``: the RPDO1s; ms), and totals: cycles skipped (periods without SYNC), overruns (write after the
-        next deadline), module-cycles whose TPDO1 missed the read window."""
+        the TPDO1s, ``update_*``, ``write_*``: the RPDO1s; ms), and totals: ``missed``, the cycles
+        skipped (periods without SYNC), ``overruns`` (write after the next deadline),
+        ``feedback_late`` (module-cycles whose TPDO1 missed the read window)."""
         times = list(self.sync_times)[-last:]
         delays = list(self.write_delays)[-last:]
         out = {**spread_ms(np.diff(np.array(times)) if len(times) > 1 else ()),
@@ -668,8 +665,8 @@ class CanDriver:
         for k, q in self.phases.items():
             v = list(q)[-last:]
             out.update({f"{k}_{q_}": x for q_, x in spread_ms(v).items()})
-        out.update(skipped=self.schedule.skipped if self.schedule else 0, overruns=self.overruns,
-                   feedback_late=self.feedback_late, missed=self.schedule.skipped if self.schedule else 0)
+        out.update(missed=self.schedule.skipped if self.schedule else 0, overruns=self.overruns,
+                   feedback_late=self.feedback_late)
         return out
 
     def bus_stats(self) -> list[dict]:

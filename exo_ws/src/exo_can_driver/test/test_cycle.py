@@ -89,4 +89,4 @@ def test_sync_on_the_wire_is_never_closer_than_0_8_periods(rig):
     t = np.array(list(drv.sync_times))
     assert t.size > 300 and np.diff(t).min() >= 0.8 * drv.cfg.sync_period_s - 1e-6
     timing = drv.cycle_timing()
-    assert math.isfinite(timing["read_p50_ms"]) and timing["skipped"] >= 0
+    assert math.isfinite(timing["read_p50_ms"]) and timing["missed"] >= 0
