@@ -308,8 +308,7 @@ class CanDriver:
     def _run(self):
         if self.on_thread_start is not None:
             self.on_thread_start()
-        period = self.cfg.sync_period_s
-        self.schedule = sched = SyncSchedule(period, time.monotonic())
+        self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
         while not self._stop.is_set():
             wait = sched.wake_at() - time.monotonic()
             if wait > 0:
@@ -327,7 +326,7 @@ class CanDriver:
                     log.exception("bus cycle failed (%d so far)", self.cycle_errors)
                 if sched.wake_at() <= now:   # it failed before its SYNC: that period is lost
                     sched.skip(now)
-            if time.monotonic() > sched.deadline + period:
+            if time.monotonic() > sched.wake_at():   # the schedule already holds the next cycle's start
                 self.overruns += 1
 
     def _cycle(self, now: float):
