@@ -34,10 +34,9 @@ from std_srvs.srv import Trigger
 
 from exo_model import diagnostics
 from exo_model.periodic import spread_ms
-from rclpy._rclpy_pybind11 import RCLError
 from std_msgs.msg import Header
 
-from exo_model.ros_io import FastSubscriptions, QueuedPublisher, diagnostic_status, run, stamp_msg
+from exo_model.ros_io import FastSubscriptions, QueuedPublisher, diagnostic_status, guarded_tick, run, stamp_msg
 
 from . import cia402, realtime
 from .can_log import CanLog
@@ -92,6 +91,7 @@ class CanDriverNode(Node):
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.state_pub = self.create_publisher(JointState, "/exo/motor_states", qos)
         self._state_msg = JointState(name=self.names)
+        self._guarded_publish_states = guarded_tick(self, self._publish_states)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # commands: only the newest matters; a deeper queue would hand a loaded driver old ones
         self.io = FastSubscriptions("can_driver_io", context=self.context)  # the commands, on their own thread
@@ -221,8 +221,8 @@ class CanDriverNode(Node):
 
     def _on_cycle(self, fb, commanded: bool):
         """In the cycle thread: the cycle's states (and the controller's outputs) to the queue."""
-        self.monitor.put(self._publish_states, (fb.t_sync, fb.position.tolist(), fb.velocity.tolist(),
-                                                fb.torque.tolist()))
+        self.monitor.put(self._guarded_publish_states, (fb.t_sync, fb.position.tolist(), fb.velocity.tolist(),
+                                                        fb.torque.tolist()))
         if self._cycle_extra is not None:
             self.monitor.put(*self._cycle_extra())
         self.monitor.wake()
@@ -231,16 +231,10 @@ class CanDriverNode(Node):
         """In the publisher thread. One message object, filled anew each time (publish serializes it
         at once): building a JointState field by field costs several times the filling."""
         t, pos, vel, tau = data
-        if not self.context.ok():  # shutting down
-            return
         msg = self._state_msg
         msg.header.stamp = stamp_msg(t)
         msg.position, msg.velocity, msg.effort = pos, vel, tau
-        try:
-            self.state_pub.publish(msg)
-        except RCLError:
-            if self.context.ok():
-                raise   # else: Ctrl-C shut the context down between the check and the publish
+        self.state_pub.publish(msg)
 
     def publish_diagnostics(self):
         """One status per module and per bus; levels by exo_model.diagnostics' rules. Module: ERROR

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -27,7 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from exo_model import diagnostics
 from exo_model import params as model_params
-from exo_model.ros_io import FastSubscriptions, diagnostic_status, stamp_msg
+from exo_model.ros_io import FastSubscriptions, diagnostic_status, guarded_tick, stamp_msg
 
 from . import params as control_params
 from .controller import Controller
@@ -71,6 +70,7 @@ class ControllerNode(Node):
         self.cmd_pub = self.create_publisher(JointState, "/exo/motor_commands", qos)
         self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
         self._cmd_msg, self._js_msg = JointState(name=self.motors), JointState(name=self.joints)
+        self._guarded_publish_cycle = guarded_tick(self, self._publish_cycle)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_service(SetBool, "/exo/enable", self.on_enable)
         self.create_service(Trigger, "/exo/estop", self.on_estop)
@@ -95,26 +95,20 @@ class ControllerNode(Node):
     def cycle_extra(self):
         """(fn, data) for the publisher thread: this cycle's commands and joint states."""
         o = self.core.out
-        return self._publish_cycle, (o.stamp, o.position.tolist(), o.velocity.tolist(), o.torque.tolist(),
+        return self._guarded_publish_cycle, (o.stamp, o.position.tolist(), o.velocity.tolist(), o.torque.tolist(),
                                      o.q.tolist(), o.qd.tolist(), o.tau.tolist())
 
     # ------------------------------------------------------------------ the publisher thread
     def _publish_cycle(self, data):
         """One message object per topic, filled anew each time (publish serializes it at once)."""
         t, mpos, mvel, mtau, q, qd, tau = data
-        if not self.context.ok():
-            return
         stamp = stamp_msg(t)
         cmd, js = self._cmd_msg, self._js_msg
         cmd.header.stamp, js.header.stamp = stamp, stamp
         cmd.position, cmd.velocity, cmd.effort = mpos, mvel, mtau
         js.position, js.velocity, js.effort = q, qd, tau
-        try:
-            self.cmd_pub.publish(cmd)
-            self.js_pub.publish(js)
-        except RCLError:
-            if self.context.ok():
-                raise   # else: Ctrl-C shut the context down between the check and the publish
+        self.cmd_pub.publish(cmd)
+        self.js_pub.publish(js)
 
     # ------------------------------------------------------------------ ROS inputs
     def on_reference(self, msg: JointTrajectory):

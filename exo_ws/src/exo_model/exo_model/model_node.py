@@ -25,7 +25,7 @@ from __future__ import annotations
 import copy
 import threading
 
-from builtin_interfaces.msg import Duration, Time
+from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -37,18 +37,12 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from . import diagnostics, params
 from .periodic import PeriodicLoop
 from .reference_stream import ReferenceStream, check_stream_parameters
-from .ros_io import diagnostic_status, guarded_tick, run
+from .ros_io import diagnostic_status, guarded_tick, run, stamp_msg
 from .walk import WalkReference
 
 GAIT_STATE_LABELS = ("phase", "support", "walking", "strides", "blend", "speed_m_s", "assist_ratio")
 STREAM = ("publish_rate_hz", "horizon_s", "point_period_s", "step_s")
 READ_AT_START = ("subject_height_m", "subject_mass_kg", *STREAM, "ramp_time_s", "data_file", "loop_priority")
-
-
-def _time_msg(cls, s: float):
-    """builtin_interfaces Time or Duration ``cls`` of ``s`` seconds (nanosec in 0..999999999)."""
-    ns = round(s * 1e9)
-    return cls(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 class ModelNode(Node):
@@ -102,9 +96,9 @@ class ModelNode(Node):
             return
         points = [JointTrajectoryPoint(positions=c.position[k].tolist(), velocities=c.velocity[k].tolist(),
                                        accelerations=c.acceleration[k].tolist(), effort=c.effort[k].tolist(),
-                                       time_from_start=_time_msg(Duration, c.t[k]))
+                                       time_from_start=stamp_msg(c.t[k], Duration))
                   for k in range(len(c.t))]
-        self.ref_pub.publish(JointTrajectory(header=Header(stamp=_time_msg(Time, c.start)),
+        self.ref_pub.publish(JointTrajectory(header=Header(stamp=stamp_msg(c.start)),
                                              joint_names=list(c.joints), points=points))
         s = self.last = c.current
         self.state_pub.publish(Float64MultiArray(layout=self.layout, data=[

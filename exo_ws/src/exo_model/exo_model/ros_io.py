@@ -27,8 +27,9 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 
 def guarded_tick(node, fn):
-    """Wrap a loop-thread callback that publishes: at shutdown rclpy invalidates the context before
-    the node's loop thread stops, and a publish then raises; that one case is not an error."""
+    """Wrap a callback of a thread of its own (a loop, a publisher thread) that publishes: at
+    shutdown rclpy invalidates the context before that thread stops, and a publish then raises;
+    that one case is not an error."""
     def tick(now):
         try:
             fn(now)
@@ -38,10 +39,10 @@ def guarded_tick(node, fn):
     return tick
 
 
-def stamp_msg(t: float) -> Time:
-    """builtin_interfaces/Time of ``t`` s since the epoch."""
-    sec = int(t)
-    return Time(sec=sec, nanosec=int((t - sec) * 1e9))
+def stamp_msg(t: float, cls=Time):
+    """builtin_interfaces/Time (or ``cls`` = Duration) of ``t`` s (nanosec in 0..999999999)."""
+    sec, nanosec = divmod(round(t * 1e9), 1_000_000_000)
+    return cls(sec=sec, nanosec=nanosec)
 
 
 def diagnostic_status(name: str, hardware_id: str, level: int, message: str, values) -> DiagnosticStatus:
@@ -172,7 +173,7 @@ class QueuedPublisher:
     def __init__(self, name: str, depth: int, logger=None):
         self.depth = int(depth)
         self._q: collections.deque = collections.deque()
-        self.dropped = self.published = self.errors = 0
+        self.dropped = self.errors = 0
         self.high_water = 0
         self._logger = logger
         self._stop = threading.Event()
@@ -217,11 +218,11 @@ class QueuedPublisher:
                 fn, data = q.popleft()
                 try:
                     fn(data)
-                    self.published += 1
                 except Exception:  # noqa: BLE001 - one failed publish must not end monitoring
                     self.errors += 1
                     if self._logger is not None and not self._stop.is_set():
-                        self._logger.error("publish failed:\n" + traceback.format_exc(), throttle_duration_sec=1.0)
+                        self._logger.error(f"publish failed ({self.errors} so far):\n" + traceback.format_exc(),
+                                           throttle_duration_sec=1.0)
 
     def close(self, drain_s: float = 1.0):
         """Publish what is queued (up to ``drain_s``), then stop the thread."""
