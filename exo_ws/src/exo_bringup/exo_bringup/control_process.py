@@ -29,6 +29,7 @@ def build():
     driver = CanDriverNode(composed=True)
     controller = ControllerNode(driver.names, driver.driver.halt, driver.recover)
     driver.attach(controller.update, controller.cycle_extra)
+    # in this order: the driver's cycle and publisher thread stop before the controller's publishers go
     return [driver, controller]
 
 

@@ -63,7 +63,8 @@ def run(node_cls, args=None):
 def run_nodes(build, args=None, executor: str = "single"):
     """rclpy.init, ``build()`` -> the nodes of this process (composed in one executor: "single" =
     rclpy's SingleThreadedExecutor, "events" = rclpy.experimental.EventsExecutor), spin, clean
-    shutdown on Ctrl-C/SIGTERM; returns the nodes (destroyed)."""
+    shutdown on Ctrl-C/SIGTERM; returns the nodes (destroyed in the order ``build`` gave them, so
+    a node whose threads use a later node's publishers stops them first)."""
     rclpy.init(args=args)
     nodes = []
     try:
@@ -79,7 +80,7 @@ def run_nodes(build, args=None, executor: str = "single"):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for n in reversed(nodes):
+        for n in nodes:
             n.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
