@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from exo_bringup.bringup import BIN, Graph, effective_rate_hz, machine_rate_hz, node_commands, ros_env
-from exo_bringup.demo import Collector, stamp_s, start_walking
+from exo_bringup.demo import Collector, reference_points, stamp_s, start_walking
 
 JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
 MOTORS = [j + "_motor" for j in JOINTS]
@@ -60,12 +60,7 @@ class Probe(Collector):
     def reference_since(self, t: float):
         """(s since the epoch, joint positions) of the points of the /exo/reference chunks stamped
         after ``t``, in time order (where chunks overlap, the newer one's point)."""
-        points = {}
-        for s, m in self.since("ref", t, lambda m: m):
-            for pt in m.points:
-                if len(pt.positions) == len(JOINTS):
-                    points[round(s + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9, 6)] = list(pt.positions)
-        return sorted(points.items())
+        return reference_points((m for _, m in self.since("ref", t, lambda m: m)), len(JOINTS))
 
     def largest_state_gap(self, t0: float, t1: float) -> float:
         """Longest time (s) between two consecutive /exo/motor_states stamps within [t0, t1]: ~1/RATE_HZ

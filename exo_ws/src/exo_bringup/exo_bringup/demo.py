@@ -42,6 +42,20 @@ from .bag_plot import stamp_s
 from .bringup import BIN, Graph, effective_rate_hz, have_vcan, machine_rate_hz, node_commands, ros_env
 
 
+def reference_points(chunks, n_joints: int) -> list[tuple[float, list[float]]]:
+    """(s since the epoch, joint positions) of the points of /exo/reference chunks (JointTrajectory:
+    header stamp + time_from_start), in time order; where chunks overlap, the later chunk's point.
+    Points without ``n_joints`` positions (not the model's) are left out."""
+    points = {}
+    for m in chunks:
+        t0 = stamp_s(m.header)
+        for pt in m.points:
+            if len(pt.positions) == n_joints:
+                t = t0 + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
+                points[round(t, 6)] = list(pt.positions)
+    return sorted(points.items())
+
+
 class Collector:
     """A node in the demo's process recording what the graph publishes (in memory).
 
@@ -88,15 +102,8 @@ class Collector:
 
     @property
     def ref(self):
-        """(s since the epoch, joint positions) of every point of every /exo/reference chunk, in time
-        order; where chunks overlap, the newer chunk's point."""
-        points = {}
-        for _, m in self.messages("ref"):
-            t0 = stamp_s(m.header)
-            for pt in m.points:
-                t = t0 + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
-                points[round(t, 6)] = list(pt.positions)
-        return sorted(points.items())
+        """(s since the epoch, joint positions) of every point of every /exo/reference chunk."""
+        return reference_points((m for _, m in self.messages("ref")), len(self.joints))
 
     @property
     def js(self):
