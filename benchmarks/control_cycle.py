@@ -406,7 +406,7 @@ def table(results: list[dict]) -> str:
         if s:
             rms = s.get("tracking_rms_deg", {})
             L.append("   summary: tracking RMS deg " + ", ".join(f"{j} {v:.2f}" for j, v in rms.items())
-                     + f"; expired {s.get('expired_command_cycles')}; cycles missed {s.get('cycles_missed')}; "
+                     + f"; expired {s.get('expired_command_cycles')}; cycles skipped {s.get('cycles_skipped')}; "
                      f"faults {len(s.get('faults', []))}")
         else:
             L.append("   summary: none (the demo wrote no summary.json)")

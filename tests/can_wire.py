@@ -125,7 +125,9 @@ def load_config(path=DRIVER_CONFIG) -> dict:
 def channel_nodes(frames, config: dict) -> dict[str, list[int]]:
     """channel of the log -> node ids of the modules on it. Where the log names the parameter
     file's channels, by their index; otherwise (the demo overrides the channel names) each channel
-    gets the parameter file's bus whose nodes it carries most TPDO1/heartbeat frames of."""
+    gets the parameter file's bus whose nodes it carries most TPDO1/heartbeat frames of -- and
+    where that cannot tell the channels apart (the run overrode the bus layout too, e.g. the demo's
+    --buses 2 against a one-bus file), the nodes whose TPDO1s (the modules' own answers) are on it."""
     chans = sorted({f.channel for f in frames if not f.error})
     if chans and set(chans) <= set(config["channels"][:len(config["buses"])]):
         return {c: list(config["buses"][config["channels"].index(c)]) for c in chans}
@@ -142,7 +144,11 @@ def channel_nodes(frames, config: dict) -> dict[str, list[int]]:
             continue   # no module answered on it (a channel of the host's frames only)
         out[c] = list(config["buses"][int(np.argmax(score))])
     if len({tuple(v) for v in out.values()}) != len(out):
-        raise ValueError(f"channels {sorted(out)} map to the same bus of the parameter file: {out}")
+        tpdo1 = {c: sorted({classify(f.can_id)[1] for f in frames if f.channel == c and not f.error
+                            and not f.extended and classify(f.can_id)[0] == "TPDO1"}) for c in out}
+        if len({tuple(v) for v in tpdo1.values()}) != len(tpdo1) or not all(tpdo1.values()):
+            raise ValueError(f"channels {sorted(out)} cannot be told apart: parameter file {out}, TPDO1 {tpdo1}")
+        return tpdo1
     return out
 
 

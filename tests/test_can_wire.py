@@ -167,6 +167,10 @@ def test_two_buses_and_node_mapping(tmp_path):
     assert cw.sync_periods(frames, 0.001)["exo1"]["p50_ms"] == pytest.approx(1.0, abs=1e-3)
     named = [f._replace(channel={"exo0": "can0", "exo1": "can1"}[f.channel]) for f in frames]
     assert cw.channel_nodes(named, cfg) == {"can0": [1, 2], "can1": [3, 4]}
+    # the run overrode the layout (the demo's --buses 2 against a one-bus parameter file): each
+    # channel's nodes are those whose TPDO1s it carries
+    one_bus = {**cfg, "channels": ["vcan0"], "buses": [[1, 2, 3, 4]]}
+    assert cw.channel_nodes(frames, one_bus) == {"exo0": [1, 2], "exo1": [3, 4]}
 
 
 def test_monotonic(tmp_path):
