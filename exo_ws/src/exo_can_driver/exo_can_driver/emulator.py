@@ -359,6 +359,7 @@ class ModuleEmulator:
                 # then moves under gravity and whatever torque the drives still produce (none once
                 # their watchdogs have tripped). Shorter gaps are brought up to time by the next SYNC.
                 if now - self._last_sync > IDLE_AFTER_S:
+                    self._step_due = None   # the last SYNC's step is part of this time: not again later
                     self._advance(now - max(self._last_sync, self._last_idle))
                     self._last_idle = now
                     self._plant_t = time.time()
