@@ -19,7 +19,8 @@ import time
 import can
 import numpy as np
 
-from exo_can_driver import config, emulator
+from exo_can_driver import config
+from exo_module_sim import emulator
 
 
 def emulate(interface, channel, ready, stop):

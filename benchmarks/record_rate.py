@@ -31,7 +31,7 @@ PUBLISHER = textwrap.dedent("""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    from exo_model.periodic import PeriodicLoop
+    from exo_common.periodic import PeriodicLoop
     rate, n_topics, seconds = float(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
     rclpy.init()
     node = rclpy.create_node("bench_publisher")
@@ -62,7 +62,7 @@ SINK = textwrap.dedent("""
     import rclpy
     from rclpy.qos import QoSProfile
     from sensor_msgs.msg import JointState
-    from exo_model.ros_io import FastSubscriptions
+    from exo_common.ros_io import FastSubscriptions
     rclpy.init()
     io = FastSubscriptions("bench_sink")
     count = [0]

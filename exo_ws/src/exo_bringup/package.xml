@@ -8,6 +8,8 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>exo_common</exec_depend>
+  <exec_depend>exo_module_sim</exec_depend>
   <exec_depend>exo_model</exec_depend>
   <exec_depend>exo_control</exec_depend>
   <exec_depend>exo_can_driver</exec_depend>

@@ -3,18 +3,19 @@
 <package format="3">
   <name>exo_can_driver</name>
   <version>0.1.0</version>
-  <description>CANopen CiA 402 driver of the hip and knee motor-reduction modules over SocketCAN, and a module emulator for hardware-in-the-loop tests.</description>
+  <description>CANopen CiA 402 driver of the hip and knee motor-reduction modules over SocketCAN.</description>
   <maintainer email="dev@exo.invalid">exo suite developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>exo_model</exec_depend>
+  <exec_depend>exo_common</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-can</exec_depend>
-  <exec_depend>python3-canopen</exec_depend>
+  <exec_depend>canopen-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>exo_module_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

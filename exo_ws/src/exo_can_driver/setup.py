@@ -18,11 +18,10 @@ setup(
     zip_safe=False,
     maintainer="exo suite developers",
     maintainer_email="dev@exo.invalid",
-    description="CANopen CiA 402 driver of the hip and knee motor-reduction modules over SocketCAN, and a module emulator for hardware-in-the-loop tests.",
+    description="CANopen CiA 402 driver of the hip and knee motor-reduction modules over SocketCAN.",
     license="Apache-2.0",
     tests_require=["pytest"],
     entry_points={"console_scripts": [
         "can_driver_node = exo_can_driver.can_driver_node:main",
-        "module_emulator = exo_can_driver.module_emulator_node:main",
     ]},
 )

@@ -4,7 +4,7 @@
 
 Processes: model_node (exo_model), control_process (this package: the CAN driver node and the
 controller node in one process, the controller's update in the driver's bus cycle) and, on vcan,
-module_emulator (exo_can_driver). On vcan (where the kernel has it) the emulator is its own process
+module_emulator (exo_module_sim). On vcan (where the kernel has it) the emulator is its own process
 on vcan0; otherwise the driver uses python-can's virtual bus with the emulated modules in the
 control process. ``buses=2`` puts each leg on its own bus (two channels, modules 0-1 on the first,
 2-3 on the second), so that 1 kHz fits the bus budget. The emulated modules model the exo on a test stand, so the model node is told

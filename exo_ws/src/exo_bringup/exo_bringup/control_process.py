@@ -6,7 +6,7 @@ As ros2_control's controller_manager: one real-time thread (the driver's bus cyc
 modules' TPDO1s, calls the controller's update and writes the RPDO1s, with no DDS hop between
 measurement and command. ROS stays off that path: the nodes' subscriptions, services, parameters
 and /diagnostics run in this process's executor and threads; the per-cycle topics are published
-by a publisher thread fed through a bounded queue (exo_model.ros_io.QueuedPublisher).
+by a publisher thread fed through a bounded queue (exo_common.ros_io.QueuedPublisher).
 
 Parameters: the driver node's (exo_can_driver/config/can_driver.yaml, node name can_driver, its
 ``realtime.*`` set-up of the cycle thread) and the controller's (exo_control/config/
@@ -20,13 +20,15 @@ import os
 
 from exo_can_driver.can_driver_node import CanDriverNode
 from exo_control.controller_node import ControllerNode
-from exo_model.ros_io import run_nodes
+from exo_module_sim.in_process import InProcessModules
+from exo_common.ros_io import run_nodes
 
 EXECUTOR_ENV = "EXO_EXECUTOR"   # "single" (default) | "events": the executor of this process's ROS side
 
 
 def build():
-    driver = CanDriverNode(composed=True)
+    # emulate_modules:=true (the simulated walk without vcan): the emulated modules in this process
+    driver = CanDriverNode(composed=True, bus_source=InProcessModules())
     controller = ControllerNode(driver.names, driver.driver.halt, driver.recover)
     driver.attach(controller.update, controller.cycle_extra)
     # in this order: the driver's cycle and publisher thread stop before the controller's publishers go

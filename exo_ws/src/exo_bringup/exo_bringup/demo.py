@@ -35,7 +35,7 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from exo_model import params as model_params
-from exo_model.ros_io import FastSubscriptions
+from exo_common.ros_io import FastSubscriptions
 
 from . import bag_plot
 from .bag_plot import stamp_s

@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-from exo_model.diagnostics import ERROR, NAMES, OK, STALE, WARN
+from exo_common.diagnostics import ERROR, NAMES, OK, STALE, WARN
 
 COLORS = {OK: "\x1b[32m", WARN: "\x1b[33m", ERROR: "\x1b[1;31m", STALE: "\x1b[90m"}
 RESET = "\x1b[0m"

@@ -23,9 +23,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Header
 
-from exo_model import diagnostics
+from exo_common import diagnostics
 from exo_model import params as model_params
-from exo_model.ros_io import FastSubscriptions, diagnostic_status, run
+from exo_common.ros_io import FastSubscriptions, diagnostic_status, run
 
 from .bag import BagWriter, qos
 

@@ -34,7 +34,7 @@ def generate_launch_description():
         DeclareLaunchArgument("can_log", default_value="", description="CAN log of the driver (.log / .asc); '' = none"),
         Node(package="exo_model", executable="model_node", name="model_node",
              parameters=[{"load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])}]),
-        Node(package="exo_can_driver", executable="module_emulator", name="module_emulator",
+        Node(package="exo_module_sim", executable="module_emulator", name="module_emulator",
              parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": ["vcan0"]}],
              condition=IfCondition(emulate)),
         # the CAN driver and the controller composed in one process (nodes can_driver, controller):

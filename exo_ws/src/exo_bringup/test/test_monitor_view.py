@@ -1,6 +1,6 @@
 """exo-monitor's view: levels as published, STALE once a status is not repeated, modules tabled."""
 from exo_bringup.monitor_view import MonitorView
-from exo_model.diagnostics import ERROR, OK
+from exo_common.diagnostics import ERROR, OK
 
 
 def test_levels_staleness_and_module_table():

@@ -2,6 +2,6 @@
 
 rclpy-free core: ``config`` (the parameter file), ``units`` (SI <-> device units), ``bus_load``
 (frame accounting and budget), ``cia402`` (drive state machine), ``network`` (counting, guarded
-canopen Network), ``driver`` (host side), ``plant`` and ``emulator`` (module side, for HIL tests).
-ROS 2 shells: ``can_driver_node``, ``module_emulator_node``.
+canopen Network), ``sync_cycle`` (the SYNC schedule), ``driver`` (the host side's bus cycle).
+ROS 2 shell: ``can_driver_node``. The emulated modules (test equipment) are exo_module_sim.
 """

@@ -26,23 +26,20 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from exo_model import diagnostics
-from exo_model.periodic import spread_ms
+from exo_common import diagnostics
+from exo_common.periodic import spread_ms
 from std_msgs.msg import Header
 
-from exo_model.ros_io import FastSubscriptions, QueuedPublisher, diagnostic_status, guarded_tick, run, stamp_msg
+from exo_common.ros_io import FastSubscriptions, QueuedPublisher, diagnostic_status, guarded_tick, run, stamp_msg
 
 from . import cia402, realtime
 from .can_log import CanLog
 from .driver import CanDriver, DriverError
-from .emulator import ModuleEmulator
-from .virtual_bus import FastVirtualBus, attach_inline
 from .ros_shell import bus_config, declare_bus_parameters
 
 AUTOSTART_TRIES = 3
@@ -52,11 +49,13 @@ MONITOR_DEPTH_S = 2.0   # the publisher queue holds this much of the cycle (a st
 
 
 class CanDriverNode(Node):
-    def __init__(self, composed: bool = False, **node_kw):
-        """``composed``: a controller in this process will ``attach`` (no /exo/motor_commands input)."""
+    def __init__(self, composed: bool = False, bus_source=None, **node_kw):
+        """``composed``: a controller in this process will ``attach`` (no /exo/motor_commands input).
+        ``bus_source``: test equipment that provides the buses (``open(node, cfg)`` -> one python-can
+        bus per channel, or None for the driver's own; ``close()`` after the driver's), e.g.
+        exo_module_sim.in_process.InProcessModules; None = the driver opens its interface."""
         super().__init__("can_driver", **node_kw)
-        # beside the parameter file's: the in-process emulated modules of a simulated walk (no vcan)
-        declare_bus_parameters(self, {"emulate_modules": False, "emulator_seed": 0, "inject": ""})
+        declare_bus_parameters(self)
         self.cfg = bus_config(self)
         self.stale_s = self.get_parameter("stale_command_s").value
         try:
@@ -65,19 +64,8 @@ class CanDriverNode(Node):
         except ValueError as exc:
             raise SystemExit(f"can_driver: {exc}") from None
         self.realtime_report = realtime.apply_to_process(self.realtime)
-        self.emulators = []
-        buses = None
-        if self.get_parameter("emulate_modules").value:
-            # no vcan here: python-can's virtual bus, with the emulated modules in this process
-            if self.cfg.interface != "virtual":
-                raise SystemExit("can_driver: emulate_modules needs interface:=virtual (on vcan run "
-                                 "module_emulator as its own process)")
-            buses = [FastVirtualBus(channel=ch) for ch in self.cfg.channels]
-            for b, ch in enumerate(self.cfg.channels):
-                ebus = FastVirtualBus(channel=ch)
-                emu = ModuleEmulator(ebus, self.cfg, seed=self.get_parameter("emulator_seed").value, bus_index=b)
-                attach_inline(ebus, emu.network)   # the modules see each frame as it is sent, as on a wire
-                self.emulators.append((ebus, emu))
+        self.bus_source = bus_source
+        buses = bus_source.open(self, self.cfg) if bus_source else None
         log_path = self.get_parameter("can_log").value
         try:
             self.driver = CanDriver(self.cfg, buses=buses, can_log=CanLog(log_path) if log_path else None)
@@ -116,7 +104,6 @@ class CanDriverNode(Node):
         self.driver.on_cycle = self._on_cycle
         self.driver.on_thread_start = lambda: self.realtime_report.update(realtime.apply_to_thread(self.realtime))
         self.io.start()  # last: its callbacks use everything above
-        self.add_on_set_parameters_callback(self.on_parameters)
         self._autostart_tries = AUTOSTART_TRIES if self.get_parameter("autostart").value else 0
         if self._autostart_tries:
             self._autostart_timer = self.create_timer(0.05, self._autostart)
@@ -138,19 +125,6 @@ class CanDriverNode(Node):
                 self._autostart_timer = self.create_timer(1.0, self._autostart)
             else:
                 self.get_logger().error(f"autostart gave up: {exc}; call ~/init and ~/enable when fixed")
-
-    def on_parameters(self, params):
-        """``inject`` = "module:kind" injects a fault into an in-process emulated module (tests)."""
-        for p in params:
-            if p.name == "inject" and p.value:
-                if not self.emulators:
-                    return SetParametersResult(successful=False, reason="no emulated modules in this process")
-                try:
-                    module, kind = p.value.split(":")
-                    self.emulators[0][1].inject(module, kind)
-                except (ValueError, KeyError) as exc:
-                    return SetParametersResult(successful=False, reason=f"inject {p.value!r}: {exc}")
-        return SetParametersResult(successful=True)
 
     def _service(self, name, fn):
         def handler(request, response):
@@ -237,7 +211,7 @@ class CanDriverNode(Node):
         self.state_pub.publish(msg)
 
     def publish_diagnostics(self):
-        """One status per module and per bus; levels by exo_model.diagnostics' rules. Module: ERROR
+        """One status per module and per bus; levels by exo_common.diagnostics' rules. Module: ERROR
         on a fault, STALE when its heartbeat is older than module_timeout_s (or never came) without a
         fault yet, WARN when not OPERATION ENABLED or its feedback frames went missing since the last
         report. Bus: ERROR on send errors, WARN on load, bad frames, rejected or expired commands or
@@ -315,12 +289,8 @@ class CanDriverNode(Node):
         self.io.close()
         self.driver.close()
         self.monitor.close()
-        for ebus, emu in self.emulators:
-            emu.close()
-            ebus.shutdown()
-        if self.emulators:   # the driver's virtual buses were made here, not by the driver
-            for entry in self.driver.buses:
-                entry.network.bus.shutdown()
+        if self.bus_source is not None:
+            self.bus_source.close()
         super().destroy_node()
 
 

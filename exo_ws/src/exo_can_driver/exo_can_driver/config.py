@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from exo_model.params import load as _load  # the same ROS 2 parameter-file reader
+from exo_common.param_file import load as _load  # the suite's ROS 2 parameter-file reader
 
 from .units import Scaling
 

@@ -42,7 +42,7 @@ import canopen
 import numpy as np
 from can.interfaces.virtual import VirtualBus
 from canopen.profiles.p402 import BaseNode402
-from exo_model.periodic import spread_ms
+from exo_common.periodic import spread_ms
 
 from . import cia402
 from .bus_load import CyclicTraffic

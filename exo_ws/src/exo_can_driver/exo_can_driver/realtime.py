@@ -28,7 +28,7 @@ import os
 import sys
 from dataclasses import dataclass
 
-from exo_model.periodic import set_fifo
+from exo_common.periodic import set_fifo
 
 PARAMETERS = ("realtime.priority", "realtime.process_priority", "realtime.mlockall", "realtime.cpus",
               "realtime.switch_interval_s", "realtime.gc")

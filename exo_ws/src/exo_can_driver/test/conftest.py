@@ -4,9 +4,10 @@ import logging
 import can
 import pytest
 
-from exo_can_driver import config, driver, emulator
+from exo_can_driver import config, driver
+from exo_module_sim import emulator
 from exo_can_driver.can_log import CanLog
-from exo_can_driver.virtual_bus import attach_inline
+from exo_module_sim.inline_bus import attach_inline
 
 _channels = itertools.count()
 STALL_TOLERANT = dict(feedback_timeout_s=0.5, module_timeout_s=0.6, heartbeat_timeout_s=0.4,

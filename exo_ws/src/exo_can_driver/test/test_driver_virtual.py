@@ -6,7 +6,7 @@ import can
 import pytest
 
 from exo_can_driver import cia402
-from exo_can_driver.emulator import Fault
+from exo_module_sim.emulator import Fault
 
 
 def wait_for(pred, timeout=2.0, step=0.01):

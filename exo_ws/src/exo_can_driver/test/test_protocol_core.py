@@ -1,4 +1,4 @@
-"""Protocol core without a bus: frame budget, unit scaling, CiA 402 transitions, the leg plant."""
+"""Protocol core without a bus: frame budget, unit scaling, CiA 402 transitions."""
 import math
 
 import numpy as np
@@ -7,7 +7,6 @@ import pytest
 from exo_can_driver import cia402, config
 from exo_can_driver.bus_load import CyclicTraffic, frame_bits
 from exo_can_driver.driver import check_rate
-from exo_can_driver.plant import LegPlant, ModuleDrive
 from exo_can_driver.units import Scaling
 
 
@@ -60,31 +59,3 @@ def test_cia402_walk_fault_reset_and_quick_stop():
     for state in (cia402.SWITCH_ON_DISABLED, cia402.READY, cia402.SWITCHED_ON, cia402.ENABLED,
                   cia402.QUICK_STOP, cia402.FAULT, cia402.FAULT_REACTION, cia402.NOT_READY):
         assert cia402.state_of(cia402.statusword(state)) == state
-
-
-def test_plant_matches_the_generic_chain_dynamics():
-    """The plant's scalar two-rod dynamics against exo_model's PlanarChain in matrix form."""
-    pl = LegPlant(ModuleDrive(), ModuleDrive())
-    ch = pl.chain
-    J = np.array([[-1.0, 0.0], [-1.0, -1.0]])
-    for q, qd, tau in (((0.3, -0.6), (1.0, -2.0), (5.0, -3.0)), ((-0.2, -1.2), (-0.5, 0.7), (0.0, 10.0))):
-        q, qd = np.array(q), np.array(qd)
-        theta = np.array([np.pi - q[0], np.pi - q[0] - q[1]])
-        ratio = float(pl.linkage.ratio(q[1]))
-        M = J.T @ ch.mass_matrix(theta) @ J + np.diag([pl.hip.reflected_inertia, pl.knee.reflected_inertia / ratio**2])
-        bias = J.T @ ch.generalized_forces(theta, J @ qd, np.zeros(2))
-        alpha_d = qd[1] / ratio
-        fric = [pl.hip.viscous * qd[0] + pl.hip.coulomb * np.tanh(qd[0] / 0.01),
-                pl.knee.viscous * alpha_d + pl.knee.coulomb * np.tanh(alpha_d / 0.01)]
-        rhs = np.array([tau[0] - fric[0], (tau[1] - fric[1]) / ratio]) - bias
-        assert pl.accel(q, qd, tau) == pytest.approx(np.linalg.solve(M, rhs), rel=1e-4)
-
-
-def test_plant_hangs_still_and_stops_at_the_knee_limit():
-    pl = LegPlant(ModuleDrive(), ModuleDrive(max_torque_Nm=150))
-    for _ in range(200):
-        pl.step(0.002, 0.0, 0.0)
-    assert np.abs(pl.q).max() < 1e-9              # hanging straight down is an equilibrium
-    for _ in range(1500):
-        pl.step(0.002, 0.0, -60.0)                # drive the knee into flexion
-    assert -np.deg2rad(92) < pl.q[1] < -np.deg2rad(88)   # held by the -90 deg hard stop

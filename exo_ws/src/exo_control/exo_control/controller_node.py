@@ -24,9 +24,9 @@ from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from exo_model import diagnostics
+from exo_common import diagnostics
 from exo_model import params as model_params
-from exo_model.ros_io import FastSubscriptions, diagnostic_status, guarded_tick, stamp_msg
+from exo_common.ros_io import FastSubscriptions, diagnostic_status, guarded_tick, stamp_msg
 
 from . import params as control_params
 from .controller import Controller
@@ -167,7 +167,7 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def publish_diagnostics(self):
-        """Level by exo_model.diagnostics' rules: ERROR in FAULT/ESTOP; STALE when the reference has
+        """Level by exo_common.diagnostics' rules: ERROR in FAULT/ESTOP; STALE when the reference has
         gone quiet outside a fault (e.g. DISABLED, the model node stopped); WARN for torque clipped
         since the last report. The cycle's timing is the driver's (its /diagnostics)."""
         core, sm = self.core, self.core.sm

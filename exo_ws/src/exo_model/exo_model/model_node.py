@@ -12,7 +12,7 @@ Publishes at ``model_node.publish_rate_hz`` (<= 50 Hz; own thread, absolute dead
   walk's sample at now, not the look-ahead: [phase 0..1 (right heel strike = 0), support (0
   double, 1 single right, 2 single left), walking (0/1), strides, blend 0..1 (standing..walking),
   speed m/s, assist ratio].
-- /diagnostics (2 Hz): state, speed, strides, loop period p50/p99/max (levels: exo_model.diagnostics).
+- /diagnostics (2 Hz): state, speed, strides, loop period p50/p99/max (levels: exo_common.diagnostics).
 Services: ~/start, ~/stop (std_srvs/Trigger). Parameters: speed_m_s, assist_ratio and load
 (suspended | ground | ground_paper) may change at run time (applied at the next stride boundary,
 smoothly); subject_height_m / subject_mass_kg, publish_rate_hz, horizon_s, point_period_s, step_s,
@@ -34,10 +34,12 @@ from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiAr
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from . import diagnostics, params
-from .periodic import PeriodicLoop
+from exo_common import diagnostics
+from exo_common.periodic import PeriodicLoop
+from exo_common.ros_io import diagnostic_status, guarded_tick, run, stamp_msg
+
+from . import params
 from .reference_stream import ReferenceStream, check_stream_parameters
-from .ros_io import diagnostic_status, guarded_tick, run, stamp_msg
 from .walk import WalkReference
 
 GAIT_STATE_LABELS = ("phase", "support", "walking", "strides", "blend", "speed_m_s", "assist_ratio")
@@ -105,7 +107,7 @@ class ModelNode(Node):
             s.phase, float(s.support), float(s.walking), float(s.stride), s.blend, s.speed, s.assist]))
 
     def publish_diagnostics(self):
-        """OK, or WARN when the reference loop is behind its budget (exo_model.diagnostics)."""
+        """OK, or WARN when the reference loop is behind its budget (exo_common.diagnostics)."""
         t, s = self.loop.timing(), self.last
         level, why = diagnostics.loop_finding(t, self.dt, self._since("missed", t["missed"]))
         state = "no step yet" if s is None else ("walking" if s.walking else "standing")

@@ -34,9 +34,10 @@ from dataclasses import dataclass, field
 import can
 import canopen
 
-from . import cia402
-from .network import GuardedNetwork, PdoCodec
-from .config import BusConfig, ModuleConfig
+from exo_can_driver import cia402
+from exo_can_driver.config import BusConfig, ModuleConfig
+from exo_can_driver.network import GuardedNetwork, PdoCodec
+
 from .plant import LegPlant, ModuleDrive
 
 log = logging.getLogger(__name__)

@@ -3,7 +3,7 @@ and counts them; what is queued is published in order by its own thread."""
 import threading
 import time
 
-from exo_model.ros_io import QueuedPublisher
+from exo_common.ros_io import QueuedPublisher
 
 
 def test_in_order_and_off_the_caller_thread():

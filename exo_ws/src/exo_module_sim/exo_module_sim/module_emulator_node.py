@@ -14,12 +14,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from exo_model import diagnostics
-from exo_model.ros_io import diagnostic_status, run
+from exo_common import diagnostics
+from exo_common.ros_io import diagnostic_status, run
 
-from . import cia402
+from exo_can_driver import cia402
+from exo_can_driver.ros_shell import bus_config, declare_bus_parameters
+
 from .emulator import Fault, ModuleEmulator
-from .ros_shell import bus_config, declare_bus_parameters
 
 
 def parse_fault(text: str) -> Fault:

@@ -1,5 +1,5 @@
-"""The /diagnostics counting rules shared by the nodes (exo_model.diagnostics)."""
-from exo_model import diagnostics
+"""The /diagnostics counting rules shared by the nodes (exo_common.diagnostics)."""
+from exo_common import diagnostics
 
 
 def test_lost_counts_frames_that_stay_missing_not_late_ones():

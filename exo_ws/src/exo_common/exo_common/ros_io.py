@@ -46,7 +46,7 @@ def stamp_msg(t: float, cls=Time):
 
 
 def diagnostic_status(name: str, hardware_id: str, level: int, message: str, values) -> DiagnosticStatus:
-    """A diagnostic_msgs/DiagnosticStatus; ``level`` one of exo_model.diagnostics' (int),
+    """A diagnostic_msgs/DiagnosticStatus; ``level`` one of exo_common.diagnostics' (int),
     ``values`` (key, value) pairs, values as text."""
     return DiagnosticStatus(name=name, hardware_id=hardware_id, level=bytes([level]), message=message,
                             values=[KeyValue(key=k, value=str(v)) for k, v in values])

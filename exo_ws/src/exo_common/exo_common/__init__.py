@@ -1,0 +1,8 @@
+"""exo_common: how the exo suite's nodes talk and run.
+
+rclpy-free: ``periodic`` (a periodic loop on absolute deadlines, SCHED_FIFO helper, timing
+spreads), ``diagnostics`` (the /diagnostics level rules), ``param_file`` (ROS 2 parameter files
+read outside ROS). rclpy: ``ros_io`` (node runner, high-rate subscriptions, the publisher queue off
+the real-time thread, /diagnostics status builder).
+"""
+__version__ = "0.1.0"

@@ -1,0 +1,71 @@
+"""The simulated walk's emulated modules inside the control process (rclpy parameters, no vcan).
+
+Where the kernel has no vcan the demo runs the driver on python-can's virtual bus with the emulated
+modules in the same process. ``InProcessModules`` is the driver node's bus source
+(exo_can_driver.can_driver_node.CanDriverNode ``bus_source``): it declares on the driver node
+
+- ``emulate_modules`` (bool, read at start): emulate every module of the parameter file on the
+  virtual bus (needs ``interface:=virtual``); false = the driver opens its interface itself;
+- ``emulator_seed`` (int, read at start): the plant's noise seed;
+- ``inject`` (string, settable at run time): "module:kind" injects a fault now (emulator.FAULT_KINDS),
+
+and makes one emulator per channel, attached inline (inline_bus.py): the modules see each frame
+as it is sent, as on a wire.
+"""
+from __future__ import annotations
+
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+
+from .emulator import ModuleEmulator
+from .inline_bus import FastVirtualBus, attach_inline
+
+
+class InProcessModules:
+    def __init__(self):
+        self.emulators: list[tuple[FastVirtualBus, ModuleEmulator]] = []
+        self._driver_buses: list[FastVirtualBus] = []
+
+    def open(self, node, cfg):
+        """The driver's buses (one per ``cfg.channels`` entry), or None when not emulating."""
+        node.declare_parameter("emulate_modules", False, ParameterDescriptor(
+            description="emulate the modules in this process on python-can's virtual bus (simulated walk)",
+            read_only=True))
+        node.declare_parameter("emulator_seed", 0, ParameterDescriptor(
+            description="noise seed of the emulated plant", read_only=True))
+        node.declare_parameter("inject", "", ParameterDescriptor(
+            description="'module:kind' injects a fault into an emulated module now (tests)"))
+        node.add_on_set_parameters_callback(self._on_parameters)
+        if not node.get_parameter("emulate_modules").value:
+            return None
+        if cfg.interface != "virtual":
+            raise SystemExit(f"{node.get_name()}: emulate_modules needs interface:=virtual (on vcan run "
+                             "module_emulator as its own process)")
+        seed = node.get_parameter("emulator_seed").value
+        self._driver_buses = [FastVirtualBus(channel=ch) for ch in cfg.channels]
+        for b, ch in enumerate(cfg.channels):
+            ebus = FastVirtualBus(channel=ch)
+            emu = ModuleEmulator(ebus, cfg, seed=seed, bus_index=b)
+            attach_inline(ebus, emu.network)
+            self.emulators.append((ebus, emu))
+        return list(self._driver_buses)
+
+    def _on_parameters(self, params):
+        for p in params:
+            if p.name == "inject" and p.value:
+                if not self.emulators:
+                    return SetParametersResult(successful=False, reason="no emulated modules in this process")
+                try:
+                    module, kind = p.value.split(":")
+                    self.emulators[0][1].inject(module, kind)
+                except (ValueError, KeyError) as exc:
+                    return SetParametersResult(successful=False, reason=f"inject {p.value!r}: {exc}")
+        return SetParametersResult(successful=True)
+
+    def close(self):
+        """After the driver closed: the emulators, then every bus made here."""
+        for ebus, emu in self.emulators:
+            emu.close()
+            ebus.shutdown()
+        for bus in self._driver_buses:
+            bus.shutdown()
+        self.emulators, self._driver_buses = [], []
