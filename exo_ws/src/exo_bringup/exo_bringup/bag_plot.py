@@ -26,12 +26,14 @@ import matplotlib
 import numpy as np
 from rosbags.highlevel import AnyReader
 
+from exo_common import diagnostics
+
 from .bag import unclosed
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+LEVELS = diagnostics.NAMES
 LEVEL_COLORS = {0: "tab:green", 1: "gold", 2: "tab:red", 3: "0.6"}
 
 

@@ -44,7 +44,7 @@ from can.interfaces.virtual import VirtualBus
 from canopen.profiles.p402 import BaseNode402
 from exo_common.periodic import spread_ms
 
-from . import cia402
+from . import cia402, emcy
 from .bus_load import CyclicTraffic
 from .config import BusConfig, ModuleConfig
 from .can_log import CanLog
@@ -456,12 +456,12 @@ class CanDriver:
                 continue
             hb = node.nmt.timestamp
             if hb is not None and now - st.heartbeat_stamp > self.cfg.module_timeout_s and st.heartbeat_stamp:
-                self._set_fault(m, 0x8130, f"heartbeat of {m.name} lost ({now - st.heartbeat_stamp:.2f} s "
+                self._set_fault(m, emcy.HEARTBEAT_LOST, f"heartbeat of {m.name} lost ({now - st.heartbeat_stamp:.2f} s "
                                            f"old, timeout {self.cfg.module_timeout_s} s)")
             elif now - st.stamp > self.cfg.feedback_timeout_s:
-                self._set_fault(m, 0x8250, f"no TPDO1 from {m.name} for {now - st.stamp:.3f} s (feedback stale)")
+                self._set_fault(m, emcy.RPDO_TIMEOUT, f"no TPDO1 from {m.name} for {now - st.stamp:.3f} s (feedback stale)")
             elif st.frame_lag > self.cfg.feedback_timeout_s:   # this host lags behind its socket
-                self._set_fault(m, 0x8250, f"TPDO1 of {m.name} processed {st.frame_lag:.3f} s after its "
+                self._set_fault(m, emcy.RPDO_TIMEOUT, f"TPDO1 of {m.name} processed {st.frame_lag:.3f} s after its "
                                            "reception (feedback stale: the driver lags)")
 
     # ------------------------------------------------------------------ reception

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import can
 import canopen
 
-from exo_can_driver import cia402
+from exo_can_driver import cia402, emcy
 from exo_can_driver.config import BusConfig, ModuleConfig
 from exo_can_driver.network import GuardedNetwork, PdoCodec
 
@@ -42,11 +42,10 @@ from .plant import LegPlant, ModuleDrive
 
 log = logging.getLogger(__name__)
 
-EMCY = {"overcurrent": (0x2310, 0x03, "overcurrent at the output stage"),
-        "overtemperature": (0x4310, 0x09, "motor over-temperature"),
-        "heartbeat_lost": (0x8130, 0x11, "host heartbeat lost"),
-        "command_timeout": (0x8250, 0x11, "RPDO (command) timeout"),
-        "statusword_fault": (0x5530, 0x01, "drive fault (internal)")}
+# fault kind -> (EMCY code, error register 0x1001)
+EMCY = {"overcurrent": (emcy.OVERCURRENT, 0x03), "overtemperature": (emcy.OVERTEMPERATURE, 0x09),
+        "heartbeat_lost": (emcy.HEARTBEAT_LOST, 0x11), "command_timeout": (emcy.RPDO_TIMEOUT, 0x11),
+        "statusword_fault": (emcy.DEVICE_INTERNAL, 0x01)}
 FAULT_KINDS = ("overcurrent", "overtemperature", "heartbeat_stop", "pdo_silence", "statusword_fault",
                "bad_frame", "reboot")   # reboot: a power glitch -- boot-up frame, configuration lost
 OVERTEMP_C = 80.0
@@ -279,7 +278,8 @@ class ModuleEmulator:
         mod.last_cw = cw
 
     def _fault(self, mod: _Module, kind: str):
-        code, register, text = EMCY[kind]
+        code, register = EMCY[kind]
+        text = emcy.TEXT[code]
         log.warning("module %s: %s (EMCY 0x%04X) -> FAULT", mod.cfg.name, text, code)
         mod.state = cia402.FAULT
         mod.error_code = code
