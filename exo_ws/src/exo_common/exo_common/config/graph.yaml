@@ -1,0 +1,69 @@
+# The graph profiles: the bus cycle's rate and the timeouts the node graph runs with, by where it
+# runs; read by exo_common.profile (exo-bringup, exo-demo, the launch file, the tests). A profile
+# lists only what it changes of the packages' parameter files, which hold the values of the exo
+# computer: the "realtime" profile is those files as they are. Per parameter file:
+#   can_driver:  exo_can_driver's can_driver.yaml (the CAN driver node and the module emulator node)
+#   exo_control: exo_control.yaml (the controller node)
+#   exo_model:   the model_node section of exo_model.yaml (the model node)
+# rate: "file" = the driver's parameter file (sync_period_s: 500 Hz), "machine" = the rule below,
+# or Hz. Units: s, Hz; gains N m/rad, N m s/rad.
+
+# Four Python processes at 500 Hz plus a probe need ~2.3 CPUs (measured: driver with in-process
+# emulator 0.7, controller 0.45, model 0.2, probe 0.15, plus the virtual bus's copies). Measured on
+# this 2-core VM, demo of 4 strides: at 500 Hz 161-652 control cycles missed and 3 of 4 runs faulted
+# (knee overspeed, hip out of range); at 250 Hz none missed, 1.0-2.9 deg RMS. So "machine": the
+# parameter file's rate with at least full_rate_min_cpus cores, else reduced_rate_hz.
+machine_rate:
+  full_rate_min_cpus: 4
+  reduced_rate_hz: 250.0
+
+profiles:
+  realtime:                   # the exo computer
+    rate: file
+
+  # This development VM (2 cores, four Python processes at 500 Hz) stalls processes for 100-270 ms
+  # now and then (measured); a simulated walk here got watchdog timeouts with the real-time values.
+  simulation:
+    rate: machine
+    can_driver:
+      feedback_timeout_s: 0.5
+      module_timeout_s: 0.6
+      heartbeat_timeout_s: 0.4
+      command_timeout_s: 0.4
+      stale_command_s: 0.03
+    exo_control:
+      reference_timeout_s: 0.4
+      state_timeout_s: 0.4
+    exo_model:
+      horizon_s: 0.4          # the reference chunk's horizon: a gap longer than it is a FAULT
+
+  # The one-CPU UML guest of the HIL tests (scripts/test-hil), the whole graph on vcan0: the
+  # simulation's values, and these over them. Every process (model, control process, emulator,
+  # recorder, probe) shares the one CPU: measured there at 250 Hz the CPU was saturated (SYNC p99
+  # 67 ms, 4,928 cycles skipped in a 3-stride walk, a knee overspeed FAULT); at 100 Hz one run
+  # faulted before the walk; so 50 Hz.
+  guest:
+    base: simulation
+    rate: 50.0
+    can_driver:
+      # Six processes starting on the one CPU stall each other for up to ~0.5 s (measured: all
+      # modules' RPDO watchdogs (0.4 s) tripped before the walk started, the driver's 0.5 s feedback
+      # timeout during it): here the watchdogs get 1-1.2 s
+      feedback_timeout_s: 1.0
+      module_timeout_s: 1.2
+      heartbeat_timeout_s: 1.0
+      command_timeout_s: 1.0
+      # the emulated modules share the one CPU with the driver: a SCHED_FIFO driver starved them
+      # (measured: CiA 402 walks timed out, the closed loop of test_can_hil oscillated), so the
+      # driver runs at normal priority here
+      realtime.priority: 0
+      realtime.process_priority: 0
+    exo_control:
+      state_timeout_s: 1.0
+      # at 50 Hz the loop's delay is one period, 20 ms: the PD gains of the earlier guest runs (the
+      # feed-forward of the suspended-leg model carries the walk; kp 60/50 at 50 Hz ran a knee away)
+      kp_Nm_per_rad: [40.0, 25.0, 40.0, 25.0]
+      kd_Nms_per_rad: [4.0, 1.5, 4.0, 1.5]
+    exo_model:
+      step_s: 0.01            # the walk integrated in 10 ms steps (its points come every 10 ms anyway): 5 x less CPU
+      loop_priority: 0
