@@ -26,6 +26,8 @@ import matplotlib
 import numpy as np
 from rosbags.highlevel import AnyReader
 
+from exo_common.stamps import stamp_s
+
 from .bag import unclosed
 
 matplotlib.use("Agg")
@@ -33,11 +35,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 LEVEL_COLORS = {0: "tab:green", 1: "gold", 2: "tab:red", 3: "0.6"}
-
-
-def stamp_s(header) -> float:
-    """A std_msgs/Header's stamp in s since the epoch."""
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 
 def read(bag: Path) -> dict[str, list[tuple[float, object]]]:

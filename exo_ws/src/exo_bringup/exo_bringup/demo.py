@@ -38,7 +38,7 @@ from exo_model import params as model_params
 from exo_common.ros_io import FastSubscriptions
 
 from . import bag_plot
-from .bag_plot import stamp_s
+from exo_common.stamps import stamp_s
 from .bringup import BIN, Graph, effective_rate_hz, have_vcan, machine_rate_hz, node_commands, ros_env
 
 

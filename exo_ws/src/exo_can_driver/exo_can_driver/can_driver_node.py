@@ -36,6 +36,7 @@ from exo_common.periodic import spread_ms
 from std_msgs.msg import Header
 
 from exo_common.ros_io import FastSubscriptions, QueuedPublisher, diagnostic_status, guarded_tick, run, stamp_msg
+from exo_common.stamps import stamp_s
 
 from . import cia402, realtime
 from .can_log import CanLog
@@ -145,7 +146,7 @@ class CanDriverNode(Node):
             self.get_logger().warn(f"motor command rejected, nothing sent: {why} ({self.rejected} so far)")
 
     def on_command(self, msg: JointState):
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        stamp = stamp_s(msg.header)
         age = self.get_clock().now().nanoseconds * 1e-9 - stamp
         if stamp == 0 or age > self.stale_s:
             return self._reject(f"computed from motor states {age:.3f} s old (limit {self.stale_s} s)")

@@ -6,16 +6,12 @@ import can
 import pytest
 
 from exo_can_driver import cia402
+from exo_common.polling import poll_until
 from exo_module_sim.emulator import Fault
 
 
-def wait_for(pred, timeout=2.0, step=0.01):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(step)
-    return pred()
+def wait_for(pred, timeout=2.0):
+    return poll_until(pred, timeout, step_s=0.01)
 
 
 def enabled(drv, emu):

@@ -1,6 +1,7 @@
 """What the suite's ROS 2 shells share (rclpy): ``run`` (a node's main) and high-rate
 subscriptions on a minimal node with its own executor thread; publishing off a real-time thread
-through a bounded queue (``QueuedPublisher``); a /diagnostics status builder.
+through a bounded queue (``QueuedPublisher``); a /diagnostics status builder; a service call
+with retry (``call_service``).
 
 rclpy's executor rebuilds its wait set from every entity of a node (publishers' and subscriptions'
 QoS event handlers, parameter services, timers, services) on each wake-up; a node receiving two
@@ -24,6 +25,8 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+from .polling import poll_until
 
 
 def guarded_tick(node, fn):
@@ -50,6 +53,28 @@ def diagnostic_status(name: str, hardware_id: str, level: int, message: str, val
     ``values`` (key, value) pairs, values as text."""
     return DiagnosticStatus(name=name, hardware_id=hardware_id, level=bytes([level]), message=message,
                             values=[KeyValue(key=k, value=str(v)) for k, v in values])
+
+
+class ServiceError(RuntimeError):
+    """A service that did not appear or did not answer (the message says which, in one line)."""
+
+
+def call_service(node, srv_type, name: str, request, timeout_s: float = 20.0, attempt_s: float = 5.0):
+    """The response of service ``name`` (type ``srv_type``) to ``request``, called from ``node``,
+    whose executor spins on another thread. Waits up to ``timeout_s`` s for the service, then calls
+    it, again after each ``attempt_s`` s without an answer (the first call right after discovery can
+    be lost) while ``timeout_s`` s have not passed; ``attempt_s`` >= ``timeout_s`` = one call. A call
+    that acts again when retried (an init) needs an ``attempt_s`` longer than it can take. Raises
+    ServiceError."""
+    cli = node.create_client(srv_type, name)
+    if not cli.wait_for_service(timeout_sec=timeout_s):
+        raise ServiceError(f"service {name} did not appear within {timeout_s} s")
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        fut = cli.call_async(request)
+        if poll_until(fut.done, attempt_s, step_s=0.01):
+            return fut.result()
+    raise ServiceError(f"service {name} did not answer within {timeout_s} s")
 
 
 def run(node_cls, args=None):
