@@ -40,7 +40,6 @@ class ControllerNode(Node):
         (ESTOP), ``recover()`` fault-resets and re-enables them (the driver node's, same process)."""
         super().__init__("controller", **node_kw)
         cp = control_params.load()
-        cp.pop("rate_hz", None)   # the rate is the bus cycle's (the driver's sync_period_s)
         for k, v in cp.items():
             self.declare_parameter(k, v)
         cp = {k: self.get_parameter(k).value for k in cp}

@@ -4,7 +4,6 @@
 # the knees). Joint ranges (Table 1) come from exo_model's parameter file, not from here.
 /**:
   ros__parameters:
-    rate_hz: 500.0
     kp_Nm_per_rad: [100.0, 60.0, 100.0, 60.0]       # PD on the joint error (feed-forward does the rest)
     kd_Nms_per_rad: [10.0, 4.0, 10.0, 4.0]
     torque_limit_Nm: [80.0, 170.0, 80.0, 170.0]      # motor side, clipped (modules: 90 / 180 N m)
