@@ -1,11 +1,11 @@
 """The full node graph walking, for the cross-package tests: model, controller, CAN driver with the
 emulated modules in its process (python-can virtual bus), optionally the recorder, in their own
-ROS domain, and a probe (the demo's Collector) that also publishes fakes and sets parameters."""
+ROS domain, with the simulation graph profile (exo_common.profile), and a probe (the graph probe,
+exo_bringup.graph_probe) that also publishes fakes and sets parameters."""
 from __future__ import annotations
 
 import contextlib
 import os
-import time
 
 import numpy as np
 import rclpy
@@ -15,14 +15,18 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from exo_bringup.bringup import BIN, Graph, effective_rate_hz, machine_rate_hz, node_commands, ros_env
-from exo_bringup.demo import Collector, reference_points, stamp_s, start_walking
+from exo_bringup.bringup import BIN, Graph, effective_rate_hz, node_commands, ros_env
+from exo_bringup.graph_probe import Collector, reference_points, start_walking
+from exo_common import profile
+from exo_common.polling import poll_until
+from exo_common.ros_io import ServiceError, call_service
+from exo_common.stamps import stamp_s
 
 JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
 MOTORS = [j + "_motor" for j in JOINTS]
-# The parameter files' 500 Hz where the machine has the cores for it, else 250 Hz (as the demo:
-# exo_bringup.bringup.machine_rate_hz)
-RATE_HZ = float(os.environ.get("EXO_TEST_RATE_HZ", effective_rate_hz(machine_rate_hz())))
+PROFILE = profile.load("simulation")   # the graph's timeouts and rate on this VM, as the demo's
+# The parameter files' 500 Hz where the machine has the cores for it, else 250 Hz (the profile's)
+RATE_HZ = float(os.environ.get("EXO_TEST_RATE_HZ", effective_rate_hz(profile=PROFILE.name)))
 TRACKING_RMS_DEG = 8.0   # documented bound of the walk after the ramp-in (README): host stalls of this VM included
 
 
@@ -69,29 +73,20 @@ class Probe(Collector):
         return float(max(np.diff([t0, *s, t1]))) if s else t1 - t0
 
     def set_parameter(self, node: str, name: str, value: str):
-        cli = self.node.create_client(SetParameters, f"/{node}/set_parameters")
-        if not cli.wait_for_service(timeout_sec=5):
-            raise AssertionError(f"/{node}/set_parameters not available")
         req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
             type=ParameterType.PARAMETER_STRING, string_value=value))])
-        fut = cli.call_async(req)
-        end = time.monotonic() + 5
-        while not fut.done() and time.monotonic() < end:
-            time.sleep(0.01)
-        if not fut.done() or not fut.result().results[0].successful:
-            raise AssertionError(f"setting {name}:={value} on {node} failed: {fut.result() if fut.done() else 'no answer'}")
+        try:   # one call (an injection must not be repeated)
+            r = call_service(self.node, SetParameters, f"/{node}/set_parameters", req, timeout_s=5, attempt_s=5)
+        except ServiceError as exc:
+            raise AssertionError(f"setting {name}:={value} on {node} failed: {exc}") from None
+        if not r.results[0].successful:
+            raise AssertionError(f"setting {name}:={value} on {node} failed: {r}")
 
 
 def wait(pred, timeout, what):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        try:
-            if pred():
-                return
-        except (KeyError, IndexError, TypeError):
-            pass
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+    """Until ``pred()``; a value not there yet (KeyError, IndexError, TypeError) counts as false."""
+    if not poll_until(pred, timeout, step_s=0.02, not_yet=(KeyError, IndexError, TypeError)):
+        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 def zero_torque_after(p: Probe, t: float, timeout: float = 3.0, tol: float = 2.0, exclude=()) -> float:
@@ -101,14 +96,15 @@ def zero_torque_after(p: Probe, t: float, timeout: float = 3.0, tol: float = 2.0
     so 2 N m is zero; walking needs 5-40 N m. ``exclude``: modules whose report is known to be frozen
     (a module that stopped its TPDOs)."""
     keep = [i for i, m in enumerate(MOTORS) if m not in exclude]
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
+    found = []   # the seconds, once seen
+
+    def at_zero() -> bool:
         msgs = p.module_torques_since(t)
         zero = [all(abs(eff[i]) < tol for i in keep) for _, eff in msgs]
-        for k in range(len(msgs) - 2):
-            if zero[k] and zero[k + 1] and zero[k + 2]:
-                return msgs[k][0] - t
-        time.sleep(0.05)
+        found[:] = [msgs[k][0] - t for k in range(len(msgs) - 2) if zero[k] and zero[k + 1] and zero[k + 2]][:1]
+        return bool(found)
+    if poll_until(at_zero, timeout, step_s=0.05):
+        return found[0]
     raise AssertionError(f"module torques not at zero within {timeout} s: {p.module_torques_since(t)[-3:]}")
 
 
@@ -118,7 +114,7 @@ def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=Non
     ``record_to``: a recorder's bag directory; ``can_log``: the driver's candump log file."""
     env = ros_env(domain=domain)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    cmds = node_commands("virtual", 0.8, extra, rate_hz=RATE_HZ)
+    cmds = node_commands("virtual", 0.8, extra, profile=PROFILE.name, rate_hz=RATE_HZ)
     if can_log is not None:
         cmds["control_process"] += ["-p", f"can_log:={can_log}"]
     if record_to is not None:
@@ -138,4 +134,4 @@ def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=Non
             print(f"--- {f.name}\n{f.read_text()[-2000:]}")
 
 
-__all__ = ["JOINTS", "MOTORS", "RATE_HZ", "Probe", "wait", "walking_graph", "zero_torque_after", "stamp_s"]
+__all__ = ["JOINTS", "MOTORS", "PROFILE", "RATE_HZ", "Probe", "wait", "walking_graph", "zero_torque_after", "stamp_s"]

@@ -24,12 +24,11 @@ from exo_bringup.bringup import BIN
 from exo_can_driver import config as can_config
 from exo_model.knee_linkage import KneeLinkage
 import can_wire
-from rig import JOINTS, MOTORS, RATE_HZ, TRACKING_RMS_DEG, stamp_s, wait, walking_graph, zero_torque_after
+from rig import JOINTS, MOTORS, PROFILE, RATE_HZ, TRACKING_RMS_DEG, stamp_s, wait, walking_graph, zero_torque_after
 
-# The graph's timeouts on this VM (exo_bringup.bringup.SIM_TIMEOUTS): the reference chunks' horizon
-# 0.4 s (a gap longer than it faults the controller), motor states 0.4 s; the modules' heartbeat
-# consumer 0.4 s.
-REFERENCE_TIMEOUT_S = 0.4
+# The graph's timeouts on this VM (the simulation graph profile, exo_common.profile): the reference
+# chunks' horizon (a gap longer than it faults the controller), 0.4 s there.
+REFERENCE_TIMEOUT_S = PROFILE.parameters("model_node")["horizon_s"]
 TOLERANCE_S = 0.5          # this VM stalls whole processes for up to ~0.3 s now and then (measured)
 # After a recovery the torque ramps in over soft_start_s (0.5 s) and takes up a leg that hung during
 # the fault: how far it hung depends on the gait phase. Measured over 0.5 s windows after 12

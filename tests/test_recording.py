@@ -15,10 +15,12 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from exo_bringup.bringup import BIN, Graph, node_commands, ros_env
-from exo_bringup.demo import Collector, stamp_s
+from exo_bringup.graph_probe import Collector
+from exo_common.polling import poll_until
+from exo_common.stamps import stamp_s
 
 JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
-from rig import RATE_HZ  # noqa: E402 - the walking graph's rate, one place
+from rig import PROFILE, RATE_HZ  # noqa: E402 - the walking graph's profile and rate, one place
 
 
 @pytest.fixture(scope="module")
@@ -27,13 +29,11 @@ def graph(tmp_path_factory):
     logs = tmp_path_factory.mktemp("graph")
     env = ros_env(domain=20 + os.getpid() % 30)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    g = Graph(node_commands("virtual", 0.8, rate_hz=RATE_HZ), env, logs)
+    g = Graph(node_commands("virtual", 0.8, profile=PROFILE.name, rate_hz=RATE_HZ), env, logs)
     import rclpy
     rclpy.init()
     probe = Collector(JOINTS, "bag_probe")
-    end = time.monotonic() + 60
-    while time.monotonic() < end and probe.received("ms") < 500:
-        time.sleep(0.1)
+    poll_until(lambda: probe.received("ms") >= 500, 60, step_s=0.1)   # the tests say what is missing
     yield env, probe
     probe.close()
     rclpy.shutdown()

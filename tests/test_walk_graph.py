@@ -2,7 +2,8 @@
 the emulated modules on python-can's virtual bus), in its own ROS domain, checked on the wire:
 topic types and rates, tracking after the ramp-in, and the knee motor command = linkage map of the
 knee reference sampled at the command's time. The safety reactions are in tests/test_faults.py.
-The probe is the demo's Collector (serialized messages, decoded when a test looks at them)."""
+The probe is the graph probe's Collector (exo_bringup.graph_probe: serialized messages, decoded when a
+test looks at them)."""
 import os
 import time
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import threading
-import time
 from pathlib import Path
 
 import rclpy
@@ -19,21 +18,32 @@ from std_srvs.srv import Trigger
 from exo_bringup.bringup import BIN, ros_env
 from exo_bringup.bringup import have_vcan as vcan_available  # noqa: F401 - conftest's
 from exo_bringup.bringup import Graph as Processes
+from exo_can_driver import config as can_config
+from exo_can_driver import realtime
+from exo_common import profile
+from exo_common.polling import poll_until
+from exo_common.ros_io import ServiceError, call_service
 
-# This machine stalls processes for up to ~170 ms now and then (and a CiA 402 state walk in the
-# busy one-CPU guest took over the 1 s the driver gives it, in CI); the HIL graph runs every process on
-# one CPU inside UML. Timeouts with margin over that (the YAML keeps the real-time values).
-# In the UML guest every process shares one CPU: three Python processes cannot hold 500 Hz there
-# (measured: ~310 Hz with the CPU saturated), so the cycle runs at 250 Hz; natively at the YAML's.
-SYNC_PERIOD_S = os.environ.get("EXO_HIL_SYNC_PERIOD", "0.004" if os.environ.get("UML_GUEST") else "0.002")
-RATE = ["-p", f"sync_period_s:={SYNC_PERIOD_S}"]
-# In the guest the modules' emulator shares the one CPU with the driver: a SCHED_FIFO driver starved
-# it (measured: CiA 402 walks timed out, the closed loop of test_can_hil oscillated), so there the
-# driver runs at normal priority; natively with the YAML's real-time set-up
-GUEST_REALTIME = (["-p", "realtime.priority:=0", "-p", "realtime.process_priority:=0"]
-                  if os.environ.get("UML_GUEST") else [])
-TOLERANT = ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
-            "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.5", "-p", "state_change_timeout_s:=3.0"]
+UML = bool(os.environ.get("UML_GUEST"))
+# The pair (driver and emulator, no controller, no model) is not the whole graph, so not the whole
+# graph's guest profile: natively and in the guest it keeps the simulation profile's watchdogs,
+# whose 0.4 s host-heartbeat / RPDO timeout test_faults_hil measures the modules' reaction against
+# (HB_TIMEOUT_S); in the guest it takes the guest profile's scheduling (realtime.*: the driver at
+# normal priority, the emulated modules share its one CPU).
+PAIR = profile.load("simulation")
+HB_TIMEOUT_S = PAIR.parameters("module_emulator")["heartbeat_timeout_s"]
+GUEST_REALTIME = profile.load("guest").parameters("can_driver_node", only=realtime.PARAMETERS) if UML else {}
+# The pair's own rate: in the guest three Python processes (two and this test) cannot hold 500 Hz
+# (measured: ~310 Hz with the CPU saturated), so 250 Hz there (the whole graph's guest profile runs
+# 50 Hz); natively the parameter file's.
+RATE_HZ = 1.0 / float(os.environ.get("EXO_HIL_SYNC_PERIOD") or (0.004 if UML else can_config.load().sync_period_s))
+# Over the profile, for this test rig: the test itself is the driver's commander (a Python loop
+# publishing every 10 ms, on the guest's one busy CPU), so a command's age is this process's
+# latency, not one bus cycle: 0.5 s; and a CiA 402 state walk in the busy one-CPU guest took over
+# the 1 s the driver gives it (CI): 3 s
+RIG = {"stale_command_s": 0.5, "state_change_timeout_s": 3.0}
+EMULATOR_ARGS = profile.ros_args(PAIR.parameters("module_emulator", RATE_HZ))
+DRIVER_ARGS = profile.ros_args({**PAIR.parameters("can_driver_node", RATE_HZ), **RIG, **GUEST_REALTIME})
 
 
 class Graph:
@@ -43,9 +53,8 @@ class Graph:
         self.env = {**ros_env(), "ROS_DOMAIN_ID": str(domain)}
         self.log_dir = log_dir or Path("/tmp")
         self.processes = Processes({   # in this order: the modules are up before the driver resets them
-            "module_emulator": [str(BIN / "module_emulator"), "--ros-args", *RATE, *TOLERANT[:-4], *emulator_args],
-            "can_driver_node": [str(BIN / "can_driver_node"), "--ros-args", *RATE, *TOLERANT, *GUEST_REALTIME,
-                                *driver_args]},
+            "module_emulator": [str(BIN / "module_emulator"), "--ros-args", *EMULATOR_ARGS, *emulator_args],
+            "can_driver_node": [str(BIN / "can_driver_node"), "--ros-args", *DRIVER_ARGS, *driver_args]},
             self.env, self.log_dir)
         self.procs = self.processes.procs
         os.environ.update({k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
@@ -78,20 +87,12 @@ class Graph:
         return {kv.key: kv.value for kv in st.values}.get(key)
 
     def call(self, service: str, timeout: float = 20.0) -> Trigger.Response:
-        cli = self.node.create_client(Trigger, f"/can_driver/{service}")
-        if not cli.wait_for_service(timeout_sec=timeout):
-            raise AssertionError(f"/can_driver/{service} not available; see {self.log_dir}/can_driver_node.log")
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:  # the first call right after discovery can be lost: retry
-            fut = cli.call_async(Trigger.Request())
-            # long enough for an init (NMT reset, SDO configuration) in the busy one-CPU guest: a
-            # retry re-initialises the modules (found: a fault injected before it never came back)
-            t_try = time.monotonic() + 15.0
-            while not fut.done() and time.monotonic() < t_try:
-                time.sleep(0.01)
-            if fut.done():
-                return fut.result()
-        raise AssertionError(f"/can_driver/{service}: no answer in {timeout} s")
+        try:   # each try long enough for an init (NMT reset, SDO configuration) in the busy one-CPU
+            # guest: a retry re-initialises the modules (found: a fault injected before it never came back)
+            return call_service(self.node, Trigger, f"/can_driver/{service}", Trigger.Request(), timeout_s=timeout,
+                                attempt_s=15.0)
+        except ServiceError as exc:
+            raise AssertionError(f"{exc}; see {self.log_dir}/can_driver_node.log") from None
 
     def inject(self, module: str, kind: str, timeout: float = 10.0):
         """Make the emulator inject a fault into ``module`` now (its ``inject`` parameter)."""
@@ -121,17 +122,7 @@ class Graph:
     def wait(self, pred, timeout: float = 5.0, step: float = 0.02):
         """Poll ``pred`` until true or ``timeout`` s; a value not there yet (a diagnostic or state
         message that has not arrived) counts as false."""
-        def holds():
-            try:
-                return bool(pred())
-            except (KeyError, TypeError, ValueError, IndexError):
-                return False
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if holds():
-                return True
-            time.sleep(step)
-        return holds()
+        return poll_until(pred, timeout, step, not_yet=(KeyError, TypeError, ValueError, IndexError))
 
     def close(self):
         self._stop.set()

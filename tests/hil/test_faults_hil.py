@@ -13,9 +13,7 @@ import can
 import pytest
 from exo_can_driver import config
 from exo_can_driver.bus_load import frame_bits
-from graph import ALL, BUS, ZERO, boot, drv, drv_state, emu, message
-
-HB_TIMEOUT_S = 0.4   # the HIL graph's module heartbeat consumer timeout (graph.TOLERANT)
+from graph import ALL, BUS, HB_TIMEOUT_S, ZERO, boot, drv, drv_state, emu, message
 FLOOD_TASKS = 8   # broadcast-manager tasks sharing the flood (one in the guest reached ~4,800 frames/s)
 
 
@@ -96,7 +94,7 @@ def test_driver_stopped_stops_every_motor(graph_factory, fault_record, sig):
     codes = {code for _, code in emcy.values()}
     assert codes <= {0x8130, 0x8250}, codes               # heartbeat lost / RPDO timeout
     t_fault = max(t for t, _ in emcy.values())
-    # documented: 0.4 s host-heartbeat / RPDO timeout (graph.TOLERANT) + the stalls of the one-CPU
+    # documented: 0.4 s host-heartbeat / RPDO timeout (graph.HB_TIMEOUT_S) + the stalls of the one-CPU
     # guest (measured there on the wire: 0.41-0.57 s, once 1.43 s) or of this 2-core VM
     assert t_fault < HB_TIMEOUT_S + (1.6 if os.environ.get("UML_GUEST") else 0.4), \
         {n: f"{t:.3f} s" for n, (t, _) in emcy.items()}

@@ -5,7 +5,8 @@ The control process runs the controller's update in the driver's bus cycle (read
 write on each SYNC), so the loop's delay is one SYNC period. Natively (the demo's rate) the walk's
 bounds are asserted: no safety fault, hips < 3 deg and knees < 5 deg RMS after the ramp-in. In the
 UML guest every process (model, control process, emulator, recorder, this probe) shares one CPU and
-the walk runs at 50 Hz with the lower PD gains of the earlier guest runs (EXO_HIL_WALK_HZ).
+the walk runs at 50 Hz with the lower PD gains of the earlier guest runs (the guest graph profile;
+EXO_HIL_WALK_HZ overrides the rate).
 Measured there today: at 250 Hz the CPU was saturated (SYNC p99 67 ms, 4,928 cycles skipped in a
 3-stride walk, a knee overspeed FAULT); at 100 Hz one run without fault (hips 1.7-2.7, knees
 3.5-8.8 deg RMS), one in the clean-clone CI with SYNC p99 100 ms and a knee overspeed FAULT before
@@ -21,31 +22,19 @@ import can
 import yaml
 
 from exo_bringup import demo
-from exo_bringup.bringup import effective_rate_hz, machine_rate_hz
-from graph import GUEST_REALTIME
+from exo_bringup.bringup import effective_rate_hz
 
 UML = bool(os.environ.get("UML_GUEST"))
-RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", 50.0 if UML else effective_rate_hz(machine_rate_hz())))
+# the graph profile (exo_common.profile): in the guest its 50 Hz, longer watchdogs, the driver at
+# normal priority and the gains for 50 Hz; natively the demo's
+PROFILE = "guest" if UML else "simulation"
+RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", effective_rate_hz(profile=PROFILE)))
 TRACKING_BOUND_DEG = {"hip": 3.0, "knee": 5.0}
-# Six processes starting on the guest's one CPU stall each other for up to ~0.5 s (measured: all
-# modules' RPDO watchdogs (0.4 s) tripped before the walk started, the driver's 0.5 s feedback
-# timeout during it): in the guest the watchdogs get 1-1.2 s. Natively: SIM_TIMEOUTS.
-GUEST_TIMEOUTS = ["-p", "feedback_timeout_s:=1.0", "-p", "module_timeout_s:=1.2", "-p", "heartbeat_timeout_s:=1.0",
-                  "-p", "command_timeout_s:=1.0"]
-# at 50 Hz the loop's delay is one period, 20 ms: the PD gains of the earlier guest runs (the
-# feed-forward of the suspended-leg model carries the walk; kp 60/50 at 50 Hz ran a knee away)
-GUEST_ARGS = {"control_process": ["-p", "state_timeout_s:=1.0", *GUEST_TIMEOUTS, *GUEST_REALTIME,
-                                  "-p", "kp_Nm_per_rad:=[40.0, 25.0, 40.0, 25.0]",
-                                  "-p", "kd_Nms_per_rad:=[4.0, 1.5, 4.0, 1.5]"],
-              "module_emulator": ["-p", "heartbeat_timeout_s:=1.0", "-p", "command_timeout_s:=1.0"],
-              # the walk integrated in 10 ms steps (its points come every 10 ms anyway): 5 x less CPU
-              "model_node": ["-p", "step_s:=0.01", "-p", "loop_priority:=0"]}
 
 
 def test_walk_on_vcan(tmp_path):
     try:
-        s = demo.run(strides=3, speed=0.8, out=tmp_path, bus="vcan", rate_hz=RATE_HZ,
-                     extra=GUEST_ARGS if UML else None)
+        s = demo.run(strides=3, speed=0.8, out=tmp_path, bus="vcan", rate_hz=RATE_HZ, profile=PROFILE)
     finally:
         for f in sorted((tmp_path / "logs").glob("*.log")):
             print(f"---- {f.name} (last 3000 chars)\n{f.read_text()[-3000:]}")

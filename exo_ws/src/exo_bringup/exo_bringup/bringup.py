@@ -1,6 +1,6 @@
 """Start the exo node graph as separate processes with the packages' parameter files.
 
-    exo-bringup [--bus auto|vcan|virtual] [--log-dir DIR]
+    exo-bringup [--bus auto|vcan|virtual] [--profile realtime|simulation|guest] [--rate HZ] [--log-dir DIR]
 
 Processes: model_node (exo_model), control_process (this package: the CAN driver node and the
 controller node in one process, the controller's update in the driver's bus cycle) and, on vcan,
@@ -8,7 +8,9 @@ module_emulator (exo_module_sim). On vcan (where the kernel has it) the emulator
 on vcan0; otherwise the driver uses python-can's virtual bus with the emulated modules in the
 control process. ``buses=2`` puts each leg on its own bus (two channels, modules 0-1 on the first,
 2-3 on the second), so that 1 kHz fits the bus budget. The emulated modules model the exo on a test stand, so the model node is told
-load:=suspended. Ctrl-C (SIGINT/SIGTERM) stops every process (SIGINT, then SIGKILL after 5 s).
+load:=suspended. The graph profile (exo_common.profile; default simulation: this VM's stall-tolerant
+timeouts and rate) sets the timeouts and the bus cycle's rate; realtime = the parameter files as
+they are. Ctrl-C (SIGINT/SIGTERM) stops every process (SIGINT, then SIGKILL after 5 s).
 On a real exo computer: ``ros2 run`` each node with the same parameters, or the launch file
 ``ros2 launch exo_bringup exo.launch.py`` (real Jazzy installs).
 """
@@ -24,6 +26,7 @@ import time
 from pathlib import Path
 
 from exo_can_driver import config as can_config
+from exo_common import profile as graph_profile
 
 BIN = Path(sys.executable).parent
 
@@ -41,37 +44,13 @@ def ros_env(domain: int | None = None) -> dict:
     return env
 
 
-# This development VM (2 cores, four Python processes at 500 Hz) stalls processes for 100-270 ms now
-# and then (measured); a simulated walk here gets watchdog timeouts with that margin. The parameter
-# files keep the real-time values for the exo computer; --realtime-timeouts uses them.
-SIM_TIMEOUTS = {
-    "control": ["-p", "feedback_timeout_s:=0.5", "-p", "module_timeout_s:=0.6", "-p", "heartbeat_timeout_s:=0.4",
-                "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.03",
-                "-p", "reference_timeout_s:=0.4", "-p", "state_timeout_s:=0.4"],
-    "emulator": ["-p", "heartbeat_timeout_s:=0.4", "-p", "command_timeout_s:=0.4"],
-    "model": ["-p", "horizon_s:=0.4"],   # the reference chunk's horizon: a gap longer than it is a FAULT
-}
-
-
-# Four Python processes at 500 Hz plus a probe need ~2.3 CPUs (measured: driver with in-process
-# emulator 0.7, controller 0.45, model 0.2, probe 0.15, plus the virtual bus's copies). Measured on
-# this 2-core VM, demo of 4 strides: at 500 Hz 161-652 control cycles missed and 3 of 4 runs faulted
-# (knee overspeed, hip out of range); at 250 Hz none missed, 1.0-2.9 deg RMS.
-FULL_RATE_MIN_CPUS = 4
-REDUCED_RATE_HZ = 250.0
-
-
-def machine_rate_hz() -> float | None:
-    """The graph's rate on this machine: None (the parameter files' 500 Hz) with at least
-    FULL_RATE_MIN_CPUS cores, else REDUCED_RATE_HZ."""
-    return None if (os.cpu_count() or 1) >= FULL_RATE_MIN_CPUS else REDUCED_RATE_HZ
-
-
-def effective_rate_hz(rate_hz: float | None) -> float:
-    """The bus cycle's rate (Hz) for node_commands' ``rate_hz``: that, or for None the driver's
-    parameter file's SYNC period."""
-    if rate_hz:
-        return float(rate_hz)
+def effective_rate_hz(rate_hz: float | None = None, profile: str = "simulation") -> float:
+    """The bus cycle's rate (Hz) of node_commands' graph: ``rate_hz``, else the graph profile's
+    (exo_common.profile: simulation = the machine's), else the driver's parameter file's SYNC
+    period's."""
+    rate = rate_hz or graph_profile.load(profile).rate_hz()
+    if rate:
+        return float(rate)
     return 1.0 / can_config.load().sync_period_s
 
 
@@ -87,24 +66,25 @@ def bus_layout(bus: str, buses: int) -> list[str]:
 
 
 def node_commands(bus: str, speed: float | None = None, extra: dict | None = None,
-                  sim_timeouts: bool = True, rate_hz: float | None = None, buses: int = 1) -> dict[str, list[str]]:
-    """name -> argv of each process of the graph; ``rate_hz`` overrides the parameter file's bus
-    cycle (SYNC) rate, 500 Hz; ``buses`` 1 or 2 (one per leg)."""
+                  profile: str = "simulation", rate_hz: float | None = None, buses: int = 1) -> dict[str, list[str]]:
+    """name -> argv of each process of the graph, with the timeouts and the bus cycle's rate of the
+    graph profile ``profile`` (exo_common.profile); ``rate_hz`` overrides the profile's rate;
+    ``buses`` 1 or 2 (one per leg)."""
     extra = extra or {}
-    to = SIM_TIMEOUTS if sim_timeouts else {"control": [], "emulator": [], "model": []}
+    prof = graph_profile.load(profile)
     speed_args = ["-p", f"speed_m_s:={speed}"] if speed is not None else []
-    sync = ["-p", f"sync_period_s:={1.0 / rate_hz}"] if rate_hz else []
     layout = bus_layout(bus, buses)
-    cmds = {"model_node": [str(BIN / "model_node"), "--ros-args", "-p", "load:=suspended", *speed_args, *to["model"]]}
+    cmds = {"model_node": [str(BIN / "model_node"), "--ros-args", "-p", "load:=suspended", *speed_args,
+                           *prof.ros_args("model_node")]}
     if bus == "vcan":
         cmds["module_emulator"] = [str(BIN / "module_emulator"), "--ros-args", "-p", "interface:=socketcan",
-                                   *layout, *to["emulator"], *sync]
+                                   *layout, *prof.ros_args("module_emulator", rate_hz)]
         cmds["control_process"] = [str(BIN / "control_process"), "--ros-args", "-p", "interface:=socketcan",
-                                   *layout, "-p", "autostart:=true", *to["control"], *sync]
+                                   *layout, "-p", "autostart:=true", *prof.ros_args("control_process", rate_hz)]
     else:
         cmds["control_process"] = [str(BIN / "control_process"), "--ros-args", "-p", "interface:=virtual",
                                    *layout, "-p", "emulate_modules:=true", "-p", "autostart:=true",
-                                   *to["control"], *sync]
+                                   *prof.ros_args("control_process", rate_hz)]
     for name, args in extra.items():
         cmds[name] += list(args)
     return cmds
@@ -163,12 +143,16 @@ class Graph:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="exo-bringup", description="start the exo node graph")
     ap.add_argument("--bus", choices=("auto", "vcan", "virtual"), default="auto")
+    ap.add_argument("--profile", choices=graph_profile.names(), default="simulation",
+                    help="the graph's rate and timeouts (exo_common/config/graph.yaml; default: simulation)")
+    ap.add_argument("--rate", type=float, default=None, help="bus cycle Hz (default: the profile's)")
     ap.add_argument("--log-dir", type=Path, default=Path("out/bringup"))
     args = ap.parse_args(argv)
     bus = ("vcan" if have_vcan() else "virtual") if args.bus == "auto" else args.bus
     env = ros_env()
-    graph = Graph(node_commands(bus), env, args.log_dir)
-    print(f"exo-bringup: bus {bus}, ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}, logs in {args.log_dir}; Ctrl-C stops")
+    graph = Graph(node_commands(bus, profile=args.profile, rate_hz=args.rate), env, args.log_dir)
+    print(f"exo-bringup: bus {bus}, profile {args.profile} at {effective_rate_hz(args.rate, args.profile):.0f} Hz, "
+          f"ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}, logs in {args.log_dir}; Ctrl-C stops")
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     try:

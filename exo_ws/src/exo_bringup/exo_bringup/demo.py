@@ -1,6 +1,6 @@
 """The main job: a simulated walk on the full node graph with emulated modules.
 
-    exo-demo [--strides N] [--speed V] [--out DIR] [--no-record]
+    exo-demo [--strides N] [--speed V] [--out DIR] [--profile NAME] [--rate HZ] [--buses 1|2] [--no-record]
 
 Starts the graph (bringup.py: model, controller, CAN driver, emulated modules; vcan0 where the
 kernel has it, else python-can's virtual bus with the emulator in the driver's process), waits
@@ -19,153 +19,19 @@ import json
 import os
 import shutil
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
-from trajectory_msgs.msg import JointTrajectory
 
+from exo_common import profile as graph_profile
 from exo_model import params as model_params
-from exo_common.ros_io import FastSubscriptions
 
 from . import bag_plot
-from exo_common.stamps import stamp_s
-from .bringup import BIN, Graph, effective_rate_hz, have_vcan, machine_rate_hz, node_commands, ros_env
-
-
-def reference_points(chunks, n_joints: int) -> list[tuple[float, list[float]]]:
-    """(s since the epoch, joint positions) of the points of /exo/reference chunks (JointTrajectory:
-    header stamp + time_from_start), in time order; where chunks overlap, the later chunk's point.
-    Points without ``n_joints`` positions (not the model's) are left out."""
-    points = {}
-    for m in chunks:
-        t0 = stamp_s(m.header)
-        for pt in m.points:
-            if len(pt.positions) == n_joints:
-                t = t0 + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
-                points[round(t, 6)] = list(pt.positions)
-    return sorted(points.items())
-
-
-class Collector:
-    """A node in the demo's process recording what the graph publishes (in memory).
-
-    The three 500 Hz topics are taken serialized (FastSubscriptions, raw) and decoded only after
-    the walk, by ``stop_recording``: decoding them live cost this process half a CPU, which the
-    graph's own 500 Hz loops then missed on a 2-core machine."""
-
-    HIGH_RATE = {"ref": (JointTrajectory, "/exo/reference"), "js": (JointState, "/joint_states"),
-                 "ms": (JointState, "/exo/motor_states"), "cmd": (JointState, "/exo/motor_commands")}
-
-    def __init__(self, joints, name: str = "exo_demo"):
-        self.node = rclpy.create_node(name)
-        self.joints = list(joints)
-        self.motors = [f"{j}_motor" for j in joints]
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.raw: dict[str, list[tuple[float, bytes]]] = {k: [] for k in self.HIGH_RATE}  # (receive time, CDR)
-        self._decoded = {k: [] for k in self.HIGH_RATE}
-        self.gait = []
-        self.diag: dict[str, object] = {}
-        self.transitions: list[str] = []
-        self.io = FastSubscriptions(f"{name}_io")
-        for key, (msg_type, topic) in self.HIGH_RATE.items():
-            self.io.subscribe(msg_type, topic, lambda b, out=self.raw[key]: out.append((time.time(), b)), qos, raw=True)
-        self.io.start()
-        n = self.node
-        n.create_subscription(Float64MultiArray, "/exo/gait_state", lambda m: self.gait.append(
-            (time.time(), list(m.data))), qos)
-        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(n)
-        self._stop = threading.Event()
-        self._th = threading.Thread(target=self._spin, daemon=True)
-        self._th.start()
-
-    def received(self, key: str) -> int:
-        return len(self.raw[key])
-
-    def messages(self, key: str) -> list[tuple[float, object]]:
-        """(receive time s, message) of every ``key`` message so far, decoded on first request."""
-        done, raw = self._decoded[key], self.raw[key]
-        msg_type = self.HIGH_RATE[key][0]
-        done.extend((t, deserialize_message(b, msg_type)) for t, b in raw[len(done):len(raw)])
-        return done
-
-    @property
-    def ref(self):
-        """(s since the epoch, joint positions) of every point of every /exo/reference chunk."""
-        return reference_points((m for _, m in self.messages("ref")), len(self.joints))
-
-    @property
-    def js(self):
-        """(stamp s, joint positions, joint torques) of /joint_states."""
-        return [(stamp_s(m.header), list(m.position), list(m.effort)) for _, m in self.messages("js")]
-
-    @property
-    def ms(self):
-        """(stamp s, module torques) of /exo/motor_states."""
-        return [(stamp_s(m.header), list(m.effort)) for _, m in self.messages("ms")]
-
-    def _spin(self):
-        while not self._stop.is_set():
-            self.ex.spin_once(timeout_sec=0.05)
-
-    def _on_diag(self, msg):
-        for st in msg.status:
-            old = self.diag.get(st.name)
-            if st.level == b"\x02" and (old is None or old.level != b"\x02"):
-                self.transitions.append(f"{st.name}: {st.message}")
-            self.diag[st.name] = st
-
-    def value(self, name, key):
-        st = self.diag.get(name)
-        return None if st is None else {kv.key: kv.value for kv in st.values}.get(key)
-
-    def call(self, srv_type, name, request, timeout=20.0):
-        cli = self.node.create_client(srv_type, name)
-        if not cli.wait_for_service(timeout_sec=timeout):
-            raise RuntimeError(f"service {name} did not appear within {timeout} s")
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            fut = cli.call_async(request)
-            t = time.monotonic() + 5
-            while not fut.done() and time.monotonic() < t:
-                time.sleep(0.01)
-            if fut.done():
-                return fut.result()
-        raise RuntimeError(f"service {name} did not answer")
-
-    def stop_recording(self):
-        """Stop receiving (what was received stays as it is while it is evaluated)."""
-        if not self._stop.is_set():
-            self._stop.set()
-            self._th.join(timeout=2)
-            self.io.close()
-
-    def close(self):
-        self.stop_recording()
-        self.node.destroy_node()
-
-
-def wait(pred, timeout, what, graph):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return
-        dead = graph.dead()
-        if dead:
-            raise RuntimeError(f"while waiting for {what}: {', '.join(dead)} ended")
-        time.sleep(0.05)
-    raise RuntimeError(f"timed out after {timeout} s waiting for {what}; see the logs in {graph.log_dir}")
+from .bringup import BIN, Graph, effective_rate_hz, have_vcan, node_commands, ros_env
+from .graph_probe import Collector, start_walking, wait
 
 
 def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) -> dict:
@@ -203,15 +69,6 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
     return out
 
 
-def recording_every_topic(c: Collector) -> bool:
-    """The recorder's /diagnostics say every topic it records has received messages."""
-    st = c.diag.get("exo_bringup: recorder")
-    if st is None:
-        return False
-    counts = [int(kv.value) for kv in st.values if kv.key.endswith(" received")]
-    return bool(counts) and all(n > 0 for n in counts)
-
-
 def recording(out: Path) -> dict:
     """What the recorder and the CAN log hold after the graph stopped; a gap is an error."""
     rec = {"bag": "bag", "can_log": "can.log", "errors": []}
@@ -245,30 +102,6 @@ def _record_to(out: Path, commands: dict) -> None:
     commands["recorder"] = ["nice", "-n", "10", str(BIN / "recorder"), "--ros-args", "-p", f"output:={out / 'bag'}"]
 
 
-def start_walking(c: Collector, graph: Graph, record: bool) -> float:
-    """Wait for the graph (enabled modules, references and joint states, and with ``record`` every
-    topic in the bag), enable the controller, start the model's gait and wait for the ramp-in to end.
-    Returns when the gait was started (time.time()). Used by the demo and by the tests' walking
-    graph (tests/rig.py)."""
-    drv = [f"exo_can_driver: {m}" for m in c.motors]
-    wait(lambda: all(c.value(n, "cia402") == "OPERATION ENABLED" for n in drv),
-         60, "the modules to be OPERATION ENABLED", graph)
-    wait(lambda: c.received("ref") > 20 and c.received("js") > 20, 30, "references and joint states", graph)
-    ctl = "exo_control: controller"   # and the controller has them too (DDS matches each pair on its own)
-    wait(lambda: ctl in c.diag and "no reference" not in c.diag[ctl].message, 30, "the controller's first reference",
-         graph)
-    if record:   # no walk before its recording is on: every configured topic has reached the bag
-        wait(lambda: recording_every_topic(c), 60, "the recorder to record every topic", graph)
-    r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))
-    if not r.success:
-        raise RuntimeError(f"/exo/enable refused: {r.message}")
-    print("exo-demo: modules enabled, controller STANDING; walking")
-    c.call(Trigger, "/model_node/start", Trigger.Request())
-    t0 = time.time()
-    wait(lambda: c.gait and c.gait[-1][1][4] >= 1.0, 30, "the ramp-in", graph)
-    return t0
-
-
 def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float, float]:
     """start_walking, walk ``strides`` strides after the ramp-in, ramp out, disable. Returns the
     wall-clock span (s since the epoch) of the strides."""
@@ -290,18 +123,19 @@ def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float
 
 
 def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: float | None = None,
-        extra: dict | None = None, record: bool = True, buses: int = 1) -> dict:
-    """The walk; ``rate_hz`` overrides the parameter file's 500 Hz bus cycle, ``buses`` 2 puts each
-    leg on its own bus, ``extra`` adds arguments per process (bringup.node_commands); ``record``:
-    bag, CAN log, figures."""
+        extra: dict | None = None, record: bool = True, buses: int = 1, profile: str = "simulation") -> dict:
+    """The walk with the graph profile ``profile`` (exo_common.profile); ``rate_hz`` overrides its
+    bus cycle's rate, ``buses`` 2 puts each leg on its own bus, ``extra`` adds arguments per process
+    (bringup.node_commands); ``record``: bag, CAN log, figures."""
     bus = bus or ("vcan" if have_vcan() else "virtual")
     out.mkdir(parents=True, exist_ok=True)
-    commands = node_commands(bus, speed, dict(extra or {}), rate_hz=rate_hz, buses=buses)
+    commands = node_commands(bus, speed, dict(extra or {}), profile=profile, rate_hz=rate_hz, buses=buses)
+    rate = effective_rate_hz(rate_hz, profile)
     if record:
         _record_to(out, commands)
     env = ros_env()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s, {effective_rate_hz(rate_hz):.0f} Hz on "
+    print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s, {rate:.0f} Hz on "
           f"{buses} bus{'es' if buses > 1 else ''}: "
           + ("SocketCAN vcan, emulator as its own process" if bus == "vcan"
              else "python-can virtual bus (no vcan on this kernel), emulator in the control process"))
@@ -317,7 +151,7 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
         rclpy.shutdown()
         graph.stop()
     summary["cpu"] = {"cores": graph.cpu_cores(), "processes": graph.cpu}
-    summary["rate_hz"], summary["buses"] = effective_rate_hz(rate_hz), buses
+    summary["rate_hz"], summary["buses"] = rate, buses
     summary["figures"] = []
     if record:
         summary["recording"] = recording(out)
@@ -357,8 +191,11 @@ def main(argv=None) -> int:
     ap.add_argument("--speed", type=float, default=0.8, help="m/s")
     ap.add_argument("--out", type=Path, default=Path("out/demo"))
     ap.add_argument("--bus", choices=("vcan", "virtual"), default=None, help="default: vcan0 if present")
+    ap.add_argument("--profile", choices=graph_profile.names(), default="simulation",
+                    help="the graph's rate and timeouts (exo_common/config/graph.yaml; default: simulation)")
     ap.add_argument("--rate", type=float, default=None,
-                    help="control rate Hz (default: the parameter files' 500 with >= 4 cores, else 250)")
+                    help="control rate Hz (default: the profile's; simulation: the parameter files' 500 with "
+                         ">= 4 cores, else 250)")
     ap.add_argument("--buses", type=int, choices=(1, 2), default=1,
                     help="CAN buses: 2 = one per leg (two channels), needed for 1 kHz")
     ap.add_argument("--no-record", action="store_true", help="no bag, CAN log or figures")
@@ -366,8 +203,8 @@ def main(argv=None) -> int:
     if args.strides < 1:
         ap.error("--strides must be at least 1")
     try:
-        s = run(args.strides, args.speed, args.out, args.bus, args.rate or machine_rate_hz(),
-                record=not args.no_record, buses=args.buses)
+        s = run(args.strides, args.speed, args.out, args.bus, args.rate, record=not args.no_record,
+                buses=args.buses, profile=args.profile)
     except RuntimeError as exc:
         print(f"exo-demo: {exc}", file=sys.stderr)
         return 1

@@ -4,45 +4,63 @@
     ros2 launch exo_bringup exo.launch.py emulate:=true   # emulated modules on vcan0 (HIL)
     ros2 launch exo_bringup exo.launch.py bag:=/data/walk_042 can_log:=/data/walk_042.log
                                                           # recorder on (default; bag "" = rosbag2_<date>)
+    ros2 launch exo_bringup exo.launch.py emulate:=true profile:=simulation
+                                                          # a graph profile's timeouts and rate
 
 Each node reads its package's parameter file (installed to share/<pkg>/config); the arguments
-below only choose the bus. Not exercised on the development machine (no launch there): the same
-graph is started there by exo-bringup / exo-demo, whose argument lists this mirrors.
+below choose the bus and the graph profile (exo_common.profile: realtime, the default, = those
+files as they are). Not exercised on the development machine (no launch there): the same graph is
+started there by exo-bringup / exo-demo, whose argument lists this mirrors.
 """
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
+
+from exo_common import profile as graph_profile
 
 
 def params(pkg, name):
     return os.path.join(get_package_share_directory(pkg), "config", name)
 
 
-def generate_launch_description():
+def profiled_nodes(context):
+    """The nodes, each with the graph profile's parameters for its process over its files'."""
+    prof = graph_profile.load(LaunchConfiguration("profile").perform(context))
     emulate = LaunchConfiguration("emulate")
     # evaluated to the text of a YAML list, which launch_ros parses into the string-array parameter
     channels = PythonExpression(["\"['vcan0']\" if '", emulate, "' == 'true' else \"['can0']\""])
-    return LaunchDescription([
-        DeclareLaunchArgument("emulate", default_value="false", description="module emulator on vcan0"),
-        DeclareLaunchArgument("record", default_value="true", description="record the walk (recorder node)"),
-        DeclareLaunchArgument("bag", default_value="", description="bag directory; '' = rosbag2_<date> here"),
-        DeclareLaunchArgument("can_log", default_value="", description="CAN log of the driver (.log / .asc); '' = none"),
+    return [
         Node(package="exo_model", executable="model_node", name="model_node",
-             parameters=[{"load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])}]),
+             parameters=[{"load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])},
+                         prof.parameters("model_node")]),
         Node(package="exo_module_sim", executable="module_emulator", name="module_emulator",
-             parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": ["vcan0"]}],
+             parameters=[params("exo_can_driver", "can_driver.yaml"), prof.parameters("module_emulator"),
+                         {"channels": ["vcan0"]}],
              condition=IfCondition(emulate)),
         # the CAN driver and the controller composed in one process (nodes can_driver, controller):
         # the controller's update runs in the driver's bus cycle. Both parameter files apply to both
         # nodes ('/**'); each node declares its own.
         Node(package="exo_bringup", executable="control_process",
              parameters=[params("exo_can_driver", "can_driver.yaml"), params("exo_control", "exo_control.yaml"),
+                         prof.parameters("control_process"),
                          {"channels": channels, "autostart": True, "can_log": LaunchConfiguration("can_log")}]),
+    ]
+
+
+def generate_launch_description():
+    return LaunchDescription([
+        DeclareLaunchArgument("emulate", default_value="false", description="module emulator on vcan0"),
+        DeclareLaunchArgument("profile", default_value="realtime", choices=list(graph_profile.names()),
+                              description="graph profile: timeouts and rate (exo_common/config/graph.yaml)"),
+        DeclareLaunchArgument("record", default_value="true", description="record the walk (recorder node)"),
+        DeclareLaunchArgument("bag", default_value="", description="bag directory; '' = rosbag2_<date> here"),
+        DeclareLaunchArgument("can_log", default_value="", description="CAN log of the driver (.log / .asc); '' = none"),
+        OpaqueFunction(function=profiled_nodes),
         Node(package="exo_bringup", executable="recorder", name="recorder",
              parameters=[params("exo_bringup", "recorder.yaml"), {"output": LaunchConfiguration("bag")}],
              condition=IfCondition(LaunchConfiguration("record"))),

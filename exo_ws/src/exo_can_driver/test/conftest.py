@@ -5,13 +5,14 @@ import can
 import pytest
 
 from exo_can_driver import config, driver
+from exo_common import profile
 from exo_module_sim import emulator
 from exo_can_driver.can_log import CanLog
 from exo_module_sim.inline_bus import attach_inline
 
 _channels = itertools.count()
-STALL_TOLERANT = dict(feedback_timeout_s=0.5, module_timeout_s=0.6, heartbeat_timeout_s=0.4,
-                      command_timeout_s=0.4)
+# the driver's timeouts of the simulation graph profile (this VM's stalls), as config.load overrides
+STALL_TOLERANT = dict(profile.load("simulation").overrides["can_driver"])
 
 
 @pytest.fixture
@@ -23,7 +24,8 @@ def rig(request, tmp_path):
     marker = request.node.get_closest_marker("faults")
     faults = marker.args[0] if marker else ()
     # This VM stalls whole processes for up to ~170 ms now and then (measured); the timeouts get a
-    # margin over that so a stall is not mistaken for a fault. The real-time values stay in the YAML.
+    # margin over that so a stall is not mistaken for a fault. The real-time values stay in the YAML;
+    # a test's rig_config marker (a short timeout to provoke a fault) goes over them.
     overrides = request.node.get_closest_marker("rig_config")
     cfg = config.load(interface="virtual", channels=[ch], **{**STALL_TOLERANT, **(overrides.kwargs if overrides else {})})
     ebus, dbus = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)

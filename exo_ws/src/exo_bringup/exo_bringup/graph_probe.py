@@ -1,0 +1,173 @@
+"""The graph probe: a node in the caller's process that records what the node graph publishes
+(subscriptions, in memory), keeps the latest /diagnostics status of every name, and calls the
+graph's services; ``start_walking`` takes a started graph to WALKING. Used by the demo (demo.py)
+and by the tests' walking graph (tests/rig.py)."""
+from __future__ import annotations
+
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from exo_common.polling import poll_until
+from exo_common.ros_io import FastSubscriptions, call_service
+from exo_common.stamps import stamp_s
+
+from .bringup import Graph
+
+
+def reference_points(chunks, n_joints: int) -> list[tuple[float, list[float]]]:
+    """(s since the epoch, joint positions) of the points of /exo/reference chunks (JointTrajectory:
+    header stamp + time_from_start), in time order; where chunks overlap, the later chunk's point.
+    Points without ``n_joints`` positions (not the model's) are left out."""
+    points = {}
+    for m in chunks:
+        t0 = stamp_s(m.header)
+        for pt in m.points:
+            if len(pt.positions) == n_joints:
+                t = t0 + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
+                points[round(t, 6)] = list(pt.positions)
+    return sorted(points.items())
+
+
+class Collector:
+    """A node in the caller's process (the demo's, a test's) recording what the graph publishes (in memory).
+
+    The three 500 Hz topics are taken serialized (FastSubscriptions, raw) and decoded only after
+    the walk, by ``stop_recording``: decoding them live cost this process half a CPU, which the
+    graph's own 500 Hz loops then missed on a 2-core machine."""
+
+    HIGH_RATE = {"ref": (JointTrajectory, "/exo/reference"), "js": (JointState, "/joint_states"),
+                 "ms": (JointState, "/exo/motor_states"), "cmd": (JointState, "/exo/motor_commands")}
+
+    def __init__(self, joints, name: str = "exo_demo"):
+        self.node = rclpy.create_node(name)
+        self.joints = list(joints)
+        self.motors = [f"{j}_motor" for j in joints]
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.raw: dict[str, list[tuple[float, bytes]]] = {k: [] for k in self.HIGH_RATE}  # (receive time, CDR)
+        self._decoded = {k: [] for k in self.HIGH_RATE}
+        self.gait = []
+        self.diag: dict[str, object] = {}
+        self.transitions: list[str] = []
+        self.io = FastSubscriptions(f"{name}_io")
+        for key, (msg_type, topic) in self.HIGH_RATE.items():
+            self.io.subscribe(msg_type, topic, lambda b, out=self.raw[key]: out.append((time.time(), b)), qos, raw=True)
+        self.io.start()
+        n = self.node
+        n.create_subscription(Float64MultiArray, "/exo/gait_state", lambda m: self.gait.append(
+            (time.time(), list(m.data))), qos)
+        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
+        self.ex = SingleThreadedExecutor()
+        self.ex.add_node(n)
+        self._stop = threading.Event()
+        self._th = threading.Thread(target=self._spin, daemon=True)
+        self._th.start()
+
+    def received(self, key: str) -> int:
+        return len(self.raw[key])
+
+    def messages(self, key: str) -> list[tuple[float, object]]:
+        """(receive time s, message) of every ``key`` message so far, decoded on first request."""
+        done, raw = self._decoded[key], self.raw[key]
+        msg_type = self.HIGH_RATE[key][0]
+        done.extend((t, deserialize_message(b, msg_type)) for t, b in raw[len(done):len(raw)])
+        return done
+
+    @property
+    def ref(self):
+        """(s since the epoch, joint positions) of every point of every /exo/reference chunk."""
+        return reference_points((m for _, m in self.messages("ref")), len(self.joints))
+
+    @property
+    def js(self):
+        """(stamp s, joint positions, joint torques) of /joint_states."""
+        return [(stamp_s(m.header), list(m.position), list(m.effort)) for _, m in self.messages("js")]
+
+    @property
+    def ms(self):
+        """(stamp s, module torques) of /exo/motor_states."""
+        return [(stamp_s(m.header), list(m.effort)) for _, m in self.messages("ms")]
+
+    def _spin(self):
+        while not self._stop.is_set():
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            old = self.diag.get(st.name)
+            if st.level == b"\x02" and (old is None or old.level != b"\x02"):
+                self.transitions.append(f"{st.name}: {st.message}")
+            self.diag[st.name] = st
+
+    def value(self, name, key):
+        st = self.diag.get(name)
+        return None if st is None else {kv.key: kv.value for kv in st.values}.get(key)
+
+    def call(self, srv_type, name, request, timeout=20.0):
+        """The response of service ``name``; retried (ros_io.call_service); raises ServiceError
+        (a RuntimeError)."""
+        return call_service(self.node, srv_type, name, request, timeout_s=timeout, attempt_s=5.0)
+
+    def stop_recording(self):
+        """Stop receiving (what was received stays as it is while it is evaluated)."""
+        if not self._stop.is_set():
+            self._stop.set()
+            self._th.join(timeout=2)
+            self.io.close()
+
+    def close(self):
+        self.stop_recording()
+        self.node.destroy_node()
+
+
+def wait(pred, timeout, what, graph):
+    """Until ``pred()`` (polled every 50 ms); RuntimeError (one line) after ``timeout`` s or as soon
+    as a process of ``graph`` ended."""
+    def alive():
+        dead = graph.dead()
+        if dead:
+            raise RuntimeError(f"while waiting for {what}: {', '.join(dead)} ended")
+    if not poll_until(pred, timeout, step_s=0.05, check=alive):
+        raise RuntimeError(f"timed out after {timeout} s waiting for {what}; see the logs in {graph.log_dir}")
+
+
+def recording_every_topic(c: Collector) -> bool:
+    """The recorder's /diagnostics say every topic it records has received messages."""
+    st = c.diag.get("exo_bringup: recorder")
+    if st is None:
+        return False
+    counts = [int(kv.value) for kv in st.values if kv.key.endswith(" received")]
+    return bool(counts) and all(n > 0 for n in counts)
+
+
+def start_walking(c: Collector, graph: Graph, record: bool) -> float:
+    """Wait for the graph (enabled modules, references and joint states, and with ``record`` every
+    topic in the bag), enable the controller, start the model's gait and wait for the ramp-in to end.
+    Returns when the gait was started (time.time()). Used by the demo and by the tests' walking
+    graph (tests/rig.py)."""
+    drv = [f"exo_can_driver: {m}" for m in c.motors]
+    wait(lambda: all(c.value(n, "cia402") == "OPERATION ENABLED" for n in drv),
+         60, "the modules to be OPERATION ENABLED", graph)
+    wait(lambda: c.received("ref") > 20 and c.received("js") > 20, 30, "references and joint states", graph)
+    ctl = "exo_control: controller"   # and the controller has them too (DDS matches each pair on its own)
+    wait(lambda: ctl in c.diag and "no reference" not in c.diag[ctl].message, 30, "the controller's first reference",
+         graph)
+    if record:   # no walk before its recording is on: every configured topic has reached the bag
+        wait(lambda: recording_every_topic(c), 60, "the recorder to record every topic", graph)
+    r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))
+    if not r.success:
+        raise RuntimeError(f"/exo/enable refused: {r.message}")
+    print("exo-demo: modules enabled, controller STANDING; walking")
+    c.call(Trigger, "/model_node/start", Trigger.Request())
+    t0 = time.time()
+    wait(lambda: c.gait and c.gait[-1][1][4] >= 1.0, 30, "the ramp-in", graph)
+    return t0
