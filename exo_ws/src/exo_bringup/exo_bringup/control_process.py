@@ -29,7 +29,9 @@ EXECUTOR_ENV = "EXO_EXECUTOR"   # "single" (default) | "events": the executor of
 def build():
     # emulate_modules:=true (the simulated walk without vcan): the emulated modules in this process
     driver = CanDriverNode(composed=True, bus_source=InProcessModules())
-    controller = ControllerNode(driver.names, driver.driver.halt, driver.recover)
+    # the driver node starts unconfigured (lifecycle): its module names come from its parameters;
+    # halt and recover act on the modules of whatever driver the node holds when called
+    controller = ControllerNode(driver.names, driver.halt, driver.recover)
     driver.attach(controller.update, controller.cycle_extra)
     # in this order: the driver's cycle and publisher thread stop before the controller's publishers go
     return [driver, controller]

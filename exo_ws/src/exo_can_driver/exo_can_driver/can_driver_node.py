@@ -1,4 +1,16 @@
-"""ROS 2 shell of the CAN driver: parameters, topics, services and timers wired to driver.CanDriver.
+"""ROS 2 shell of the CAN driver: a managed (lifecycle) node; parameters, topics, services and
+timers wired to driver.CanDriver.
+
+Lifecycle (rclpy.lifecycle; ``ros2 lifecycle set/get /can_driver ...``; lifecycle.py has what
+each state means on the bus): configure = boot (open the buses, NMT reset, boot-up, SDO
+configuration, NMT start, the SYNC cycle), activate = enable (CiA 402 walk to OPERATION
+ENABLED), deactivate = disable (torque off, modules stay configured), cleanup = release (cycle
+stopped, buses closed), shutdown = disable if active, release; error processing = halt (quick
+stop, zero torque), release. A transition that fails logs its reason and shows it on
+/diagnostics (status "exo_can_driver: lifecycle", ERROR) and leaves the state where it was
+(a failed configure: unconfigured, buses closed). ``autostart:=true`` configures and activates
+at start (retried, as before). Destroying the node (Ctrl-C) releases without the disable walk:
+the modules' own watchdogs stop the motors, as when the driver dies.
 
 Topics: publishes /exo/motor_states (sensor_msgs/JointState, motor side: names
 <leg>_<joint>_motor, position rad, velocity rad/s, effort N m; one message per SYNC cycle, stamped
@@ -10,7 +22,12 @@ Composed with the controller in one process (exo_bringup.control_process, ``atta
 controller's update runs in the cycle thread and /exo/motor_commands is published for monitoring.
 Alone (the HIL driver tests, a host-side controller of one's own), it subscribes /exo/motor_commands
 (same names and units).
-Services (std_srvs/Trigger): ~/init, ~/enable, ~/disable, ~/halt, ~/recover.
+Services (std_srvs/Trigger): ~/init, ~/enable, ~/disable, ~/halt, ~/recover; ~/init, ~/enable and
+~/disable drive the lifecycle transitions, each service is refused with a reason in a state where
+it does not apply (lifecycle.ACTIONS).
+The motor states are published while the SYNC cycle runs (inactive and active: a disabled exo's
+joint positions are still worth seeing); /diagnostics in every state (the module and bus statuses
+while configured).
 A command's header stamp is the stamp of the /exo/motor_states it was computed from, so its age
 is the whole loop's delay (measurement -> controller -> here). A command with NaN/inf, an unknown
 name or an age beyond ``stale_command_s`` is rejected with a log line and counted in /diagnostics;
@@ -24,9 +41,11 @@ from __future__ import annotations
 import collections
 import math
 import time
+import traceback
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -37,9 +56,9 @@ from std_msgs.msg import Header
 
 from exo_common.ros_io import FastSubscriptions, QueuedPublisher, diagnostic_status, guarded_tick, run, stamp_msg
 
-from . import cia402, realtime
+from . import cia402, lifecycle, realtime
 from .can_log import CanLog
-from .driver import CanDriver, DriverError
+from .driver import CanDriver, DriverError, check_rate
 from .ros_shell import bus_config, declare_bus_parameters
 
 AUTOSTART_TRIES = 3
@@ -48,13 +67,23 @@ AUTOSTART_TRIES = 3
 MONITOR_DEPTH_S = 2.0   # the publisher queue holds this much of the cycle (a stalled DDS write, a frozen reader)
 
 
-class CanDriverNode(Node):
+SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
+# error processing waits this many cycles after the quick stop before the release: its RPDO1 goes
+# out in the first whole cycle after it, and the modules apply an RPDO1 at the next SYNC
+HALT_FLUSH_SYNCS = 3
+
+
+class CanDriverNode(LifecycleNode):
     def __init__(self, composed: bool = False, bus_source=None, **node_kw):
         """``composed``: a controller in this process will ``attach`` (no /exo/motor_commands input).
-        ``bus_source``: test equipment that provides the buses (``open(node, cfg)`` -> one python-can
-        bus per channel, or None for the driver's own; ``close()`` after the driver's), e.g.
-        exo_module_sim.in_process.InProcessModules; None = the driver opens its interface."""
+        ``bus_source``: test equipment that provides the buses: ``declare(node, cfg)`` here (its
+        parameters), ``open(node, cfg)`` at each configure -> one python-can bus per channel, or
+        None for the driver's own; ``close()`` at release, after the driver's; e.g.
+        exo_module_sim.in_process.InProcessModules; None = the driver opens its interface.
+        The node starts unconfigured: the module names (``names``) come from the parameters, the
+        buses are opened at configure."""
         super().__init__("can_driver", **node_kw)
+        self._guard_change_state()
         declare_bus_parameters(self)
         self.cfg = bus_config(self)
         self.stale_s = self.get_parameter("stale_command_s").value
@@ -65,12 +94,19 @@ class CanDriverNode(Node):
             raise SystemExit(f"can_driver: {exc}") from None
         self.realtime_report = realtime.apply_to_process(self.realtime)
         self.bus_source = bus_source
-        buses = bus_source.open(self, self.cfg) if bus_source else None
+        if bus_source is not None:
+            bus_source.declare(self, self.cfg)
         log_path = self.get_parameter("can_log").value
         try:
-            self.driver = CanDriver(self.cfg, buses=buses, can_log=CanLog(log_path) if log_path else None)
+            check_rate(self.cfg)   # a parameter mistake ends the process here, not at each configure
+            # one log for the node's life: a configure after a cleanup appends to it, never truncates
+            self.can_log = CanLog(log_path) if log_path else None
         except (ValueError, OSError) as exc:
             raise SystemExit(f"can_driver: {exc}") from None
+        self.driver: CanDriver | None = None   # configured: the modules' driver; unconfigured: None
+        self._failure = ""          # the last failed transition's reason, "" after a successful one
+        self._diagnostics_due = False
+        self._update = None         # attach(): the controller's update, handed to each driver made
         self.names = [m.name for m in self.cfg.modules]
         self.rejected = 0
         self._since = diagnostics.Delta()   # counters since the last diagnostics report
@@ -90,19 +126,16 @@ class CanDriverNode(Node):
                                        self.get_logger()).start()
         self._cycle_extra = None    # attach(): the controller's part of each cycle's monitoring
         self.composed = composed
-        walk_s = self.get_parameter("state_change_timeout_s").value   # CiA 402 state walks
-        self.recover = lambda: self.driver.recover(walk_s)
-        for name, fn in (("init", self.driver.init), ("enable", lambda: self.driver.enable(walk_s)),
-                         ("disable", lambda: self.driver.disable(walk_s)), ("halt", self.driver.halt),
-                         ("recover", self.recover)):
+        self.walk_s = walk_s = self.get_parameter("state_change_timeout_s").value   # CiA 402 state walks
+        for name, fn in (("init", None), ("enable", lambda: self.driver.enable(walk_s)),
+                         ("disable", lambda: self.driver.disable(walk_s)), ("halt", lambda: self.driver.halt()),
+                         ("recover", lambda: self.driver.recover(walk_s))):
             self.create_service(Trigger, f"~/{name}", self._service(name, fn))
         self.create_timer(self.get_parameter("diagnostics_period_s").value, self.publish_diagnostics)
         self.command_ages = collections.deque(maxlen=5000)  # s, measurement -> command at this node
         self._silent_logged = False
         self._faults_published = ()
         self.create_timer(0.05, self.check_command_stream)
-        self.driver.on_cycle = self._on_cycle
-        self.driver.on_thread_start = lambda: self.realtime_report.update(realtime.apply_to_thread(self.realtime))
         self.io.start()  # last: its callbacks use everything above
         self._autostart_tries = AUTOSTART_TRIES if self.get_parameter("autostart").value else 0
         if self._autostart_tries:
@@ -111,31 +144,194 @@ class CanDriverNode(Node):
                                f"{len(self.names)} modules, {1 / self.cfg.sync_period_s:.0f} Hz, {self.cfg.mode}")
 
     def _autostart(self):
-        """init + enable once the node spins; a failure (a module slow to boot, a machine busy
-        starting the graph) is retried, then left to the ~/init and ~/enable services."""
+        """configure + activate once the node spins (what ~/init, ~/enable do); a failure (a module
+        slow to boot, a machine busy starting the graph) is retried -- from inactive, ~/init
+        boots the modules again -- then left to the services and ``ros2 lifecycle set``."""
         self._autostart_timer.cancel()
         self._autostart_tries -= 1
+        ok, msg = self.step("init")
+        if ok:
+            ok, msg = self.step("enable")
+        if ok:
+            self.get_logger().info("modules initialised and enabled (active)")
+        elif self._autostart_tries > 0:
+            self.get_logger().warn(f"autostart: {msg}; retrying ({self._autostart_tries} tries left)")
+            self._autostart_timer = self.create_timer(1.0, self._autostart)
+        else:
+            self.get_logger().error(f"autostart gave up: {msg}; call ~/init and ~/enable (or `ros2 lifecycle "
+                                    "set /can_driver configure`, then `activate`) when fixed")
+
+    # ------------------------------------------------------------------ lifecycle
+    def _guard_change_state(self):
+        """rclpy 7.1.6's ChangeState service raises out of the executor for a transition the current
+        state does not have (`ros2 lifecycle set /can_driver activate` while unconfigured): the
+        whole process ended, with the modules left to their watchdogs. Answered "not done" instead."""
+        service = self._service_change_state
+        rclpy_callback = service.callback
+
+        def change_state(request, response):
+            try:
+                return rclpy_callback(request, response)
+            except RCLError:
+                t = request.transition
+                self.get_logger().error(f"change_state: no transition {t.label or t.id} from "
+                                        f"{self.lifecycle_state()}; nothing done")
+                response.success = False
+                return response
+        service.callback = change_state
+
+    def lifecycle_state(self) -> str:
+        """The lifecycle state's label (lifecycle_msgs/State: "unconfigured", "inactive", "active",
+        "finalized", or a transition state while one runs): what GetState answers."""
+        return self._state_machine.current_state[1]   # rclpy 7.1 has no public accessor
+
+    def step(self, service: str, fn=None) -> tuple[bool, str]:
+        """One Trigger service's work in the current state (lifecycle.ACTIONS): the transitions it
+        drives, or ``fn()`` (the driver's step), or the refusal. -> (success, message)."""
+        act = lifecycle.action(service, self.lifecycle_state())
+        if act.reason:
+            return False, f"{service} refused: {act.reason}"
+        for label in act.transitions:
+            if getattr(self, f"trigger_{label}")() != SUCCESS:
+                return False, f"{service} failed: {self._failure or label + ' failed'}"
+        if act.transitions:
+            return True, f"{service}: ok ({' + '.join(act.transitions)}, now {self.lifecycle_state()})"
         try:
-            self.driver.init()
-            self.driver.enable(self.get_parameter("state_change_timeout_s").value)
-            self.get_logger().info("modules initialised and enabled")
-        except DriverError as exc:
-            if self._autostart_tries > 0:
-                self.get_logger().warn(f"autostart: {exc}; retrying ({self._autostart_tries} tries left)")
-                self._autostart_timer = self.create_timer(1.0, self._autostart)
-            else:
-                self.get_logger().error(f"autostart gave up: {exc}; call ~/init and ~/enable when fixed")
+            out = fn()
+        except (DriverError, RuntimeError, ValueError) as exc:
+            return False, f"{service} failed: {exc}"
+        return True, f"{service}: ok" + (f" ({out})" if out else "")
 
     def _service(self, name, fn):
         def handler(request, response):
-            try:
-                out = fn()
-                response.success, response.message = True, f"{name}: ok" + (f" ({out})" if out else "")
-            except (DriverError, RuntimeError, ValueError) as exc:
-                response.success, response.message = False, f"{name} failed: {exc}"
+            response.success, response.message = self.step(name, fn)
+            if not response.success:
                 self.get_logger().error(response.message)
             return response
         return handler
+
+    def _transition(self, name: str, body) -> TransitionCallbackReturn:
+        """Run a transition's ``body()`` -> None (done) or the reason it failed: logged, kept for
+        /diagnostics until a transition succeeds. An unexpected exception is logged and re-raised:
+        rclpy then goes to error processing (on_error)."""
+        self._diagnostics_due = True
+        try:
+            why = body()
+        except Exception as exc:
+            self._failure = f"{name}: unexpected {type(exc).__name__}: {exc}; modules halted, buses released"
+            self.get_logger().error(f"{name} raised; error processing:\n{traceback.format_exc()}")
+            raise
+        if why:
+            self._failure = f"{name} failed: {why}"
+            self.get_logger().error(self._failure)
+            return FAILURE
+        self._failure = ""
+        self.get_logger().info(f"{name}: done")
+        return SUCCESS
+
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        """Boot: open the buses (from the bus source, or the driver's interface), NMT reset, wait
+        for every boot-up, configure by SDO, NMT start, SYNC cycle. A failure releases again."""
+        def body():
+            try:
+                buses = self.bus_source.open(self, self.cfg) if self.bus_source is not None else None
+                drv = CanDriver(self.cfg, buses=buses, can_log=self.can_log)
+            except (ValueError, OSError, DriverError) as exc:
+                self._release()
+                return f"cannot open the buses: {exc}"
+            drv.on_cycle = self._on_cycle
+            drv.on_thread_start = lambda: self.realtime_report.update(realtime.apply_to_thread(self.realtime))
+            drv.update = self._update
+            self._since, self._tpdo1_lost = diagnostics.Delta(), diagnostics.Lost()   # counters restart
+            self._faults_published = ()
+            self.driver = drv
+            try:
+                drv.init()
+            except DriverError as exc:
+                self._release()
+                return str(exc)
+            return None
+        return self._transition("configure", body)
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        """Enable: every module without a fault to OPERATION ENABLED (holding its position); a walk
+        that fails disables the others again (inactive = torque off)."""
+        def body():
+            try:
+                self.driver.enable(self.walk_s)
+            except DriverError as exc:
+                try:
+                    self.driver.disable(self.walk_s)
+                except DriverError as again:
+                    self.driver.halt()
+                    return f"{exc}; disabling again failed too ({again}): modules halted"
+                return str(exc)
+            return None
+        return self._transition("activate", body)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        """Disable: every enabled module to SWITCHED ON (no torque); stays configured."""
+        def body():
+            try:
+                self.driver.disable(self.walk_s)
+            except DriverError as exc:
+                return str(exc)
+            return None
+        return self._transition("deactivate", body)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        """Release: stop the cycle, close the buses (and the bus source); configure can run again."""
+        return self._transition("cleanup", self._release)
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        """From any state: disable if active (a failed walk: halt), then release."""
+        def body():
+            if state.label == lifecycle.ACTIVE and self.driver is not None:
+                try:
+                    self.driver.disable(self.walk_s)
+                except DriverError as exc:
+                    self.get_logger().error(f"shutdown: {exc}; halting the modules")
+                    self.driver.halt()
+            self._release()
+        return self._transition("shutdown", body)
+
+    def on_error(self, state) -> TransitionCallbackReturn:
+        """Error processing (a transition raised): quick stop every module (zero torque), give the
+        cycle a few SYNCs to send it, release; -> unconfigured."""
+        drv = self.driver
+        if drv is not None:
+            sent = drv.syncs
+            drv.halt()
+            end = time.monotonic() + 0.25   # a stalled cycle does not hold the release up for long
+            while drv.syncs < sent + HALT_FLUSH_SYNCS and time.monotonic() < end:
+                time.sleep(self.cfg.sync_period_s)
+        self._release()
+        self._diagnostics_due = True
+        self.get_logger().error(f"error processing: modules halted, buses released ({self._failure})")
+        return SUCCESS
+
+    def _release(self) -> None:
+        """Stop the cycle, close the buses, then the bus source's (the modules' own watchdogs stop
+        the motors once SYNC and the host heartbeat are gone)."""
+        drv, self.driver = self.driver, None
+        if drv is not None:
+            drv.close(stop_log=False)
+        if self.bus_source is not None:
+            self.bus_source.close()
+
+    def halt(self) -> None:
+        """Quick stop every module (the composed controller's ESTOP); nothing to stop while released."""
+        drv = self.driver
+        if drv is not None:
+            drv.halt()
+
+    def recover(self):
+        """The driver's recover (the composed controller's /exo/recover): active only (it
+        re-enables modules); raises DriverError with the reason otherwise. -> the modules recovered."""
+        act = lifecycle.action("recover", self.lifecycle_state())
+        if act.reason:
+            raise DriverError(act.reason)
+        return self.driver.recover(self.walk_s)
 
     def _reject(self, why: str):
         self.rejected += 1
@@ -145,6 +341,9 @@ class CanDriverNode(Node):
             self.get_logger().warn(f"motor command rejected, nothing sent: {why} ({self.rejected} so far)")
 
     def on_command(self, msg: JointState):
+        drv = self.driver   # read once: a cleanup on the executor thread may release it meanwhile
+        if drv is None:
+            return self._reject(f"the driver is {self.lifecycle_state()} (buses closed)")
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         age = self.get_clock().now().nanoseconds * 1e-9 - stamp
         if stamp == 0 or age > self.stale_s:
@@ -162,18 +361,25 @@ class CanDriverNode(Node):
         self.command_ages.append(age)
         valid_for = self.stale_s - max(age, 0.0)
         for name, p, e in zip(msg.name, pos, eff):
-            self.driver.set_command(name, position=p, torque=e, valid_for=valid_for)
+            drv.set_command(name, position=p, torque=e, valid_for=valid_for)
         self._silent_logged = False
 
     @property
     def commands_silent(self) -> bool:
-        return self.driver.commands_expired()
+        drv = self.driver
+        return drv is not None and drv.commands_expired()
 
     def check_command_stream(self):
         """Log once when the commands stopped (the cycle itself already applies zero torque); publish
         /diagnostics at once when a module fault is new, not at the next period: the controller
         learns of driver faults from there (measured before: 0.5-0.8 s from an EMCY to the
-        controller's FAULT at a 0.5 s diagnostics period)."""
+        controller's FAULT at a 0.5 s diagnostics period); and at once after a lifecycle transition
+        (a failed configure is seen there)."""
+        if self._diagnostics_due and self.lifecycle_state() in lifecycle.PRIMARY:   # not mid-transition
+            self._diagnostics_due = False
+            self.publish_diagnostics()
+        if self.driver is None:
+            return
         if not self.composed and self.commands_silent and not self._silent_logged:
             self._silent_logged = True
             self.get_logger().warn(f"no valid motor command for more than {self.stale_s} s: zero torque")
@@ -190,7 +396,9 @@ class CanDriverNode(Node):
         must have been made ``composed`` (no /exo/motor_commands subscription)."""
         if not self.composed:
             raise RuntimeError("attach() needs CanDriverNode(composed=True)")
-        self.driver.update = update
+        self._update = update   # to the driver made at each configure
+        if self.driver is not None:
+            self.driver.update = update
         self._cycle_extra = cycle_extra
 
     def _on_cycle(self, fb, commanded: bool):
@@ -218,6 +426,13 @@ class CanDriverNode(Node):
         a slow SYNC cycle since the last report."""
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
+        state = self.lifecycle_state()
+        level, message = lifecycle.status(state, self._failure)
+        arr.status.append(diagnostic_status("exo_can_driver: lifecycle", "can_driver", level, message, (
+            ("state", state), ("last_failure", self._failure))))
+        if self.driver is None:   # released: no module or bus to report on
+            self.diag_pub.publish(arr)
+            return
         now = time.monotonic()
         syncs = self._since("syncs for tpdo1", self.driver.syncs)
         for name in self.names:
@@ -282,15 +497,16 @@ class CanDriverNode(Node):
                     ("can_log_frames", self.driver.can_log.frames if self.driver.can_log else 0),
                     *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(list(ages)).items()))))
         self.diag_pub.publish(arr)
-        if self.driver.can_log is not None:
-            self.driver.can_log.flush()   # a killed driver loses at most one diagnostics period of log
+        if self.can_log is not None:
+            self.can_log.flush()   # a killed driver loses at most one diagnostics period of log
 
     def destroy_node(self):
+        """Release (no disable walk: the modules' watchdogs stop the motors), then the node."""
         self.io.close()
-        self.driver.close()
+        self._release()
         self.monitor.close()
-        if self.bus_source is not None:
-            self.bus_source.close()
+        if self.can_log is not None:
+            self.can_log.stop()
         super().destroy_node()
 
 

@@ -680,15 +680,18 @@ class CanDriver:
             out.append(r)
         return out
 
-    def close(self):
-        """Stop SYNC, RPDOs and the host heartbeat: the modules' own watchdogs then stop the motors."""
+    def close(self, stop_log: bool = True):
+        """Stop SYNC, RPDOs and the host heartbeat: the modules' own watchdogs then stop the motors.
+        ``stop_log`` False leaves the CAN log open (its owner hands it to the next driver)."""
         self.stop_cycle()
         for entry in self.buses:
             if entry.heartbeat_task is not None:
                 entry.heartbeat_task.stop()
                 entry.heartbeat_task = None
+            if self.can_log is not None and not stop_log:
+                entry.network.notifier.remove_listener(self.can_log)   # Notifier.stop() stops its listeners
             entry.network.notifier.stop(1.0)
             if self._own_buses:
                 entry.network.bus.shutdown()
-        if self.can_log is not None:
+        if self.can_log is not None and stop_log:
             self.can_log.stop()

@@ -2,7 +2,8 @@
 
 Where the kernel has no vcan the demo runs the driver on python-can's virtual bus with the emulated
 modules in the same process. ``InProcessModules`` is the driver node's bus source
-(exo_can_driver.can_driver_node.CanDriverNode ``bus_source``): it declares on the driver node
+(exo_can_driver.can_driver_node.CanDriverNode ``bus_source``): it declares on the driver node (at
+its construction; the modules are made at each configure, removed at each release)
 
 - ``emulate_modules`` (bool, read at start): emulate every module of the parameter file on the
   virtual bus (needs ``interface:=virtual``); false = the driver opens its interface itself;
@@ -25,8 +26,9 @@ class InProcessModules:
         self.emulators: list[tuple[FastVirtualBus, ModuleEmulator]] = []
         self._driver_buses: list[FastVirtualBus] = []
 
-    def open(self, node, cfg):
-        """The driver's buses (one per ``cfg.channels`` entry), or None when not emulating."""
+    def declare(self, node, cfg):
+        """The parameters above, on the driver node (at its construction); a parameter mistake
+        ends the process here."""
         node.declare_parameter("emulate_modules", False, ParameterDescriptor(
             description="emulate the modules in this process on python-can's virtual bus (simulated walk)",
             read_only=True))
@@ -35,11 +37,15 @@ class InProcessModules:
         node.declare_parameter("inject", "", ParameterDescriptor(
             description="'module:kind' injects a fault into an emulated module now (tests)"))
         node.add_on_set_parameters_callback(self._on_parameters)
-        if not node.get_parameter("emulate_modules").value:
-            return None
-        if cfg.interface != "virtual":
+        if node.get_parameter("emulate_modules").value and cfg.interface != "virtual":
             raise SystemExit(f"{node.get_name()}: emulate_modules needs interface:=virtual (on vcan run "
                              "module_emulator as its own process)")
+
+    def open(self, node, cfg):
+        """The driver's buses (one per ``cfg.channels`` entry), or None when not emulating: at each
+        configure of the driver node, the modules power up (boot-up) on fresh virtual buses."""
+        if not node.get_parameter("emulate_modules").value:
+            return None
         seed = node.get_parameter("emulator_seed").value
         self._driver_buses = [FastVirtualBus(channel=ch) for ch in cfg.channels]
         for b, ch in enumerate(cfg.channels):
@@ -62,7 +68,8 @@ class InProcessModules:
         return SetParametersResult(successful=True)
 
     def close(self):
-        """After the driver closed: the emulators, then every bus made here."""
+        """After the driver closed (its release: cleanup, error, destroy): the emulators (the
+        modules power down), then every bus made here. Harmless when nothing is open."""
         for ebus, emu in self.emulators:
             emu.close()
             ebus.shutdown()
