@@ -8,6 +8,12 @@ measurement and command. ROS stays off that path: the nodes' subscriptions, serv
 and /diagnostics run in this process's executor and threads; the per-cycle topics are published
 by a publisher thread fed through a bounded queue (exo_common.ros_io.QueuedPublisher).
 
+The driver node is a managed (lifecycle) node: ``autostart:=true`` (exo-bringup, the demo, the
+launch file) configures and activates it at start, else ``ros2 lifecycle set /can_driver
+configure`` then ``activate`` (or /can_driver/init, /can_driver/enable). The controller is built
+from the driver's module names (its parameters) before any of that; with ``emulate_modules`` the
+emulated modules power up at each configure and go at each cleanup.
+
 Parameters: the driver node's (exo_can_driver/config/can_driver.yaml, node name can_driver, its
 ``realtime.*`` set-up of the cycle thread) and the controller's (exo_control/config/
 exo_control.yaml, node name controller). Publication is asynchronous (Fast DDS's publisher thread

@@ -242,7 +242,10 @@ class CanDriverNode(LifecycleNode):
             drv.on_cycle = self._on_cycle
             drv.on_thread_start = lambda: self.realtime_report.update(realtime.apply_to_thread(self.realtime))
             drv.update = self._update
-            self._since, self._tpdo1_lost = diagnostics.Delta(), diagnostics.Lost()   # counters restart
+            # the driver's counters start again from 0; the node's own go on (counted since now)
+            self._since, self._tpdo1_lost = diagnostics.Delta(), diagnostics.Lost()
+            self._since("rejected", self.rejected)
+            self._since("dropped", self.monitor.dropped)
             self._faults_published = ()
             self.driver = drv
             try:
