@@ -15,11 +15,12 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from exo_bringup.bringup import BIN, Graph, effective_rate_hz, machine_rate_hz, node_commands, ros_env
+from exo_bringup.bringup import BIN, Graph, effective_rate_hz, machine_rate_hz, node_commands, ros_args, ros_env
 from exo_bringup.demo import Collector, reference_points, stamp_s, start_walking
+from exo_common import contract
 
-JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
-MOTORS = [j + "_motor" for j in JOINTS]
+JOINTS = list(contract.JOINTS)
+MOTORS = list(contract.MOTORS)
 # The parameter files' 500 Hz where the machine has the cores for it, else 250 Hz (as the demo:
 # exo_bringup.bringup.machine_rate_hz)
 RATE_HZ = float(os.environ.get("EXO_TEST_RATE_HZ", effective_rate_hz(machine_rate_hz())))
@@ -30,11 +31,11 @@ class Probe(Collector):
     def __init__(self, name: str = "walk_probe"):
         super().__init__(JOINTS, name)
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.fake_ref = self.node.create_publisher(JointTrajectory, "/exo/reference", qos)
-        self.fake_cmd = self.node.create_publisher(JointState, "/exo/motor_commands", qos)
+        self.fake_ref = self.node.create_publisher(JointTrajectory, contract.REFERENCE, qos)
+        self.fake_cmd = self.node.create_publisher(JointState, contract.MOTOR_COMMANDS, qos)
 
     def controller(self):
-        return self.value("exo_control: controller", "state")
+        return self.value(contract.CONTROLLER_STATUS, "state")
 
     def module_torques_since(self, t: float):
         """(stamp s, module torques N m) of /exo/motor_states stamped after ``t`` (time.time()): the
@@ -69,9 +70,10 @@ class Probe(Collector):
         return float(max(np.diff([t0, *s, t1]))) if s else t1 - t0
 
     def set_parameter(self, node: str, name: str, value: str):
-        cli = self.node.create_client(SetParameters, f"/{node}/set_parameters")
+        service = contract.private(node, "set_parameters")   # the node's, in the graph's namespace
+        cli = self.node.create_client(SetParameters, service)
         if not cli.wait_for_service(timeout_sec=5):
-            raise AssertionError(f"/{node}/set_parameters not available")
+            raise AssertionError(f"{contract.resolve(service)} not available")
         req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
             type=ParameterType.PARAMETER_STRING, string_value=value))])
         fut = cli.call_async(req)
@@ -122,7 +124,7 @@ def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=Non
     if can_log is not None:
         cmds["control_process"] += ["-p", f"can_log:={can_log}"]
     if record_to is not None:
-        cmds["recorder"] = [str(BIN / "recorder"), "--ros-args", "-p", f"output:={record_to}",
+        cmds["recorder"] = [str(BIN / "recorder"), *ros_args(), "-p", f"output:={record_to}",
                             "-p", "flush_period_s:=0.2"]
     graph = Graph(cmds, env, log_dir)
     rclpy.init()

@@ -22,6 +22,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from exo_bringup.bringup import BIN
 from exo_can_driver import config as can_config
+from exo_common import contract
 from exo_model.knee_linkage import KneeLinkage
 import can_wire
 from rig import JOINTS, MOTORS, RATE_HZ, TRACKING_RMS_DEG, stamp_s, wait, walking_graph, zero_torque_after
@@ -55,7 +56,7 @@ def walk(graph_walking):
     """Each fault starts from WALKING: a test that failed before its recovery is not passed on."""
     _, p, _ = graph_walking
     if p.controller() != "WALKING":
-        p.call(Trigger, "/exo/recover", Trigger.Request())
+        p.call(Trigger, contract.RECOVER, Trigger.Request())
         wait(lambda: p.controller() == "WALKING", 10, "WALKING before the next fault")
     return graph_walking
 
@@ -63,7 +64,7 @@ def walk(graph_walking):
 def recover(p) -> float:
     """/exo/recover; seconds until the controller is WALKING again."""
     t0 = time.monotonic()
-    r = p.call(Trigger, "/exo/recover", Trigger.Request())
+    r = p.call(Trigger, contract.RECOVER, Trigger.Request())
     assert r.success, r.message
     try:
         wait(lambda: p.controller() == "WALKING", 5, "WALKING after /exo/recover")
@@ -100,7 +101,7 @@ def walking_again(p) -> dict:
 
 
 def controller_message(p):
-    return p.diag["exo_control: controller"].message
+    return p.diag[contract.CONTROLLER_STATUS].message
 
 
 def ref_msg(positions, names=JOINTS):
@@ -116,7 +117,7 @@ def cmd_msg(names, effort, age_s=0.0):
 
 
 def rejected(p) -> int:
-    return int(p.value("exo_can_driver: bus exo", "commands_rejected") or 0)
+    return int(p.value(contract.driver_bus_status("exo"), "commands_rejected") or 0)
 
 
 # -------------------------------------------------------------------- 1. bad input
@@ -143,7 +144,7 @@ def test_motor_commands_from_outside_reach_nothing(walk, fault_record):
     process and moves no module. (The driver alone, with its /exo/motor_commands input, rejects bad
     commands: tests/hil and exo_can_driver's tests.)"""
     _, p, _ = walk
-    subs = {i.node_name for i in p.node.get_subscriptions_info_by_topic("/exo/motor_commands")}
+    subs = {i.node_name for i in p.node.get_subscriptions_info_by_topic(contract.resolve(contract.MOTOR_COMMANDS))}
     assert not subs & {"can_driver", "can_driver_io", "controller", "controller_io"}, subs
     t0 = time.time()
     for _ in range(20):
@@ -277,11 +278,11 @@ def test_frozen_processes_do_not_delay_sync(walk, fault_record):
 
 # -------------------------------------------------------------------- 3. module faults
 def inject(p, module, kind):
-    p.set_parameter("can_driver", "inject", f"{module}:{kind}")
+    p.set_parameter(contract.CAN_DRIVER, "inject", f"{module}:{kind}")
 
 
 def module_status(p, module):
-    return p.diag[f"exo_can_driver: {module}"]
+    return p.diag[contract.driver_status(module)]
 
 
 @pytest.mark.parametrize("kind,code", [("overcurrent", "0x2310"), ("statusword_fault", "0x5530"),
@@ -304,7 +305,7 @@ def test_module_fault_mid_walk_then_recover(walk, fault_record, kind, code):
     note = ""
     if kind in ("heartbeat_stop", "pdo_silence"):
         # a module that stays silent cannot be recovered: /exo/recover says so and nothing moves
-        r = p.call(Trigger, "/exo/recover", Trigger.Request())
+        r = p.call(Trigger, contract.RECOVER, Trigger.Request())
         time.sleep(1.5)
         assert p.controller() == "FAULT", (r.message, controller_message(p))
         note = "recover while silent: still FAULT; module power-cycled (reboot), then "
@@ -314,7 +315,7 @@ def test_module_fault_mid_walk_then_recover(walk, fault_record, kind, code):
         # the module trips again while hot (at 80 deg C; walking heats it): recover once it cooled to
         # 77 deg C, 3 K below the trip (60 s time constant: ~9 s from 85 deg C). 79 deg C re-tripped once.
         def temperature():
-            return float(p.value(f"exo_can_driver: {module}", "temperature_c"))
+            return float(p.value(contract.driver_status(module), "temperature_c"))
         # the first status after the fault may be the one published at once with the fault, still
         # with the temperature from before it: wait for the hot reading first (found: recovered
         # straight away and re-tripped, 2 of 3 runs)
@@ -344,7 +345,7 @@ def test_recorder_killed_mid_walk(walk, fault_record):
     for f in sorted(bag.glob("bag_*.mcap")):
         with open(f, "rb") as fh:
             for _, _, message, m in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-                    topics=["/exo/motor_states"]):
+                    topics=[contract.resolve(contract.MOTOR_STATES)]):
                 log_times.append(message.log_time * 1e-9)
                 bag_stamps.add(stamp_s(m.header))
     last = max(log_times)

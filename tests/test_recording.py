@@ -14,11 +14,16 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from exo_bringup.bringup import BIN, Graph, node_commands, ros_env
+from exo_bringup.bringup import BIN, Graph, node_commands, ros_args, ros_env
 from exo_bringup.demo import Collector, stamp_s
+from exo_common import contract
 
-JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
+JOINTS = list(contract.JOINTS)
 from rig import RATE_HZ  # noqa: E402 - the walking graph's rate, one place
+# the graph's topics as the bag names them (fully qualified, in the graph's namespace)
+REFERENCE, MOTOR_STATES, MOTOR_COMMANDS, JOINT_STATES = (
+    contract.resolve(t) for t in (contract.REFERENCE, contract.MOTOR_STATES, contract.MOTOR_COMMANDS,
+                                  contract.JOINT_STATES))
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +47,7 @@ def graph(tmp_path_factory):
 
 def record(env, out, seconds, *params):
     log = open(out.parent / f"{out.name}.log", "w")
-    rec = subprocess.Popen([str(BIN / "recorder"), "--ros-args", "-p", f"output:={out}", *params], env=env,
+    rec = subprocess.Popen([str(BIN / "recorder"), *ros_args(), "-p", f"output:={out}", *params], env=env,
                            stdout=log, stderr=subprocess.STDOUT)
     time.sleep(seconds)
     return rec, log
@@ -65,7 +70,7 @@ def metadata(bag):
 
 def assert_holds_what_was_published(msgs, probe):
     """Every message the probe got within the bag's span is in the bag, with the same content."""
-    for topic, key in (("/exo/motor_states", "ms"), ("/exo/reference", "ref"), ("/exo/motor_commands", "cmd")):
+    for topic, key in ((MOTOR_STATES, "ms"), (REFERENCE, "ref"), (MOTOR_COMMANDS, "cmd")):
         got = msgs[topic]
         assert len(got) > (40 if key == "ref" else 400), (topic, len(got))
         stamps = [stamp_s(m.header) for _, _, m in got]
@@ -93,7 +98,7 @@ def assert_plots(bag, msgs, out):
         assert (out / fig).stat().st_size > 10_000, fig
     with open(out / "csv" / "exo__motor_states.csv") as fh:
         rows = list(csv.DictReader(fh))
-    ms = msgs["/exo/motor_states"]
+    ms = msgs[MOTOR_STATES]
     assert len(rows) == len(ms)
     for row, (_, log_time, m) in list(zip(rows, ms))[::97]:
         assert float(row["t_s"]) == pytest.approx(log_time * 1e-9, abs=1e-6)
@@ -106,15 +111,15 @@ def test_monitor_shows_every_node_and_module(graph):
     assert p.returncode == 0, p.stderr
     lines = p.stdout.splitlines()
     row = {ln.split()[0]: ln for ln in lines if ln.strip()}
-    for name in ("left_hip_motor", "left_knee_motor", "right_hip_motor", "right_knee_motor"):
+    for name in contract.MOTORS:
         # the module table shows the state and temperature the driver reports (the probe's view of it)
-        state = probe.value(f"exo_can_driver: {name}", "cia402")
+        state = probe.value(contract.driver_status(name), "cia402")
         assert state and row[name].split()[2:2 + len(state.split())] == state.split(), (state, p.stdout)
         temperature = float(row[name].split()[2 + len(state.split())])
-        assert temperature == pytest.approx(float(probe.value(f"exo_can_driver: {name}", "temperature_c")), abs=0.5)
-    assert any(ln.startswith("exo_control: controller") for ln in lines), p.stdout
-    assert any(ln.startswith("exo_model: model_node") for ln in lines), p.stdout
-    bus = [ln for ln in lines if ln.startswith("exo_can_driver: bus")]
+        assert temperature == pytest.approx(float(probe.value(contract.driver_status(name), "temperature_c")), abs=0.5)
+    assert any(ln.startswith(contract.CONTROLLER_STATUS) for ln in lines), p.stdout
+    assert any(ln.startswith(contract.MODEL_STATUS) for ln in lines), p.stdout
+    bus = [ln for ln in lines if contract.is_driver_bus_status(ln)]
     assert bus and "frames/s" in bus[0], p.stdout
 
 
@@ -130,14 +135,14 @@ def test_bag_holds_every_message_as_published(graph, tmp_path):
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     assert meta["relative_file_paths"] == ["bag_0.mcap"]
     topics = {t["topic_metadata"]["name"]: t["topic_metadata"] for t in meta["topics_with_message_count"]}
-    assert topics["/exo/motor_states"]["type"] == "sensor_msgs/msg/JointState"
-    assert topics["/exo/reference"]["type"] == "trajectory_msgs/msg/JointTrajectory"
-    assert topics["/exo/motor_states"]["offered_qos_profiles"], "offered QoS of the driver's publisher not stored"
+    assert topics[MOTOR_STATES]["type"] == "sensor_msgs/msg/JointState"
+    assert topics[REFERENCE]["type"] == "trajectory_msgs/msg/JointTrajectory"
+    assert topics[MOTOR_STATES]["offered_qos_profiles"], "offered QoS of the driver's publisher not stored"
     msgs = read_mcap([bag / "bag_0.mcap"])
     assert {t: len(m) for t, m in msgs.items()} == {t["topic_metadata"]["name"]: t["message_count"]
                                                    for t in meta["topics_with_message_count"]}
     assert_holds_what_was_published(msgs, probe)
-    assert "/diagnostics" in msgs and "/joint_states" in msgs
+    assert contract.DIAGNOSTICS in msgs and JOINT_STATES in msgs
     assert_plots(bag, msgs, tmp_path / "plots")
 
 

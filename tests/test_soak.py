@@ -6,6 +6,7 @@ import os
 import time
 from pathlib import Path
 
+from exo_common import contract
 from rig import MOTORS, RATE_HZ, walking_graph
 
 SETTLE_S = 5.0
@@ -24,10 +25,10 @@ def rss_mb(pid: int) -> float:
 
 
 def snapshot(graph, p) -> dict:
-    ctl = {k: int(p.value("exo_control: controller", k)) for k in ("cycles",)}   # updates, in the bus cycle
-    model = {k: int(p.value("exo_model: model_node", k)) for k in ("cycles", "missed")}
-    bus = {k: int(p.value("exo_can_driver: bus exo", k)) for k in ("syncs", "missed", "overruns")}
-    tpdo1 = {m: int(p.value(f"exo_can_driver: {m}", "tpdo1_frames")) for m in MOTORS}
+    ctl = {k: int(p.value(contract.CONTROLLER_STATUS, k)) for k in ("cycles",)}   # updates, in the bus cycle
+    model = {k: int(p.value(contract.MODEL_STATUS, k)) for k in ("cycles", "missed")}
+    bus = {k: int(p.value(contract.driver_bus_status("exo"), k)) for k in ("syncs", "missed", "overruns")}
+    tpdo1 = {m: int(p.value(contract.driver_status(m), "tpdo1_frames")) for m in MOTORS}
     rss = {n: rss_mb(proc.pid) for n, (proc, _) in graph.procs.items()}
     return {"t": time.monotonic(), "controller": ctl, "model": model, "bus": bus, "tpdo1": tpdo1, "rss": rss,
             "faults": len(p.transitions), "state": p.controller()}

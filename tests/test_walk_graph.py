@@ -11,6 +11,7 @@ import pytest
 
 from scipy.interpolate import BPoly
 
+from exo_common import contract
 from exo_model import params as model_params
 from exo_model.knee_linkage import KneeLinkage
 from rig import JOINTS, RATE_HZ, TRACKING_RMS_DEG, stamp_s, walking_graph
@@ -27,12 +28,12 @@ def walking(tmp_path_factory):
 def test_topic_types(walking):
     _, p = walking
     types = dict(p.node.get_topic_names_and_types())
-    assert types["/exo/reference"] == ["trajectory_msgs/msg/JointTrajectory"]
-    assert types["/exo/motor_commands"] == ["sensor_msgs/msg/JointState"]
-    assert types["/exo/motor_states"] == ["sensor_msgs/msg/JointState"]
-    assert types["/joint_states"] == ["sensor_msgs/msg/JointState"]
-    assert types["/exo/gait_state"] == ["std_msgs/msg/Float64MultiArray"]
-    assert types["/diagnostics"] == ["diagnostic_msgs/msg/DiagnosticArray"]
+    assert types[contract.resolve(contract.REFERENCE)] == ["trajectory_msgs/msg/JointTrajectory"]
+    assert types[contract.resolve(contract.MOTOR_COMMANDS)] == ["sensor_msgs/msg/JointState"]
+    assert types[contract.resolve(contract.MOTOR_STATES)] == ["sensor_msgs/msg/JointState"]
+    assert types[contract.resolve(contract.JOINT_STATES)] == ["sensor_msgs/msg/JointState"]
+    assert types[contract.resolve(contract.GAIT_STATE)] == ["std_msgs/msg/Float64MultiArray"]
+    assert types[contract.DIAGNOSTICS] == ["diagnostic_msgs/msg/DiagnosticArray"]
 
 
 def test_rates_are_at_least_95_percent_of_nominal(walking):
@@ -44,13 +45,13 @@ def test_rates_are_at_least_95_percent_of_nominal(walking):
     time.sleep(10.0)
     t1 = p.node.get_clock().now().nanoseconds * 1e-9
     time.sleep(1.5)
-    for name, key, nominal in (("/exo/reference", "ref", REFERENCE_HZ), ("/exo/motor_commands", "cmd", RATE_HZ),
-                               ("/exo/motor_states", "ms", RATE_HZ), ("/joint_states", "js", RATE_HZ)):
+    for name, key, nominal in ((contract.REFERENCE, "ref", REFERENCE_HZ), (contract.MOTOR_COMMANDS, "cmd", RATE_HZ),
+                               (contract.MOTOR_STATES, "ms", RATE_HZ), (contract.JOINT_STATES, "js", RATE_HZ)):
         stamps = [stamp_s(m.header) for _, m in p.messages(key)]
         n = sum(1 for s in stamps if t0 <= s < t1)
-        bus = {kv.key: kv.value for kv in p.diag["exo_can_driver: bus exo"].values}
-        ctl = {kv.key: kv.value for kv in p.diag["exo_control: controller"].values}
-        assert n / (t1 - t0) >= 0.95 * nominal, (f"{name} at {n / (t1 - t0):.0f} Hz", bus, ctl)
+        bus = {kv.key: kv.value for kv in p.diag[contract.driver_bus_status("exo")].values}
+        ctl = {kv.key: kv.value for kv in p.diag[contract.CONTROLLER_STATUS].values}
+        assert n / (t1 - t0) >= 0.95 * nominal, (f"{contract.resolve(name)} at {n / (t1 - t0):.0f} Hz", bus, ctl)
 
 
 def test_tracking_after_the_ramp_in(walking):
@@ -65,7 +66,7 @@ def test_tracking_after_the_ramp_in(walking):
     q = np.array([r[1] for r in js])
     err = np.rad2deg(q - np.stack([np.interp(t, ref_t, ref_q[:, i]) for i in range(4)], axis=1))
     rms = np.sqrt(np.mean(err**2, axis=0))
-    assert np.all(rms < TRACKING_RMS_DEG), (dict(zip(JOINTS, rms.round(2))), p.diag["exo_control: controller"].message)
+    assert np.all(rms < TRACKING_RMS_DEG), (dict(zip(JOINTS, rms.round(2))), p.diag[contract.CONTROLLER_STATUS].message)
     assert p.controller() == "WALKING"
 
 

@@ -1,5 +1,6 @@
 """Helpers of the HIL tests: start the driver and emulator nodes as processes over vcan0, isolated
-in their own ROS domain, and talk to them from the test through a ROS node."""
+in their own ROS domain and in the graph's namespace (exo_common.contract), and talk to them from
+the test through a ROS node in that namespace."""
 from __future__ import annotations
 
 import os
@@ -16,9 +17,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from exo_bringup.bringup import BIN, ros_env
+from exo_bringup.bringup import BIN, ros_args, ros_env
 from exo_bringup.bringup import have_vcan as vcan_available  # noqa: F401 - conftest's
 from exo_bringup.bringup import Graph as Processes
+from exo_common import contract
 
 # This machine stalls processes for up to ~170 ms now and then (and a CiA 402 state walk in the
 # busy one-CPU guest took over the 1 s the driver gives it, in CI); the HIL graph runs every process on
@@ -43,20 +45,20 @@ class Graph:
         self.env = {**ros_env(), "ROS_DOMAIN_ID": str(domain)}
         self.log_dir = log_dir or Path("/tmp")
         self.processes = Processes({   # in this order: the modules are up before the driver resets them
-            "module_emulator": [str(BIN / "module_emulator"), "--ros-args", *RATE, *TOLERANT[:-4], *emulator_args],
-            "can_driver_node": [str(BIN / "can_driver_node"), "--ros-args", *RATE, *TOLERANT, *GUEST_REALTIME,
+            "module_emulator": [str(BIN / "module_emulator"), *ros_args(), *RATE, *TOLERANT[:-4], *emulator_args],
+            "can_driver_node": [str(BIN / "can_driver_node"), *ros_args(), *RATE, *TOLERANT, *GUEST_REALTIME,
                                 *driver_args]},
             self.env, self.log_dir)
         self.procs = self.processes.procs
         os.environ.update({k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
         rclpy.init()
-        self.node = rclpy.create_node("hil_test")
+        self.node = rclpy.create_node("hil_test", namespace=contract.ros_namespace())
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.states: list[JointState] = []
         self.diag: dict[str, object] = {}
-        self.node.create_subscription(JointState, "/exo/motor_states", self.states.append, qos)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
-        self.cmd_pub = self.node.create_publisher(JointState, "/exo/motor_commands", qos)
+        self.node.create_subscription(JointState, contract.MOTOR_STATES, self.states.append, qos)
+        self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diag, 10)
+        self.cmd_pub = self.node.create_publisher(JointState, contract.MOTOR_COMMANDS, qos)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self._stop = threading.Event()
@@ -78,9 +80,10 @@ class Graph:
         return {kv.key: kv.value for kv in st.values}.get(key)
 
     def call(self, service: str, timeout: float = 20.0) -> Trigger.Response:
-        cli = self.node.create_client(Trigger, f"/can_driver/{service}")
+        name = contract.private(contract.CAN_DRIVER, service)
+        cli = self.node.create_client(Trigger, name)
         if not cli.wait_for_service(timeout_sec=timeout):
-            raise AssertionError(f"/can_driver/{service} not available; see {self.log_dir}/can_driver_node.log")
+            raise AssertionError(f"{contract.resolve(name)} not available; see {self.log_dir}/can_driver_node.log")
         end = time.monotonic() + timeout
         while time.monotonic() < end:  # the first call right after discovery can be lost: retry
             fut = cli.call_async(Trigger.Request())
@@ -91,13 +94,14 @@ class Graph:
                 time.sleep(0.01)
             if fut.done():
                 return fut.result()
-        raise AssertionError(f"/can_driver/{service}: no answer in {timeout} s")
+        raise AssertionError(f"{contract.resolve(name)}: no answer in {timeout} s")
 
     def inject(self, module: str, kind: str, timeout: float = 10.0):
         """Make the emulator inject a fault into ``module`` now (its ``inject`` parameter)."""
-        client = AsyncParameterClient(self.node, "module_emulator")
+        client = AsyncParameterClient(self.node, contract.MODULE_EMULATOR)   # in this node's namespace
         if not client.wait_for_services(timeout_sec=timeout):
-            raise AssertionError(f"/module_emulator parameters not available; see {self.log_dir}/module_emulator.log")
+            raise AssertionError(f"{contract.resolve(contract.MODULE_EMULATOR)} parameters not available; "
+                                 f"see {self.log_dir}/module_emulator.log")
         fut = client.set_parameters([Parameter("inject", value=f"{module}:{kind}")])
         if not self.wait(fut.done, timeout) or not fut.result().results[0].successful:
             raise AssertionError(f"injecting {kind} into {module} failed: {fut.result() if fut.done() else 'no answer'}")
@@ -141,7 +145,7 @@ class Graph:
         self.processes.stop()
 
 
-ALL = ("left_hip_motor", "left_knee_motor", "right_hip_motor", "right_knee_motor")
+ALL = contract.MOTORS
 ZERO = {n: 0.0 for n in ALL}
 
 
@@ -156,15 +160,9 @@ def boot(g):
                   and g.diag.get(BUS) is not None)
 
 
-def drv(name):
-    return f"exo_can_driver: {name}"
-
-
-BUS = drv("bus vcan0")   # the driver's status of the bus
-
-
-def emu(name):
-    return f"module_emulator: {name}"
+drv = contract.driver_status   # the driver's status of a module
+BUS = contract.driver_bus_status("vcan0")   # the driver's status of the bus
+emu = contract.emulator_status  # the emulator's own status of a module
 
 
 def message(g, status_name):

@@ -1,11 +1,11 @@
 """exo-plot: figures and CSV tables of a walk from its bag (any bag the recorder wrote, a recovered one too).
 
-    exo-plot BAG [--out DIR]        (DIR defaults to BAG/../plots)
+    exo-plot BAG [--out DIR] [--namespace NS]   (DIR defaults to BAG/../plots; NS: the graph's, exo)
 
 The bag is read with rosbags' AnyReader (metadata.yaml and every split file). Time axes: seconds
 from the bag's first message, on the log time (the recorder's receive time). Figures (PNG):
-  walk_angles.png    reference (/exo/reference) vs measured (/joint_states) joint angles, deg
-  walk_torques.png   feed-forward (reference effort) and measured joint torque (/joint_states) -- the
+  walk_angles.png    reference (/exo/reference) vs measured (/exo/joint_states) joint angles, deg
+  walk_torques.png   feed-forward (reference effort) and measured joint torque (/exo/joint_states) -- the
                      paper's Figs. 11-12 from a run -- and the module torques (/exo/motor_states), N m
   module_speeds.png  module output speeds (/exo/motor_states velocity), rad/s -- the paper's Fig. 14
   loop_timing.png    inter-arrival of /exo/reference and /exo/motor_states; the controller's period
@@ -13,7 +13,8 @@ from the bag's first message, on the log time (the recorder's receive time). Fig
   modules.png        module temperatures (deg C) and the level of every /diagnostics status on a time
                      line (OK / WARN / ERROR / STALE), with the fault messages
 CSV: DIR/csv/<topic>.csv, one row per message (t_s = log time since the epoch, stamp_s = header).
-A figure whose topics are not in the bag is left out and said so.
+A figure whose topics are not in the bag is left out and said so. The topics are the graph's
+(exo_common.contract) in its namespace, /exo unless told otherwise (a graph started with another).
 """
 from __future__ import annotations
 
@@ -25,6 +26,8 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 from rosbags.highlevel import AnyReader
+
+from exo_common import contract
 
 from .bag import unclosed
 
@@ -136,16 +139,20 @@ def _per_joint(names, draw, unit: str, title: str, path: Path) -> Path:
 
 def _diag_values(data, name: str, key: str):
     """(t, value) of one key of one /diagnostics status over the bag."""
-    pts = [(t, kv.value) for t, m in data.get("/diagnostics", []) for s in m.status if s.name == name
+    pts = [(t, kv.value) for t, m in data.get(contract.DIAGNOSTICS, []) for s in m.status if s.name == name
            for kv in s.values if kv.key == key]
     t = np.array([p[0] for p in pts])
     v = np.array([float(p[1]) if p[1] not in ("", "nan", "never") else np.nan for p in pts])
     return t, v
 
 
-def figures(data: dict, out: Path, span: tuple[float, float] | None = None) -> list[Path]:
-    """The figures the bag's topics allow; ``span`` (epoch s) is shaded grey (the evaluated walk)."""
+def figures(data: dict, out: Path, span: tuple[float, float] | None = None,
+            namespace: str = contract.NAMESPACE) -> list[Path]:
+    """The figures the bag's topics (the graph's in ``namespace``) allow; ``span`` (epoch s) is
+    shaded grey (the evaluated walk)."""
     out.mkdir(parents=True, exist_ok=True)
+    ref, js, ms = (contract.resolve(t, namespace) for t in (contract.REFERENCE, contract.JOINT_STATES,
+                                                             contract.MOTOR_STATES))
     t0 = min(msgs[0][0] for msgs in data.values())
     made = []
 
@@ -154,11 +161,11 @@ def figures(data: dict, out: Path, span: tuple[float, float] | None = None) -> l
             ax.axvspan(span[0] - t0, span[1] - t0, color="0.93", zorder=0)
 
     have = lambda *topics: all(t in data for t in topics)   # noqa: E731
-    if have("/exo/reference", "/joint_states"):
-        tr, names, qr = _reference_series(data["/exo/reference"], "positions")
-        ffr = _reference_series(data["/exo/reference"], "effort")[2]
-        tj, _, q = _joint_series(data["/joint_states"], "position")
-        tau = _joint_series(data["/joint_states"], "effort")[2]
+    if have(ref, js):
+        tr, names, qr = _reference_series(data[ref], "positions")
+        ffr = _reference_series(data[ref], "effort")[2]
+        tj, _, q = _joint_series(data[js], "position")
+        tau = _joint_series(data[js], "effort")[2]
 
         def angles(ax, i):
             ax.plot(tr - t0, np.rad2deg(qr[:, i]), "k--", lw=1, label="reference")
@@ -170,36 +177,37 @@ def figures(data: dict, out: Path, span: tuple[float, float] | None = None) -> l
             ax.plot(tj - t0, tau[:, i], "C1", lw=1, label="joint torque (measured)")
             shade(ax)
         made.append(_per_joint(names, angles, "deg", "Joint angles: reference vs measured", out / "walk_angles.png"))
-        if "/exo/motor_states" in data:
-            tm, mnames, taum = _joint_series(data["/exo/motor_states"], "effort")
+        if ms in data:
+            tm, mnames, taum = _joint_series(data[ms], "effort")
             mi = {n: k for k, n in enumerate(mnames)}
 
             def torques_and_modules(ax, i):
                 torques(ax, i)
-                k = mi.get(f"{names[i]}_motor")
+                k = mi.get(contract.motor_name(names[i]))
                 if k is not None:
                     ax.plot(tm - t0, taum[:, k], "C2", lw=0.8, label="module torque (measured)")
             made.append(_per_joint(names, torques_and_modules, "N m", "Torques (paper Figs. 11-12 from a run)",
                                    out / "walk_torques.png"))
     else:
-        print("exo-plot: no /exo/reference or /joint_states: no angle and torque figures", file=sys.stderr)
-    if have("/exo/motor_states"):
-        tm, mnames, w = _joint_series(data["/exo/motor_states"], "velocity")
+        print(f"exo-plot: no {ref} or {js}: no angle and torque figures", file=sys.stderr)
+    if have(ms):
+        tm, mnames, w = _joint_series(data[ms], "velocity")
 
         def speeds(ax, i):
             ax.plot(tm - t0, w[:, i], "C3", lw=0.8, label="module output speed (measured)")
             shade(ax)
         made.append(_per_joint(mnames, speeds, "rad/s", "Module speeds (paper Fig. 14 from a run)",
                                out / "module_speeds.png"))
-    made.append(_timing(data, t0, out / "loop_timing.png"))
-    if have("/diagnostics"):
+    made.append(_timing(data, t0, out / "loop_timing.png", (ref, ms)))
+    if have(contract.DIAGNOSTICS):
         made.append(_modules(data, t0, out / "modules.png"))
     return made
 
 
-def _timing(data, t0, path) -> Path:
+def _timing(data, t0, path, topics) -> Path:
+    """``topics``: the reference's and the motor states' (fully qualified)."""
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    for topic, color in (("/exo/reference", "C0"), ("/exo/motor_states", "C1")):
+    for topic, color in zip(topics, ("C0", "C1")):
         if topic in data:
             t = np.array([tt for tt, _ in data[topic]])
             a1.plot(t[1:] - t0, np.diff(t) * 1e3, color, lw=0.6, label=f"{topic} inter-arrival")
@@ -207,17 +215,17 @@ def _timing(data, t0, path) -> Path:
     a1.set_yscale("log")
     a1.legend(fontsize=8)
     a1.set_title("Loop timing")
-    for name, key, label in (("exo_control: controller", "period_p99_ms", "controller period p99"),
-                             ("exo_control: controller", "period_max_ms", "controller period max")):
+    for name, key, label in ((contract.CONTROLLER_STATUS, "period_p99_ms", "controller period p99"),
+                             (contract.CONTROLLER_STATUS, "period_max_ms", "controller period max")):
         t, v = _diag_values(data, name, key)
         if t.size:
             a2.plot(t - t0, v, lw=1, label=label)
-    buses = sorted({s.name for _, m in data.get("/diagnostics", []) for s in m.status
-                    if s.name.startswith("exo_can_driver: bus ")})
+    buses = sorted({s.name for _, m in data.get(contract.DIAGNOSTICS, []) for s in m.status
+                    if contract.is_driver_bus_status(s.name)})
     for name in buses:
         t, v = _diag_values(data, name, "command_age_p99_ms")
         if t.size:
-            a2.plot(t - t0, v, lw=1, label=f"measurement -> command p99 ({name[16:]})")
+            a2.plot(t - t0, v, lw=1, label=f"measurement -> command p99 (bus {contract.bus_of_status(name)})")
     a2.set_ylabel("ms (last diagnostics window)")
     a2.set_xlabel("time (s)")
     a2.legend(fontsize=8)
@@ -230,7 +238,7 @@ def _timing(data, t0, path) -> Path:
 
 
 def _modules(data, t0, path) -> Path:
-    diag = data["/diagnostics"]
+    diag = data[contract.DIAGNOSTICS]
     names = sorted({s.name for _, m in diag for s in m.status})
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 3 + 0.35 * len(names)), sharex=True,
                                  gridspec_kw={"height_ratios": [1, max(1.0, 0.12 * len(names))]})
@@ -255,7 +263,8 @@ def _modules(data, t0, path) -> Path:
             prev = level
     for t, name, msg in faults[:12]:
         a2.annotate(msg[:40], (t - t0, names.index(name)), fontsize=7, color="darkred")
-    a2.set_yticks(range(len(names)), [n.replace("exo_can_driver: ", "driver: ") for n in names], fontsize=8)
+    a2.set_yticks(range(len(names)), [f"driver: {contract.driver_status_subject(n)}" if contract.is_driver_status(n)
+                                      else n for n in names], fontsize=8)
     a2.set_xlabel("time (s)")
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in LEVEL_COLORS.values()]
     a2.legend(handles, LEVELS.values(), fontsize=7, loc="upper right", ncol=4)
@@ -265,11 +274,12 @@ def _modules(data, t0, path) -> Path:
     return path
 
 
-def plot_bag(bag: Path, out: Path, span: tuple[float, float] | None = None) -> dict:
+def plot_bag(bag: Path, out: Path, span: tuple[float, float] | None = None,
+             namespace: str = contract.NAMESPACE) -> dict:
     data = read(bag)
     if not data:
         raise ValueError(f"{bag}: the bag holds no messages")
-    return {"figures": figures(data, out, span), "csv": write_csv(data, out / "csv"),
+    return {"figures": figures(data, out, span, namespace), "csv": write_csv(data, out / "csv"),
             "messages": {t: len(m) for t, m in data.items()}}
 
 
@@ -277,6 +287,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="exo-plot", description="figures and CSV of a walk from its bag")
     ap.add_argument("bag", type=Path)
     ap.add_argument("--out", type=Path, default=None, help="default: BAG/../plots")
+    ap.add_argument("--namespace", default=contract.NAMESPACE,
+                    help=f"the recorded graph's ROS namespace (default {contract.NAMESPACE})")
     args = ap.parse_args(argv)
     out = args.out or args.bag.resolve().parent / "plots"
     if not (args.bag / "metadata.yaml").exists() or unclosed(args.bag):
@@ -284,7 +296,7 @@ def main(argv=None) -> int:
               f"was killed, run `exo-bag recover {args.bag}` first", file=sys.stderr)
         return 1
     try:
-        r = plot_bag(args.bag, out)
+        r = plot_bag(args.bag, out, namespace=args.namespace)
     except ValueError as exc:
         print(f"exo-plot: {exc}", file=sys.stderr)
         return 1

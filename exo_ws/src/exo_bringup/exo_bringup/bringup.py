@@ -1,6 +1,6 @@
 """Start the exo node graph as separate processes with the packages' parameter files.
 
-    exo-bringup [--bus auto|vcan|virtual] [--log-dir DIR]
+    exo-bringup [--bus auto|vcan|virtual] [--log-dir DIR] [--namespace NS]
 
 Processes: model_node (exo_model), control_process (this package: the CAN driver node and the
 controller node in one process, the controller's update in the driver's bus cycle) and, on vcan,
@@ -8,7 +8,9 @@ module_emulator (exo_module_sim). On vcan (where the kernel has it) the emulator
 on vcan0; otherwise the driver uses python-can's virtual bus with the emulated modules in the
 control process. ``buses=2`` puts each leg on its own bus (two channels, modules 0-1 on the first,
 2-3 on the second), so that 1 kHz fits the bus budget. The emulated modules model the exo on a test stand, so the model node is told
-load:=suspended. Ctrl-C (SIGINT/SIGTERM) stops every process (SIGINT, then SIGKILL after 5 s).
+load:=suspended. Every process is started in the graph's namespace (``-r __ns:=/exo``, the
+contract's NAMESPACE; ``--namespace`` another, for a second graph in the same ROS domain), so the
+nodes' relative topic names resolve to /exo/reference etc. Ctrl-C (SIGINT/SIGTERM) stops every process (SIGINT, then SIGKILL after 5 s).
 On a real exo computer: ``ros2 run`` each node with the same parameters, or the launch file
 ``ros2 launch exo_bringup exo.launch.py`` (real Jazzy installs).
 """
@@ -24,6 +26,7 @@ import time
 from pathlib import Path
 
 from exo_can_driver import config as can_config
+from exo_common import contract
 
 BIN = Path(sys.executable).parent
 
@@ -86,23 +89,31 @@ def bus_layout(bus: str, buses: int) -> list[str]:
     return args
 
 
+def ros_args(namespace: str = contract.NAMESPACE) -> list[str]:
+    """The start of a graph process's ROS arguments: its nodes in ``namespace``."""
+    return ["--ros-args", *contract.namespace_remap(namespace)]
+
+
 def node_commands(bus: str, speed: float | None = None, extra: dict | None = None,
-                  sim_timeouts: bool = True, rate_hz: float | None = None, buses: int = 1) -> dict[str, list[str]]:
+                  sim_timeouts: bool = True, rate_hz: float | None = None, buses: int = 1,
+                  namespace: str = contract.NAMESPACE) -> dict[str, list[str]]:
     """name -> argv of each process of the graph; ``rate_hz`` overrides the parameter file's bus
-    cycle (SYNC) rate, 500 Hz; ``buses`` 1 or 2 (one per leg)."""
+    cycle (SYNC) rate, 500 Hz; ``buses`` 1 or 2 (one per leg); every process's nodes in
+    ``namespace`` (a process added to these, e.g. a recorder, starts with ``ros_args(namespace)``)."""
     extra = extra or {}
+    ros = ros_args(namespace)
     to = SIM_TIMEOUTS if sim_timeouts else {"control": [], "emulator": [], "model": []}
     speed_args = ["-p", f"speed_m_s:={speed}"] if speed is not None else []
     sync = ["-p", f"sync_period_s:={1.0 / rate_hz}"] if rate_hz else []
     layout = bus_layout(bus, buses)
-    cmds = {"model_node": [str(BIN / "model_node"), "--ros-args", "-p", "load:=suspended", *speed_args, *to["model"]]}
+    cmds = {"model_node": [str(BIN / "model_node"), *ros, "-p", "load:=suspended", *speed_args, *to["model"]]}
     if bus == "vcan":
-        cmds["module_emulator"] = [str(BIN / "module_emulator"), "--ros-args", "-p", "interface:=socketcan",
+        cmds["module_emulator"] = [str(BIN / "module_emulator"), *ros, "-p", "interface:=socketcan",
                                    *layout, *to["emulator"], *sync]
-        cmds["control_process"] = [str(BIN / "control_process"), "--ros-args", "-p", "interface:=socketcan",
+        cmds["control_process"] = [str(BIN / "control_process"), *ros, "-p", "interface:=socketcan",
                                    *layout, "-p", "autostart:=true", *to["control"], *sync]
     else:
-        cmds["control_process"] = [str(BIN / "control_process"), "--ros-args", "-p", "interface:=virtual",
+        cmds["control_process"] = [str(BIN / "control_process"), *ros, "-p", "interface:=virtual",
                                    *layout, "-p", "emulate_modules:=true", "-p", "autostart:=true",
                                    *to["control"], *sync]
     for name, args in extra.items():
@@ -164,11 +175,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="exo-bringup", description="start the exo node graph")
     ap.add_argument("--bus", choices=("auto", "vcan", "virtual"), default="auto")
     ap.add_argument("--log-dir", type=Path, default=Path("out/bringup"))
+    ap.add_argument("--namespace", default=contract.NAMESPACE,
+                    help=f"the graph's ROS namespace (default {contract.NAMESPACE}: topics /{contract.NAMESPACE}/...)")
     args = ap.parse_args(argv)
     bus = ("vcan" if have_vcan() else "virtual") if args.bus == "auto" else args.bus
+    try:
+        commands = node_commands(bus, namespace=args.namespace)
+    except ValueError as exc:
+        ap.error(str(exc))
     env = ros_env()
-    graph = Graph(node_commands(bus), env, args.log_dir)
-    print(f"exo-bringup: bus {bus}, ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}, logs in {args.log_dir}; Ctrl-C stops")
+    graph = Graph(commands, env, args.log_dir)
+    print(f"exo-bringup: bus {bus}, namespace {contract.ros_namespace(args.namespace)}, "
+          f"ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}, logs in {args.log_dir}; Ctrl-C stops")
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     try:

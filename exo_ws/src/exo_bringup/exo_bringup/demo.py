@@ -34,12 +34,13 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from exo_model import params as model_params
+from exo_common import contract
+from exo_common.contract import GaitState
 from exo_common.ros_io import FastSubscriptions
 
 from . import bag_plot
 from .bag_plot import stamp_s
-from .bringup import BIN, Graph, effective_rate_hz, have_vcan, machine_rate_hz, node_commands, ros_env
+from .bringup import BIN, Graph, effective_rate_hz, have_vcan, machine_rate_hz, node_commands, ros_args, ros_env
 
 
 def reference_points(chunks, n_joints: int) -> list[tuple[float, list[float]]]:
@@ -57,33 +58,35 @@ def reference_points(chunks, n_joints: int) -> list[tuple[float, list[float]]]:
 
 
 class Collector:
-    """A node in the demo's process recording what the graph publishes (in memory).
+    """A node in the demo's process recording what the graph publishes (in memory), in the graph's
+    ``namespace`` (its topics and services by their relative names, exo_common.contract).
 
     The three 500 Hz topics are taken serialized (FastSubscriptions, raw) and decoded only after
     the walk, by ``stop_recording``: decoding them live cost this process half a CPU, which the
     graph's own 500 Hz loops then missed on a 2-core machine."""
 
-    HIGH_RATE = {"ref": (JointTrajectory, "/exo/reference"), "js": (JointState, "/joint_states"),
-                 "ms": (JointState, "/exo/motor_states"), "cmd": (JointState, "/exo/motor_commands")}
+    HIGH_RATE = {"ref": (JointTrajectory, contract.REFERENCE), "js": (JointState, contract.JOINT_STATES),
+                 "ms": (JointState, contract.MOTOR_STATES), "cmd": (JointState, contract.MOTOR_COMMANDS)}
 
-    def __init__(self, joints, name: str = "exo_demo"):
-        self.node = rclpy.create_node(name)
+    def __init__(self, joints=contract.JOINTS, name: str = "exo_demo", namespace: str = contract.NAMESPACE):
+        self.namespace = contract.ros_namespace(namespace)
+        self.node = rclpy.create_node(name, namespace=self.namespace)
         self.joints = list(joints)
-        self.motors = [f"{j}_motor" for j in joints]
+        self.motors = [contract.motor_name(j) for j in joints]
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.raw: dict[str, list[tuple[float, bytes]]] = {k: [] for k in self.HIGH_RATE}  # (receive time, CDR)
         self._decoded = {k: [] for k in self.HIGH_RATE}
-        self.gait = []
+        self.gait: list[tuple[float, GaitState]] = []   # (receive time s, the model's gait state)
         self.diag: dict[str, object] = {}
         self.transitions: list[str] = []
-        self.io = FastSubscriptions(f"{name}_io")
+        self.io = FastSubscriptions(f"{name}_io", namespace=self.namespace)
         for key, (msg_type, topic) in self.HIGH_RATE.items():
             self.io.subscribe(msg_type, topic, lambda b, out=self.raw[key]: out.append((time.time(), b)), qos, raw=True)
         self.io.start()
         n = self.node
-        n.create_subscription(Float64MultiArray, "/exo/gait_state", lambda m: self.gait.append(
-            (time.time(), list(m.data))), qos)
-        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
+        n.create_subscription(Float64MultiArray, contract.GAIT_STATE, lambda m: self.gait.append(
+            (time.time(), GaitState.from_msg(m))), qos)
+        n.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diag, 100)
         self.ex = SingleThreadedExecutor()
         self.ex.add_node(n)
         self._stop = threading.Event()
@@ -107,7 +110,7 @@ class Collector:
 
     @property
     def js(self):
-        """(stamp s, joint positions, joint torques) of /joint_states."""
+        """(stamp s, joint positions, joint torques) of /exo/joint_states."""
         return [(stamp_s(m.header), list(m.position), list(m.effort)) for _, m in self.messages("js")]
 
     @property
@@ -130,7 +133,13 @@ class Collector:
         st = self.diag.get(name)
         return None if st is None else {kv.key: kv.value for kv in st.values}.get(key)
 
+    @property
+    def gait_state(self) -> GaitState | None:
+        """The newest gait state received (None before the first)."""
+        return self.gait[-1][1] if self.gait else None
+
     def call(self, srv_type, name, request, timeout=20.0):
+        """Call service ``name`` (relative: in the graph's namespace, e.g. contract.ENABLE)."""
         cli = self.node.create_client(srv_type, name)
         if not cli.wait_for_service(timeout_sec=timeout):
             raise RuntimeError(f"service {name} did not appear within {timeout} s")
@@ -186,7 +195,7 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
            "tracking_max_deg": {j: float(np.abs(err[:, i]).max()) for i, j in enumerate(c.joints)},
            "peak_joint_torque_Nm": {j: float(np.nanmax(np.abs(tau_j[:, i]))) for i, j in enumerate(c.joints)},
            "peak_motor_torque_Nm": {j: float(np.nanmax(np.abs(tau_m[:, i]))) for i, j in enumerate(c.joints)}}
-    bus_diag = [n for n in c.diag if n.startswith("exo_can_driver: bus ")]
+    bus_diag = [n for n in c.diag if contract.is_driver_bus_status(n)]
     # the bus cycle (the driver's SYNC), the one clock of the control path
     out["sync_period_ms"] = {k: max((float(c.value(n, f"cycle_{k}_ms") or "nan") for n in bus_diag),
                                     default=float("nan")) for k in ("p50", "p99", "max")}
@@ -205,7 +214,7 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
 
 def recording_every_topic(c: Collector) -> bool:
     """The recorder's /diagnostics say every topic it records has received messages."""
-    st = c.diag.get("exo_bringup: recorder")
+    st = c.diag.get(contract.RECORDER_STATUS)
     if st is None:
         return False
     counts = [int(kv.value) for kv in st.values if kv.key.endswith(" received")]
@@ -231,7 +240,7 @@ def recording(out: Path) -> dict:
     return rec
 
 
-def _record_to(out: Path, commands: dict) -> None:
+def _record_to(out: Path, commands: dict, namespace: str = contract.NAMESPACE) -> None:
     """Add the recorder (bag in out/bag) and the driver's CAN log (out/can.log) to ``commands``."""
     for old in (out / "bag", out / "can.log"):   # this directory is the demo's own output
         if old.is_dir():
@@ -242,7 +251,8 @@ def _record_to(out: Path, commands: dict) -> None:
     # below the control loops in CPU priority (as on the exo computer): it only has to keep up on
     # average (its subscriptions queue 1000 messages); a starved 500 Hz loop faults. In the one-CPU
     # HIL guest the recorder at equal priority stalled the driver past its feedback timeout.
-    commands["recorder"] = ["nice", "-n", "10", str(BIN / "recorder"), "--ros-args", "-p", f"output:={out / 'bag'}"]
+    commands["recorder"] = ["nice", "-n", "10", str(BIN / "recorder"), *ros_args(namespace),
+                            "-p", f"output:={out / 'bag'}"]
 
 
 def start_walking(c: Collector, graph: Graph, record: bool) -> float:
@@ -250,22 +260,22 @@ def start_walking(c: Collector, graph: Graph, record: bool) -> float:
     topic in the bag), enable the controller, start the model's gait and wait for the ramp-in to end.
     Returns when the gait was started (time.time()). Used by the demo and by the tests' walking
     graph (tests/rig.py)."""
-    drv = [f"exo_can_driver: {m}" for m in c.motors]
+    drv = [contract.driver_status(m) for m in c.motors]
     wait(lambda: all(c.value(n, "cia402") == "OPERATION ENABLED" for n in drv),
          60, "the modules to be OPERATION ENABLED", graph)
     wait(lambda: c.received("ref") > 20 and c.received("js") > 20, 30, "references and joint states", graph)
-    ctl = "exo_control: controller"   # and the controller has them too (DDS matches each pair on its own)
+    ctl = contract.CONTROLLER_STATUS   # and the controller has them too (DDS matches each pair on its own)
     wait(lambda: ctl in c.diag and "no reference" not in c.diag[ctl].message, 30, "the controller's first reference",
          graph)
     if record:   # no walk before its recording is on: every configured topic has reached the bag
         wait(lambda: recording_every_topic(c), 60, "the recorder to record every topic", graph)
-    r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))
+    r = c.call(SetBool, contract.ENABLE, SetBool.Request(data=True))
     if not r.success:
-        raise RuntimeError(f"/exo/enable refused: {r.message}")
+        raise RuntimeError(f"{contract.resolve(contract.ENABLE, c.namespace)} refused: {r.message}")
     print("exo-demo: modules enabled, controller STANDING; walking")
-    c.call(Trigger, "/model_node/start", Trigger.Request())
+    c.call(Trigger, contract.private(contract.MODEL_NODE, "start"), Trigger.Request())
     t0 = time.time()
-    wait(lambda: c.gait and c.gait[-1][1][4] >= 1.0, 30, "the ramp-in", graph)
+    wait(lambda: c.gait and c.gait_state.blend >= 1.0, 30, "the ramp-in", graph)
     return t0
 
 
@@ -276,15 +286,16 @@ def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float
     t_from = time.time()
     last = 0
     while last < strides:
-        wait(lambda: c.gait and int(c.gait[-1][1][3]) > last, 10, f"stride {last + 1}", graph)
-        last = int(c.gait[-1][1][3])
-        st = c.value("exo_control: controller", "state")
-        print(f"  stride {last:3d}/{strides}  t {time.time() - t0:6.1f} s  speed {c.gait[-1][1][5]:.2f} m/s"
+        wait(lambda: c.gait and c.gait_state.strides > last, 10, f"stride {last + 1}", graph)
+        g = c.gait_state
+        last = g.strides
+        st = c.value(contract.CONTROLLER_STATUS, "state")
+        print(f"  stride {last:3d}/{strides}  t {time.time() - t0:6.1f} s  speed {g.speed_m_s:.2f} m/s"
               f"  controller {st}  faults {len(c.transitions)}", flush=True)
     t_to = time.time()
-    c.call(Trigger, "/model_node/stop", Trigger.Request())
-    wait(lambda: c.gait and c.gait[-1][1][2] == 0.0, 30, "the ramp-out", graph)
-    c.call(SetBool, "/exo/enable", SetBool.Request(data=False))
+    c.call(Trigger, contract.private(contract.MODEL_NODE, "stop"), Trigger.Request())
+    wait(lambda: c.gait and not c.gait_state.walking, 30, "the ramp-out", graph)
+    c.call(SetBool, contract.ENABLE, SetBool.Request(data=False))
     time.sleep(0.6)  # one more diagnostics period of the controller (loop timing)
     return t_from, t_to
 
@@ -307,7 +318,7 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
              else "python-can virtual bus (no vcan on this kernel), emulator in the control process"))
     graph = Graph(commands, env, out / "logs")
     rclpy.init()
-    c = Collector(model_params.load()["joints"])
+    c = Collector(contract.JOINTS)
     try:
         t_from, t_to = _walk(c, graph, strides, record)
         c.stop_recording()

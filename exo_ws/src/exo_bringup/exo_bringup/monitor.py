@@ -19,6 +19,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+from exo_common import contract
+
 from .monitor_view import MonitorView
 
 
@@ -39,7 +41,7 @@ def main(argv=None) -> int:
                 view.update(s.name, s.level[0] if isinstance(s.level, bytes) else s.level, s.message,
                             {kv.key: kv.value for kv in s.values})
 
-    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
+    node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, on_diag, 100)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     tty = sys.stdout.isatty()

@@ -10,11 +10,11 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+from exo_common import contract
 from exo_common.diagnostics import ERROR, NAMES, OK, STALE, WARN
 
 COLORS = {OK: "\x1b[32m", WARN: "\x1b[33m", ERROR: "\x1b[1;31m", STALE: "\x1b[90m"}
 RESET = "\x1b[0m"
-MODULE_PREFIX = "exo_can_driver: "
 
 
 @dataclass
@@ -51,7 +51,7 @@ class MonitorView:
             return text if len(text) <= n else text[: n - 1] + "~"
 
         modules = sorted((s for n, s in self.statuses.items()
-                          if n.startswith(MODULE_PREFIX) and "heartbeat_age_s" in s.values), key=lambda s: s.name)
+                          if contract.is_driver_status(n) and "heartbeat_age_s" in s.values), key=lambda s: s.name)
         others = sorted((s for s in self.statuses.values() if s not in modules), key=lambda s: s.name)
         out = [f"{'NODE / BUS':28s} {'LEVEL':6s} {'TIMING p50/p99/max ms':22s} MESSAGE"]
         for s in others:
@@ -69,7 +69,7 @@ class MonitorView:
                        f"{'POS rad':>9s} {'HB age s':>9s}  FAULT")
             for s in modules:
                 v = s.values
-                out.append(f"{cut(s.name[len(MODULE_PREFIX):], 28):28s} {lvl(s)} {cut(v.get('cia402', ''), 20):20s} "
+                out.append(f"{cut(contract.driver_status_subject(s.name), 28):28s} {lvl(s)} {cut(v.get('cia402', ''), 20):20s} "
                            f"{_num(v.get('temperature_c'), 1):>7s} {_num(v.get('torque_Nm'), 2):>10s} "
                            f"{_num(v.get('position_rad'), 3):>9s} {_num(v.get('heartbeat_age_s'), 2):>9s}  "
                            f"{cut(v.get('fault', ''), max(10, width - 100))}")

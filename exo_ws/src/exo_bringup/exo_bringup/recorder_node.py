@@ -1,7 +1,9 @@
 """ROS 2 shell of the recorder: subscribes the configured topics serialized and hands them, with
 the middleware's receive time (ns), to exo_bringup.bag.BagWriter on a writer thread.
 
-Parameters (config/recorder.yaml): ``output`` (bag directory), ``topics``, ``discovery_period_s``,
+Parameters (config/recorder.yaml): ``output`` (bag directory), ``topics`` (relative names resolve
+in the node's namespace, the graph's: ``reference`` -> /exo/reference; the bag, its report and
+/diagnostics name them fully qualified), ``discovery_period_s``,
 ``max_bag_size`` (bytes) and ``max_bag_duration_s`` (splits), ``flush_period_s``.
 A configured topic is subscribed as soon as it appears in the graph, with its publishers' type and
 QoS (the QoS offered is stored in the bag). SIGINT/SIGTERM: stop receiving, write everything
@@ -23,8 +25,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Header
 
-from exo_common import diagnostics
-from exo_model import params as model_params
+from exo_common import contract, diagnostics, param_file
 from exo_common.ros_io import FastSubscriptions, diagnostic_status, run
 
 from .bag import BagWriter, qos
@@ -41,11 +42,11 @@ def _msg_class(type_name: str):
 
 class RecorderNode(Node):
     def __init__(self):
-        super().__init__("recorder")
-        p = model_params.load(CONFIG)
+        super().__init__(contract.RECORDER)
+        p = param_file.load(CONFIG)
         for k, v in p.items():
             self.declare_parameter(k, v)
-        self.wanted = list(self.get_parameter("topics").value)
+        self.wanted = [self.resolve_topic_name(t) for t in self.get_parameter("topics").value]
         gp = self.get_parameter
         output = gp("output").value or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
         self.bag = BagWriter(output, max_bytes=gp("max_bag_size").value,
@@ -54,9 +55,9 @@ class RecorderNode(Node):
         self._queue: queue.Queue = queue.Queue()
         self.write_error = ""
         self._started = time.monotonic()
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         self.create_timer(gp("diagnostics_period_s").value, self.publish_diagnostics)
-        self.io = FastSubscriptions("recorder_io").start()
+        self.io = FastSubscriptions("recorder_io", namespace=self.get_namespace()).start()
         self._writer = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
         self._writer.start()
         self.create_timer(self.get_parameter("discovery_period_s").value, self.discover)
@@ -118,7 +119,7 @@ class RecorderNode(Node):
         values = [("bag", self.bag.path), ("files", len(self.bag.files) + 1), ("queued", waiting)]
         for t in self.wanted:
             values += [(f"{t} received", self.received.get(t, 0)), (f"{t} written", self.bag.written.get(t, 0))]
-        d = diagnostic_status("exo_bringup: recorder", "recorder", level, why or f"recording to {self.bag.path}", values)
+        d = diagnostic_status(contract.RECORDER_STATUS, "recorder", level, why or f"recording to {self.bag.path}", values)
         self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[d]))
 
     def finish(self) -> dict:

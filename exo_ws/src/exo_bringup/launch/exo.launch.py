@@ -6,7 +6,8 @@
                                                           # recorder on (default; bag "" = rosbag2_<date>)
 
 Each node reads its package's parameter file (installed to share/<pkg>/config); the arguments
-below only choose the bus. Not exercised on the development machine (no launch there): the same
+below only choose the bus. Every node runs in the graph's namespace (exo_common.contract.NAMESPACE,
+"exo"), so their relative topic names resolve to /exo/reference etc. Not exercised on the development machine (no launch there): the same
 graph is started there by exo-bringup / exo-demo, whose argument lists this mirrors.
 """
 import os
@@ -18,6 +19,8 @@ from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
+from exo_common import contract
+
 
 def params(pkg, name):
     return os.path.join(get_package_share_directory(pkg), "config", name)
@@ -27,23 +30,24 @@ def generate_launch_description():
     emulate = LaunchConfiguration("emulate")
     # evaluated to the text of a YAML list, which launch_ros parses into the string-array parameter
     channels = PythonExpression(["\"['vcan0']\" if '", emulate, "' == 'true' else \"['can0']\""])
+    ns = contract.NAMESPACE
     return LaunchDescription([
         DeclareLaunchArgument("emulate", default_value="false", description="module emulator on vcan0"),
         DeclareLaunchArgument("record", default_value="true", description="record the walk (recorder node)"),
         DeclareLaunchArgument("bag", default_value="", description="bag directory; '' = rosbag2_<date> here"),
         DeclareLaunchArgument("can_log", default_value="", description="CAN log of the driver (.log / .asc); '' = none"),
-        Node(package="exo_model", executable="model_node", name="model_node",
+        Node(package="exo_model", executable="model_node", name=contract.MODEL_NODE, namespace=ns,
              parameters=[{"load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])}]),
-        Node(package="exo_module_sim", executable="module_emulator", name="module_emulator",
+        Node(package="exo_module_sim", executable="module_emulator", name=contract.MODULE_EMULATOR, namespace=ns,
              parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": ["vcan0"]}],
              condition=IfCondition(emulate)),
         # the CAN driver and the controller composed in one process (nodes can_driver, controller):
         # the controller's update runs in the driver's bus cycle. Both parameter files apply to both
         # nodes ('/**'); each node declares its own.
-        Node(package="exo_bringup", executable="control_process",
+        Node(package="exo_bringup", executable="control_process", namespace=ns,
              parameters=[params("exo_can_driver", "can_driver.yaml"), params("exo_control", "exo_control.yaml"),
                          {"channels": channels, "autostart": True, "can_log": LaunchConfiguration("can_log")}]),
-        Node(package="exo_bringup", executable="recorder", name="recorder",
+        Node(package="exo_bringup", executable="recorder", name=contract.RECORDER, namespace=ns,
              parameters=[params("exo_bringup", "recorder.yaml"), {"output": LaunchConfiguration("bag")}],
              condition=IfCondition(LaunchConfiguration("record"))),
     ])

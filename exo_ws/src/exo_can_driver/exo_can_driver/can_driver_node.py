@@ -1,6 +1,7 @@
 """ROS 2 shell of the CAN driver: parameters, topics, services and timers wired to driver.CanDriver.
 
-Topics: publishes /exo/motor_states (sensor_msgs/JointState, motor side: names
+Topics and services are the graph's contract (exo_common.contract), relative names that resolve in
+the node's namespace (the graph's: /exo). Topics: publishes /exo/motor_states (sensor_msgs/JointState, motor side: names
 <leg>_<joint>_motor, position rad, velocity rad/s, effort N m; one message per SYNC cycle, stamped
 with the SYNC's time, the instant the modules sampled) and /diagnostics
 (diagnostic_msgs/DiagnosticArray, 2 Hz). The cycle thread never publishes: it hands each cycle to a
@@ -10,7 +11,7 @@ Composed with the controller in one process (exo_bringup.control_process, ``atta
 controller's update runs in the cycle thread and /exo/motor_commands is published for monitoring.
 Alone (the HIL driver tests, a host-side controller of one's own), it subscribes /exo/motor_commands
 (same names and units).
-Services (std_srvs/Trigger): ~/init, ~/enable, ~/disable, ~/halt, ~/recover.
+Services (std_srvs/Trigger): ~/init, ~/enable, ~/disable, ~/halt, ~/recover (/exo/can_driver/init ...).
 A command's header stamp is the stamp of the /exo/motor_states it was computed from, so its age
 is the whole loop's delay (measurement -> controller -> here). A command with NaN/inf, an unknown
 name or an age beyond ``stale_command_s`` is rejected with a log line and counted in /diagnostics;
@@ -31,7 +32,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from exo_common import diagnostics
+from exo_common import contract, diagnostics
 from exo_common.periodic import spread_ms
 from std_msgs.msg import Header
 
@@ -54,9 +55,12 @@ class CanDriverNode(Node):
         ``bus_source``: test equipment that provides the buses (``open(node, cfg)`` -> one python-can
         bus per channel, or None for the driver's own; ``close()`` after the driver's), e.g.
         exo_module_sim.in_process.InProcessModules; None = the driver opens its interface."""
-        super().__init__("can_driver", **node_kw)
+        super().__init__(contract.CAN_DRIVER, **node_kw)
         declare_bus_parameters(self)
-        self.cfg = bus_config(self)
+        try:
+            self.cfg = bus_config(self)
+        except ValueError as exc:
+            raise SystemExit(f"can_driver: {exc}") from None
         self.stale_s = self.get_parameter("stale_command_s").value
         try:
             self.realtime = realtime.Settings.from_parameters(
@@ -77,14 +81,15 @@ class CanDriverNode(Node):
         self._tpdo1_lost = diagnostics.Lost()   # per module: TPDO1 frames lost since the last report
         self._last_reject_log = 0.0
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.state_pub = self.create_publisher(JointState, "/exo/motor_states", qos)
+        self.state_pub = self.create_publisher(JointState, contract.MOTOR_STATES, qos)
         self._state_msg = JointState(name=self.names)
         self._guarded_publish_states = guarded_tick(self, self._publish_states)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         # commands: only the newest matters; a deeper queue would hand a loaded driver old ones
-        self.io = FastSubscriptions("can_driver_io", context=self.context)  # the commands, on their own thread
+        self.io = FastSubscriptions("can_driver_io", context=self.context,  # the commands, on their own thread
+                                    namespace=self.get_namespace())
         if not composed:
-            self.io.subscribe(JointState, "/exo/motor_commands", self.on_command,
+            self.io.subscribe(JointState, contract.MOTOR_COMMANDS, self.on_command,
                               QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.monitor = QueuedPublisher("can_driver", int(MONITOR_DEPTH_S / self.cfg.sync_period_s),
                                        self.get_logger()).start()
@@ -92,10 +97,10 @@ class CanDriverNode(Node):
         self.composed = composed
         walk_s = self.get_parameter("state_change_timeout_s").value   # CiA 402 state walks
         self.recover = lambda: self.driver.recover(walk_s)
-        for name, fn in (("init", self.driver.init), ("enable", lambda: self.driver.enable(walk_s)),
-                         ("disable", lambda: self.driver.disable(walk_s)), ("halt", self.driver.halt),
-                         ("recover", self.recover)):
-            self.create_service(Trigger, f"~/{name}", self._service(name, fn))
+        services = {"init": self.driver.init, "enable": lambda: self.driver.enable(walk_s),
+                    "disable": lambda: self.driver.disable(walk_s), "halt": self.driver.halt, "recover": self.recover}
+        for name in contract.DRIVER_SERVICES:
+            self.create_service(Trigger, contract.node_private(name), self._service(name, services[name]))
         self.create_timer(self.get_parameter("diagnostics_period_s").value, self.publish_diagnostics)
         self.command_ages = collections.deque(maxlen=5000)  # s, measurement -> command at this node
         self._silent_logged = False
@@ -186,7 +191,7 @@ class CanDriverNode(Node):
     def attach(self, update, cycle_extra):
         """Compose with a controller: ``update(feedback)`` runs in the cycle thread between read and
         write (driver.CanDriver.update); ``cycle_extra()`` -> (fn, data) is queued for the publisher
-        thread after each cycle (the controller's /exo/motor_commands, /joint_states). The node
+        thread after each cycle (the controller's /exo/motor_commands, /exo/joint_states). The node
         must have been made ``composed`` (no /exo/motor_commands subscription)."""
         if not self.composed:
             raise RuntimeError("attach() needs CanDriverNode(composed=True)")
@@ -232,7 +237,7 @@ class CanDriverNode(Node):
                 if missing > max(2, diagnostics.FRAMES_MISSING_WARN * syncs) else (diagnostics.OK, ""),
                 (diagnostics.WARN, "") if st.cia402 != cia402.ENABLED else (diagnostics.OK, ""))
             arr.status.append(diagnostic_status(
-                f"exo_can_driver: {name}", f"node {st.node_id}", level,
+                contract.driver_status(name), f"node {st.node_id}", level,
                 st.fault if level == diagnostics.ERROR else st.cia402 + (f" ({why})" if why else ""), (
                     ("nmt", st.nmt), ("cia402", st.cia402), ("statusword", f"0x{st.statusword:04X}"),
                     ("error_code", f"0x{st.error_code:04X}"), ("last_emcy", st.last_emcy), ("fault", st.fault),
@@ -262,7 +267,7 @@ class CanDriverNode(Node):
                   for k, n in {**bad, **cmd_bad}.items() if n and k not in ("send_errors", "receive_errors")),
                 slow)
             arr.status.append(diagnostic_status(
-                f"exo_can_driver: bus {self.cfg.channels[i]}", b["channel"], level,
+                contract.driver_bus_status(self.cfg.channels[i]), b["channel"], level,
                 f"load {100 * b['load']:.1f} % (budget {100 * b['budget_load']:.1f} %)" + (f"; {why}" if why else ""), (
                     ("frames_per_s", f"{b['frames_per_s']:.0f}"), ("load", f"{b['load']:.4f}"),
                     ("budget_load", f"{b['budget_load']:.4f}"), ("malformed_frames", b["malformed_frames"]),

@@ -1,11 +1,14 @@
 """The driver's and emulator's parameter file (config/can_driver.yaml), the one place that defines
-module names, node ids, bus layout, timing and scaling, read by the library and by both nodes."""
+node ids, bus layout, timing and scaling, read by the library and by both nodes. The module names
+it lists (``modules.names``: the index of the per-module lists) must be the graph's modules
+(exo_common.contract.MOTORS; a subset, in any order, for a test bench)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from exo_common import contract
 from exo_common.param_file import load as _load  # the suite's ROS 2 parameter-file reader
 
 from .units import Scaling
@@ -92,6 +95,7 @@ def from_dict(p: dict) -> BusConfig:
     """BusConfig from a ``ros__parameters`` mapping (the file's, or a node's parameters)."""
     m = p["modules"]
     names = list(m["names"])
+    contract.check_modules(names, "can_driver parameters modules.names")
     lengths = {k: len(v) for k, v in m.items() if isinstance(v, list)}
     if any(n != len(names) for n in lengths.values()):
         raise ValueError(f"modules.* lists must all have {len(names)} entries, got {lengths}")

@@ -1,6 +1,7 @@
 """exo_common: how the exo suite's nodes talk and run.
 
-rclpy-free: ``periodic`` (a periodic loop on absolute deadlines, SCHED_FIFO helper, timing
+rclpy-free: ``contract`` (the graph's namespace, topic, service, joint, module and /diagnostics
+status names, the fields of /exo/gait_state), ``periodic`` (a periodic loop on absolute deadlines, SCHED_FIFO helper, timing
 spreads), ``diagnostics`` (the /diagnostics level rules), ``param_file`` (ROS 2 parameter files
 read outside ROS). rclpy: ``ros_io`` (node runner, high-rate subscriptions, the publisher queue off
 the real-time thread, /diagnostics status builder).

@@ -97,8 +97,10 @@ class FastSubscriptions:
     of arrival per topic; all queued messages are delivered (a depth-1 QoS keeps only the newest).
     """
 
-    def __init__(self, name: str, context=None):
-        self.node = rclpy.create_node(name, context=context, start_parameter_services=False,
+    def __init__(self, name: str, context=None, namespace: str | None = None):
+        """``namespace``: the node's (give the owning node's ``get_namespace()``, so that relative
+        topic names resolve as the owner's do); None = the process's (``-r __ns:=``) or the root."""
+        self.node = rclpy.create_node(name, context=context, namespace=namespace, start_parameter_services=False,
                                       enable_rosout=False)
         self._subs: list[tuple[object, object, bool, bool]] = []
         self.callback_errors = 0

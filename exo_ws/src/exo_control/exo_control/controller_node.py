@@ -4,12 +4,13 @@ It runs composed with the CAN driver node in one control process (exo_bringup.co
 the driver's cycle thread calls ``update`` (read -> update -> write, no DDS in between); nothing
 here runs on that thread but ``update`` and ``cycle_extra``, which take no lock and make no rclpy call.
 
-Subscribes /exo/reference (trajectory_msgs/JointTrajectory: a chunk of points with
-time_from_start; joint_names = exo_model's 'joints'; positions rad, velocities rad/s,
+Topics and services are the graph's contract (exo_common.contract), relative names that resolve in
+the node's namespace (the graph's: /exo). Subscribes /exo/reference (trajectory_msgs/JointTrajectory:
+a chunk of points with time_from_start; joint_names = the contract's joints; positions rad, velocities rad/s,
 accelerations rad/s^2, effort = feed-forward N m; controller.trajectory samples it every cycle) and
-/exo/gait_state (the walking flag). Publishes, through the driver's publisher thread, one message
+/exo/gait_state (its walking field, contract.GaitState). Publishes, through the driver's publisher thread, one message
 per cycle each: /exo/motor_commands (sensor_msgs/JointState, motor side: <joint>_motor, position
-rad, velocity rad/s, effort N m) and /joint_states (joint side, measured: rad, rad/s, N m), both
+rad, velocity rad/s, effort N m) and /exo/joint_states (joint side, measured: rad, rad/s, N m), both
 stamped with the SYNC time of the motor states they come from; /diagnostics (2 Hz).
 Services: /exo/enable (SetBool), /exo/estop, /exo/reset, /exo/recover (Trigger).
 """
@@ -24,7 +25,7 @@ from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from exo_common import diagnostics
+from exo_common import contract, diagnostics
 from exo_model import params as model_params
 from exo_common.ros_io import FastSubscriptions, diagnostic_status, guarded_tick, stamp_msg
 
@@ -38,7 +39,7 @@ class ControllerNode(Node):
     def __init__(self, module_names, halt, recover, **node_kw):
         """``module_names``: the CAN driver's modules in its order; ``halt()`` quick-stops them
         (ESTOP), ``recover()`` fault-resets and re-enables them (the driver node's, same process)."""
-        super().__init__("controller", **node_kw)
+        super().__init__(contract.CONTROLLER, **node_kw)
         cp = control_params.load()
         cp.pop("rate_hz", None)   # the rate is the bus cycle's (the driver's sync_period_s)
         for k, v in cp.items():
@@ -46,7 +47,7 @@ class ControllerNode(Node):
         cp = {k: self.get_parameter(k).value for k in cp}
         mp = model_params.load()
         self.halt, self.recover = halt, recover
-        self.core = Controller(mp["joints"], mp, cp)
+        self.core = Controller(contract.JOINTS, mp, cp)
         self.joints, self.motors = self.core.joints, self.core.motors
         self.reference_hold_s = float(cp["reference_timeout_s"])
         # the driver's module order -> the controller's (by name, once)
@@ -57,25 +58,26 @@ class ControllerNode(Node):
         self._from_driver = np.array([names.index(m) for m in self.motors])
         self._to_driver = np.array([self.motors.index(n) for n in names])
         self.rejected_references = 0
+        self.gait_state_errors = 0   # /exo/gait_state messages without the fields (contract.GaitState)
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         # on a thread of their own: /exo/recover blocks this node's executor for a while, and the
         # reference must keep coming meanwhile. Every chunk is looked at (a NaN one must fault even
         # if a valid one follows it)
-        self.io = FastSubscriptions("controller_io", context=self.context)
-        self.io.subscribe(JointTrajectory, "/exo/reference", self.on_reference,
+        self.io = FastSubscriptions("controller_io", context=self.context, namespace=self.get_namespace())
+        self.io.subscribe(JointTrajectory, contract.REFERENCE, self.on_reference,
                           QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE))
-        self.io.subscribe(Float64MultiArray, "/exo/gait_state", self.on_gait_state,
+        self.io.subscribe(Float64MultiArray, contract.GAIT_STATE, self.on_gait_state,
                           QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.io.start()
-        self.cmd_pub = self.create_publisher(JointState, "/exo/motor_commands", qos)
-        self.js_pub = self.create_publisher(JointState, "/joint_states", qos)
+        self.cmd_pub = self.create_publisher(JointState, contract.MOTOR_COMMANDS, qos)
+        self.js_pub = self.create_publisher(JointState, contract.JOINT_STATES, qos)
         self._cmd_msg, self._js_msg = JointState(name=self.motors), JointState(name=self.joints)
         self._guarded_publish_cycle = guarded_tick(self, self._publish_cycle)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_service(SetBool, "/exo/enable", self.on_enable)
-        self.create_service(Trigger, "/exo/estop", self.on_estop)
-        self.create_service(Trigger, "/exo/reset", self.on_reset)
-        self.create_service(Trigger, "/exo/recover", self.on_recover)
+        self.diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
+        self.create_service(SetBool, contract.ENABLE, self.on_enable)
+        self.create_service(Trigger, contract.ESTOP, self.on_estop)
+        self.create_service(Trigger, contract.RESET, self.on_reset)
+        self.create_service(Trigger, contract.RECOVER, self.on_recover)
         self._since = diagnostics.Delta()
         self._logged_transitions = 0
         self.create_timer(0.5, self.publish_diagnostics)
@@ -125,13 +127,16 @@ class ControllerNode(Node):
         self.core.reference = chunk
 
     def on_gait_state(self, msg: Float64MultiArray):
-        if len(msg.data) > 2:
-            self.core.walking = bool(msg.data[2] > 0.5)
+        try:
+            self.core.walking = contract.GaitState.from_msg(msg).walking
+        except contract.GaitStateError as exc:   # the walking flag stays as it was
+            self.gait_state_errors += 1
+            self.get_logger().error(f"gait state ignored: {exc}", throttle_duration_sec=1.0)
 
     # ------------------------------------------------------------------ services
     def on_enable(self, request, response):
         response.success, response.message = self.core.enable(request.data)
-        self.get_logger().info(f"/exo/enable {request.data}: {response.message}")
+        self.get_logger().info(f"{self.get_namespace().rstrip('/')}/{contract.ENABLE} {request.data}: {response.message}")
         return response
 
     def on_estop(self, request, response):
@@ -142,7 +147,7 @@ class ControllerNode(Node):
 
     def on_reset(self, request, response):
         response.success, response.message = self.core.reset()
-        self.get_logger().info(f"/exo/reset: {response.message}")
+        self.get_logger().info(f"{self.get_namespace().rstrip('/')}/{contract.RESET}: {response.message}")
         return response
 
     def on_recover(self, request, response):
@@ -162,7 +167,7 @@ class ControllerNode(Node):
         ok, msg = core.reset_and_enable()
         response.success = ok
         response.message = f"{was} -> driver: recovered {recovered or 'nothing'}; controller: {msg}"
-        self.get_logger().warn(f"/exo/recover: {response.message}")
+        self.get_logger().warn(f"{self.get_namespace().rstrip('/')}/{contract.RECOVER}: {response.message}")
         return response
 
     # ------------------------------------------------------------------ diagnostics
@@ -184,11 +189,11 @@ class ControllerNode(Node):
             (diagnostics.STALE, quiet) if quiet else (diagnostics.OK, ""),
             (diagnostics.WARN, f"torque clipped in {clipped} cycles") if clipped else (diagnostics.OK, ""))
         message = sm.state + (f": {sm.reason}" if sm.reason else "") + (f" ({why})" if why and level != diagnostics.ERROR else "")
-        d = diagnostic_status("exo_control: controller", "controller", level, message, (
+        d = diagnostic_status(contract.CONTROLLER_STATUS, "controller", level, message, (
             ("state", sm.state), ("reason", sm.reason), ("cycles", core.cycles),
             ("torque_clipped_cycles", core.clipped), ("driver_fault", core.inputs.driver_fault),
             ("nonfinite_references", core.nonfinite_references),
-            ("rejected_references", self.rejected_references)))
+            ("rejected_references", self.rejected_references), ("gait_state_errors", self.gait_state_errors)))
         self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[d]))
 
     def destroy_node(self):

@@ -3,12 +3,14 @@
 Hips: the module output is the joint (angle, speed and torque unchanged). Knees: through the
 five-link linkage of exo_model.knee_linkage -- angle alpha_k = motor_angle(theta_k), speed
 alpha_dot = theta_dot / ratio, torque tau_m = tau_k * ratio (virtual work), ratio = d theta_k /
-d alpha_k. Names: joint "left_knee" <-> module "left_knee_motor". Arrays in the joint order.
+d alpha_k. Names: joint "left_knee" <-> module "left_knee_motor" (exo_common.contract.motor_name).
+Arrays in the joint order.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from exo_common.contract import motor_name
 from exo_model.knee_linkage import KneeLinkage, KneeLinkageTable
 
 
@@ -17,7 +19,7 @@ class JointMap:
 
     def __init__(self, joints, linkage: KneeLinkage | KneeLinkageTable | None = None):
         self.joints = list(joints)
-        self.motors = [f"{j}_motor" for j in self.joints]
+        self.motors = [motor_name(j) for j in self.joints]
         self.linkage = linkage or KneeLinkageTable(KneeLinkage.default())
         self.knee = np.array([j.endswith("_knee") for j in self.joints])
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from exo_common.contract import motor_name
+
 
 class Limits:
     def __init__(self, joints, assist, motion, torque_limit, speed_limit, motion_margin, speed_filter_s=0.0):
@@ -55,7 +57,7 @@ class Limits:
             if abs(v[i]) > self.speed_limit[i]:
                 since = self._over_since.setdefault(j, now)
                 if now is None or now - since >= self.speed_filter_s:
-                    out.append(f"{j}_motor at {v[i]:.2f} rad/s exceeds its {self.speed_limit[i]:.1f} rad/s "
+                    out.append(f"{motor_name(j)} at {v[i]:.2f} rad/s exceeds its {self.speed_limit[i]:.1f} rad/s "
                                f"limit for {0.0 if now is None else now - since:.3f} s")
             else:
                 self._over_since.pop(j, None)

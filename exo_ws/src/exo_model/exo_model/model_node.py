@@ -2,16 +2,17 @@
 as trajectory chunks (exo_model.reference_stream).
 
 Publishes at ``model_node.publish_rate_hz`` (<= 50 Hz; own thread, absolute deadlines):
+Topics and services are the graph's contract (exo_common.contract), relative names that resolve in
+the node's namespace (the graph's: /exo):
 - /exo/reference (trajectory_msgs/JointTrajectory): the points every ``point_period_s`` from the
-  last one at or before now to now + ``horizon_s`` (>= 2 publish periods); joint_names = params
-  'joints', positions rad, velocities rad/s, accelerations rad/s^2, effort = feed-forward joint
+  last one at or before now to now + ``horizon_s`` (>= 2 publish periods); joint_names = the
+  contract's joints, positions rad, velocities rad/s, accelerations rad/s^2, effort = feed-forward joint
   torque N m (Lagrange dynamics of the current support phase x assist ratio); header stamp = the
   absolute time (ROS clock) of time_from_start = 0, the first point's. The controller samples it
   at its cycle rate (exo_control.trajectory).
-- /exo/gait_state (std_msgs/Float64MultiArray, layout labels in the message; same rate) for the
-  walk's sample at now, not the look-ahead: [phase 0..1 (right heel strike = 0), support (0
-  double, 1 single right, 2 single left), walking (0/1), strides, blend 0..1 (standing..walking),
-  speed m/s, assist ratio].
+- /exo/gait_state (std_msgs/Float64MultiArray; same rate) for the walk's sample at now, not the
+  look-ahead: contract.GaitState (phase, support, walking, strides, blend, speed_m_s,
+  assist_ratio), one layout dim per field labelled with its name; read it with GaitState.from_msg.
 - /diagnostics (2 Hz): state, speed, strides, loop period p50/p99/max (levels: exo_common.diagnostics).
 Services: ~/start, ~/stop (std_srvs/Trigger). Parameters: speed_m_s, assist_ratio and load
 (suspended | ground | ground_paper) may change at run time (applied at the next stride boundary,
@@ -30,11 +31,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
+from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from exo_common import diagnostics
+from exo_common import contract, diagnostics
 from exo_common.periodic import PeriodicLoop
 from exo_common.ros_io import diagnostic_status, guarded_tick, run, stamp_msg
 
@@ -42,14 +43,13 @@ from . import params
 from .reference_stream import ReferenceStream, check_stream_parameters
 from .walk import WalkReference
 
-GAIT_STATE_LABELS = ("phase", "support", "walking", "strides", "blend", "speed_m_s", "assist_ratio")
 STREAM = ("publish_rate_hz", "horizon_s", "point_period_s", "step_s")
 READ_AT_START = ("subject_height_m", "subject_mass_kg", *STREAM, "ramp_time_s", "data_file", "loop_priority")
 
 
 class ModelNode(Node):
     def __init__(self):
-        super().__init__("model_node")
+        super().__init__(contract.MODEL_NODE)
         p = copy.deepcopy(params.load())
         mp = p["model_node"]
         decl = {"speed_m_s": p["gait"]["speed_m_s"], "assist_ratio": mp["assist_ratio"],
@@ -72,16 +72,15 @@ class ModelNode(Node):
         self.dt = 1.0 / v["publish_rate_hz"]
         self._lock = threading.Lock()   # the walk: stepped by the loop thread, commanded by services
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.ref_pub = self.create_publisher(JointTrajectory, "/exo/reference", qos)
-        self.state_pub = self.create_publisher(Float64MultiArray, "/exo/gait_state", qos)
-        self.create_service(Trigger, "~/start", self.on_start)
-        self.create_service(Trigger, "~/stop", self.on_stop)
+        self.ref_pub = self.create_publisher(JointTrajectory, contract.REFERENCE, qos)
+        self.state_pub = self.create_publisher(Float64MultiArray, contract.GAIT_STATE, qos)
+        start, stop = contract.MODEL_SERVICES
+        self.create_service(Trigger, contract.node_private(start), self.on_start)
+        self.create_service(Trigger, contract.node_private(stop), self.on_stop)
         self.add_on_set_parameters_callback(self.on_parameters)
-        self.layout = MultiArrayLayout(dim=[MultiArrayDimension(label=",".join(GAIT_STATE_LABELS),
-                                                                size=len(GAIT_STATE_LABELS), stride=1)])
         if v["start_walking"]:
             self.walk.start()
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         self._since = diagnostics.Delta()
         self.last = None   # the walk's sample at now of the latest chunk (walk.Sample)
         self.create_timer(0.5, self.publish_diagnostics)
@@ -103,8 +102,9 @@ class ModelNode(Node):
         self.ref_pub.publish(JointTrajectory(header=Header(stamp=stamp_msg(c.start)),
                                              joint_names=list(c.joints), points=points))
         s = self.last = c.current
-        self.state_pub.publish(Float64MultiArray(layout=self.layout, data=[
-            s.phase, float(s.support), float(s.walking), float(s.stride), s.blend, s.speed, s.assist]))
+        self.state_pub.publish(contract.GaitState(
+            phase=s.phase, support=int(s.support), walking=bool(s.walking), strides=int(s.stride), blend=s.blend,
+            speed_m_s=s.speed, assist_ratio=s.assist).to_msg())
 
     def publish_diagnostics(self):
         """OK, or WARN when the reference loop is behind its budget (exo_common.diagnostics)."""
@@ -120,7 +120,7 @@ class ModelNode(Node):
                   ("skipped_s", f"{self.stream.skipped_s:.3f}")]
         if s is not None:
             values += [("strides", s.stride), ("phase", f"{s.phase:.3f}"), ("blend", f"{s.blend:.3f}")]
-        d = diagnostic_status("exo_model: model_node", "model", level, state + (f" ({why})" if why else ""), values)
+        d = diagnostic_status(contract.MODEL_STATUS, "model", level, state + (f" ({why})" if why else ""), values)
         self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[d]))
 
     def on_start(self, request, response):

@@ -9,7 +9,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from exo_common import param_file
+from exo_common import contract, param_file
 
 PACKAGE = "exo_model"
 
@@ -25,5 +25,11 @@ def data_path(name: str) -> Path:
 
 
 def load(path: str | Path | None = None) -> dict:
-    """The ``ros__parameters`` mapping of the parameter file (default: the package's own)."""
-    return param_file.load(path or config_path())
+    """The ``ros__parameters`` mapping of the parameter file (default: the package's own), with
+    ``joints`` = the graph's joints (exo_common.contract.JOINTS). The file's sections are shared
+    with the cache: treat them as read-only. ValueError (one line) if the file lists other joints."""
+    path = path or config_path()
+    p = param_file.load(path)
+    if "joints" in p:
+        contract.check_joints(p["joints"], str(path))
+    return {**p, "joints": list(contract.JOINTS)}

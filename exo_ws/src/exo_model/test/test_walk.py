@@ -148,3 +148,20 @@ def _motion(w, s):
     w.phase = s.phase
     assert len(pos) == len(JOINT_NAMES)
     return pos, vel, acc, s.support, w.ref.stride_time, blend
+
+
+def test_the_joints_are_the_contracts(tmp_path):
+    """exo_model's parameters carry the graph's joints (exo_common.contract); a file that lists
+    others is refused in one line."""
+    from exo_common import contract
+    assert params.load()["joints"] == list(contract.JOINTS)
+    text = params.config_path().read_text().replace(
+        "  ros__parameters:\n", "  ros__parameters:\n    joints: [left_knee, left_hip, right_hip, right_knee]\n", 1)
+    bad = tmp_path / "exo_model.yaml"
+    bad.write_text(text)
+    with pytest.raises(ValueError, match="differ from the graph's") as err:
+        params.load(bad)
+    assert "\n" not in str(err.value)
+    good = tmp_path / "listed.yaml"
+    good.write_text(text.replace("[left_knee, left_hip, right_hip, right_knee]", "[left_hip, left_knee, right_hip, right_knee]"))
+    assert params.load(good)["joints"] == list(contract.JOINTS)

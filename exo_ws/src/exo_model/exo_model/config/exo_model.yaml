@@ -4,8 +4,9 @@
 # rad by the code). Sign conventions (the paper's): hip flexion +, knee flexion -, 0 = upright.
 /**:
   ros__parameters:
-    # Actuated joints at every interface (the modules add "_motor"), in this order.
-    joints: [left_hip, left_knee, right_hip, right_knee]
+    # The actuated joints and their order at every interface (the modules add "_motor") are the
+    # graph's contract, exo_common/contract.py JOINTS: params.load() adds them as 'joints'. A file
+    # that lists 'joints' must list exactly those.
 
     subject:                       # the paper's reference subject (Sec. II)
       height_m: 1.70
