@@ -15,15 +15,15 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from exo_bringup.bringup import BIN, Graph, effective_rate_hz, node_commands, ros_env
+from exo_bringup.bringup import BIN, Graph, effective_rate_hz, node_commands, ros_args, ros_env
 from exo_bringup.graph_probe import Collector, reference_points, start_walking
-from exo_common import profile
+from exo_common import contract, profile
 from exo_common.polling import poll_until
 from exo_common.ros_io import ServiceError, call_service
 from exo_common.stamps import stamp_s
 
-JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
-MOTORS = [j + "_motor" for j in JOINTS]
+JOINTS = list(contract.JOINTS)
+MOTORS = list(contract.MOTORS)
 PROFILE = profile.load("simulation")   # the graph's timeouts and rate on this VM, as the demo's
 # The parameter files' 500 Hz where the machine has the cores for it, else 250 Hz (the profile's)
 RATE_HZ = float(os.environ.get("EXO_TEST_RATE_HZ", effective_rate_hz(profile=PROFILE.name)))
@@ -34,11 +34,11 @@ class Probe(Collector):
     def __init__(self, name: str = "walk_probe"):
         super().__init__(JOINTS, name)
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.fake_ref = self.node.create_publisher(JointTrajectory, "/exo/reference", qos)
-        self.fake_cmd = self.node.create_publisher(JointState, "/exo/motor_commands", qos)
+        self.fake_ref = self.node.create_publisher(JointTrajectory, contract.REFERENCE, qos)
+        self.fake_cmd = self.node.create_publisher(JointState, contract.MOTOR_COMMANDS, qos)
 
     def controller(self):
-        return self.value("exo_control: controller", "state")
+        return self.value(contract.CONTROLLER_STATUS, "state")
 
     def module_torques_since(self, t: float):
         """(stamp s, module torques N m) of /exo/motor_states stamped after ``t`` (time.time()): the
@@ -76,7 +76,8 @@ class Probe(Collector):
         req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
             type=ParameterType.PARAMETER_STRING, string_value=value))])
         try:   # one call (an injection must not be repeated)
-            r = call_service(self.node, SetParameters, f"/{node}/set_parameters", req, timeout_s=5, attempt_s=5)
+            r = call_service(self.node, SetParameters, contract.private(node, "set_parameters"), req,
+                             timeout_s=5, attempt_s=5)   # the node's, in the graph's namespace
         except ServiceError as exc:
             raise AssertionError(f"setting {name}:={value} on {node} failed: {exc}") from None
         if not r.results[0].successful:
@@ -118,7 +119,7 @@ def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=Non
     if can_log is not None:
         cmds["control_process"] += ["-p", f"can_log:={can_log}"]
     if record_to is not None:
-        cmds["recorder"] = [str(BIN / "recorder"), "--ros-args", "-p", f"output:={record_to}",
+        cmds["recorder"] = [str(BIN / "recorder"), *ros_args(), "-p", f"output:={record_to}",
                             "-p", "flush_period_s:=0.2"]
     graph = Graph(cmds, env, log_dir)
     rclpy.init()

@@ -1,6 +1,7 @@
 """Start the exo node graph as separate processes with the packages' parameter files.
 
     exo-bringup [--bus auto|vcan|virtual] [--profile realtime|simulation|guest] [--rate HZ] [--log-dir DIR]
+                [--namespace NS]
 
 Processes: model_node (exo_model), control_process (this package: the CAN driver node and the
 controller node in one process, the controller's update in the driver's bus cycle) and, on vcan,
@@ -10,7 +11,10 @@ control process. ``buses=2`` puts each leg on its own bus (two channels, modules
 2-3 on the second), so that 1 kHz fits the bus budget. The emulated modules model the exo on a test stand, so the model node is told
 load:=suspended. The graph profile (exo_common.profile; default simulation: this VM's stall-tolerant
 timeouts and rate) sets the timeouts and the bus cycle's rate; realtime = the parameter files as
-they are. Ctrl-C (SIGINT/SIGTERM) stops every process (SIGINT, then SIGKILL after 5 s).
+they are. Every process is started in the graph's namespace (``-r __ns:=/exo``, the contract's
+NAMESPACE; ``--namespace`` another, for a second graph in the same ROS domain), so the nodes'
+relative topic names resolve to /exo/reference etc. Ctrl-C (SIGINT/SIGTERM) stops every process
+(SIGINT, then SIGKILL after 5 s).
 On a real exo computer: ``ros2 run`` each node with the same parameters, or the launch file
 ``ros2 launch exo_bringup exo.launch.py`` (real Jazzy installs).
 """
@@ -26,6 +30,7 @@ import time
 from pathlib import Path
 
 from exo_can_driver import config as can_config
+from exo_common import contract
 from exo_common import profile as graph_profile
 
 BIN = Path(sys.executable).parent
@@ -65,24 +70,32 @@ def bus_layout(bus: str, buses: int) -> list[str]:
     return args
 
 
+def ros_args(namespace: str = contract.NAMESPACE) -> list[str]:
+    """The start of a graph process's ROS arguments: its nodes in ``namespace``."""
+    return ["--ros-args", *contract.namespace_remap(namespace)]
+
+
 def node_commands(bus: str, speed: float | None = None, extra: dict | None = None,
-                  profile: str = "simulation", rate_hz: float | None = None, buses: int = 1) -> dict[str, list[str]]:
+                  profile: str = "simulation", rate_hz: float | None = None, buses: int = 1,
+                  namespace: str = contract.NAMESPACE) -> dict[str, list[str]]:
     """name -> argv of each process of the graph, with the timeouts and the bus cycle's rate of the
     graph profile ``profile`` (exo_common.profile); ``rate_hz`` overrides the profile's rate;
-    ``buses`` 1 or 2 (one per leg)."""
+    ``buses`` 1 or 2 (one per leg); every process's nodes in ``namespace`` (a process added to
+    these, e.g. a recorder, starts with ``ros_args(namespace)``)."""
     extra = extra or {}
     prof = graph_profile.load(profile)
+    ros = ros_args(namespace)
     speed_args = ["-p", f"speed_m_s:={speed}"] if speed is not None else []
     layout = bus_layout(bus, buses)
-    cmds = {"model_node": [str(BIN / "model_node"), "--ros-args", "-p", "load:=suspended", *speed_args,
+    cmds = {"model_node": [str(BIN / "model_node"), *ros, "-p", "load:=suspended", *speed_args,
                            *prof.ros_args("model_node")]}
     if bus == "vcan":
-        cmds["module_emulator"] = [str(BIN / "module_emulator"), "--ros-args", "-p", "interface:=socketcan",
+        cmds["module_emulator"] = [str(BIN / "module_emulator"), *ros, "-p", "interface:=socketcan",
                                    *layout, *prof.ros_args("module_emulator", rate_hz)]
-        cmds["control_process"] = [str(BIN / "control_process"), "--ros-args", "-p", "interface:=socketcan",
+        cmds["control_process"] = [str(BIN / "control_process"), *ros, "-p", "interface:=socketcan",
                                    *layout, "-p", "autostart:=true", *prof.ros_args("control_process", rate_hz)]
     else:
-        cmds["control_process"] = [str(BIN / "control_process"), "--ros-args", "-p", "interface:=virtual",
+        cmds["control_process"] = [str(BIN / "control_process"), *ros, "-p", "interface:=virtual",
                                    *layout, "-p", "emulate_modules:=true", "-p", "autostart:=true",
                                    *prof.ros_args("control_process", rate_hz)]
     for name, args in extra.items():
@@ -147,11 +160,18 @@ def main(argv=None) -> int:
                     help="the graph's rate and timeouts (exo_common/config/graph.yaml; default: simulation)")
     ap.add_argument("--rate", type=float, default=None, help="bus cycle Hz (default: the profile's)")
     ap.add_argument("--log-dir", type=Path, default=Path("out/bringup"))
+    ap.add_argument("--namespace", default=contract.NAMESPACE,
+                    help=f"the graph's ROS namespace (default {contract.NAMESPACE}: topics /{contract.NAMESPACE}/...)")
     args = ap.parse_args(argv)
     bus = ("vcan" if have_vcan() else "virtual") if args.bus == "auto" else args.bus
+    try:
+        commands = node_commands(bus, profile=args.profile, rate_hz=args.rate, namespace=args.namespace)
+    except ValueError as exc:
+        ap.error(str(exc))
     env = ros_env()
-    graph = Graph(node_commands(bus, profile=args.profile, rate_hz=args.rate), env, args.log_dir)
+    graph = Graph(commands, env, args.log_dir)
     print(f"exo-bringup: bus {bus}, profile {args.profile} at {effective_rate_hz(args.rate, args.profile):.0f} Hz, "
+          f"namespace {contract.ros_namespace(args.namespace)}, "
           f"ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}, logs in {args.log_dir}; Ctrl-C stops")
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))

@@ -26,11 +26,11 @@ import numpy as np
 import rclpy
 from std_srvs.srv import SetBool, Trigger
 
+from exo_common import contract
 from exo_common import profile as graph_profile
-from exo_model import params as model_params
 
 from . import bag_plot
-from .bringup import BIN, Graph, effective_rate_hz, have_vcan, node_commands, ros_env
+from .bringup import BIN, Graph, effective_rate_hz, have_vcan, node_commands, ros_args, ros_env
 from .graph_probe import Collector, start_walking, wait
 
 
@@ -52,7 +52,7 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
            "tracking_max_deg": {j: float(np.abs(err[:, i]).max()) for i, j in enumerate(c.joints)},
            "peak_joint_torque_Nm": {j: float(np.nanmax(np.abs(tau_j[:, i]))) for i, j in enumerate(c.joints)},
            "peak_motor_torque_Nm": {j: float(np.nanmax(np.abs(tau_m[:, i]))) for i, j in enumerate(c.joints)}}
-    bus_diag = [n for n in c.diag if n.startswith("exo_can_driver: bus ")]
+    bus_diag = [n for n in c.diag if contract.is_driver_bus_status(n)]
     # the bus cycle (the driver's SYNC), the one clock of the control path
     out["sync_period_ms"] = {k: max((float(c.value(n, f"cycle_{k}_ms") or "nan") for n in bus_diag),
                                     default=float("nan")) for k in ("p50", "p99", "max")}
@@ -88,7 +88,7 @@ def recording(out: Path) -> dict:
     return rec
 
 
-def _record_to(out: Path, commands: dict) -> None:
+def _record_to(out: Path, commands: dict, namespace: str = contract.NAMESPACE) -> None:
     """Add the recorder (bag in out/bag) and the driver's CAN log (out/can.log) to ``commands``."""
     for old in (out / "bag", out / "can.log"):   # this directory is the demo's own output
         if old.is_dir():
@@ -99,7 +99,8 @@ def _record_to(out: Path, commands: dict) -> None:
     # below the control loops in CPU priority (as on the exo computer): it only has to keep up on
     # average (its subscriptions queue 1000 messages); a starved 500 Hz loop faults. In the one-CPU
     # HIL guest the recorder at equal priority stalled the driver past its feedback timeout.
-    commands["recorder"] = ["nice", "-n", "10", str(BIN / "recorder"), "--ros-args", "-p", f"output:={out / 'bag'}"]
+    commands["recorder"] = ["nice", "-n", "10", str(BIN / "recorder"), *ros_args(namespace),
+                            "-p", f"output:={out / 'bag'}"]
 
 
 def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float, float]:
@@ -109,15 +110,16 @@ def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float
     t_from = time.time()
     last = 0
     while last < strides:
-        wait(lambda: c.gait and int(c.gait[-1][1][3]) > last, 10, f"stride {last + 1}", graph)
-        last = int(c.gait[-1][1][3])
-        st = c.value("exo_control: controller", "state")
-        print(f"  stride {last:3d}/{strides}  t {time.time() - t0:6.1f} s  speed {c.gait[-1][1][5]:.2f} m/s"
+        wait(lambda: c.gait and c.gait_state.strides > last, 10, f"stride {last + 1}", graph)
+        g = c.gait_state
+        last = g.strides
+        st = c.value(contract.CONTROLLER_STATUS, "state")
+        print(f"  stride {last:3d}/{strides}  t {time.time() - t0:6.1f} s  speed {g.speed_m_s:.2f} m/s"
               f"  controller {st}  faults {len(c.transitions)}", flush=True)
     t_to = time.time()
-    c.call(Trigger, "/model_node/stop", Trigger.Request())
-    wait(lambda: c.gait and c.gait[-1][1][2] == 0.0, 30, "the ramp-out", graph)
-    c.call(SetBool, "/exo/enable", SetBool.Request(data=False))
+    c.call(Trigger, contract.private(contract.MODEL_NODE, "stop"), Trigger.Request())
+    wait(lambda: c.gait and not c.gait_state.walking, 30, "the ramp-out", graph)
+    c.call(SetBool, contract.ENABLE, SetBool.Request(data=False))
     time.sleep(0.6)  # one more diagnostics period of the controller (loop timing)
     return t_from, t_to
 
@@ -141,7 +143,7 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
              else "python-can virtual bus (no vcan on this kernel), emulator in the control process"))
     graph = Graph(commands, env, out / "logs")
     rclpy.init()
-    c = Collector(model_params.load()["joints"])
+    c = Collector(contract.JOINTS)
     try:
         t_from, t_to = _walk(c, graph, strides, record)
         c.stop_recording()

@@ -17,6 +17,8 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from exo_common import contract
+from exo_common.contract import GaitState
 from exo_common.polling import poll_until
 from exo_common.ros_io import FastSubscriptions, call_service
 from exo_common.stamps import stamp_s
@@ -39,33 +41,36 @@ def reference_points(chunks, n_joints: int) -> list[tuple[float, list[float]]]:
 
 
 class Collector:
-    """A node in the caller's process (the demo's, a test's) recording what the graph publishes (in memory).
+    """A node in the caller's process (the demo's, a test's) recording what the graph publishes (in
+    memory), in the graph's ``namespace`` (its topics and services by their relative names,
+    exo_common.contract).
 
     The three 500 Hz topics are taken serialized (FastSubscriptions, raw) and decoded only after
     the walk, by ``stop_recording``: decoding them live cost this process half a CPU, which the
     graph's own 500 Hz loops then missed on a 2-core machine."""
 
-    HIGH_RATE = {"ref": (JointTrajectory, "/exo/reference"), "js": (JointState, "/joint_states"),
-                 "ms": (JointState, "/exo/motor_states"), "cmd": (JointState, "/exo/motor_commands")}
+    HIGH_RATE = {"ref": (JointTrajectory, contract.REFERENCE), "js": (JointState, contract.JOINT_STATES),
+                 "ms": (JointState, contract.MOTOR_STATES), "cmd": (JointState, contract.MOTOR_COMMANDS)}
 
-    def __init__(self, joints, name: str = "exo_demo"):
-        self.node = rclpy.create_node(name)
+    def __init__(self, joints=contract.JOINTS, name: str = "exo_demo", namespace: str = contract.NAMESPACE):
+        self.namespace = contract.ros_namespace(namespace)
+        self.node = rclpy.create_node(name, namespace=self.namespace)
         self.joints = list(joints)
-        self.motors = [f"{j}_motor" for j in joints]
+        self.motors = [contract.motor_name(j) for j in joints]
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.raw: dict[str, list[tuple[float, bytes]]] = {k: [] for k in self.HIGH_RATE}  # (receive time, CDR)
         self._decoded = {k: [] for k in self.HIGH_RATE}
-        self.gait = []
+        self.gait: list[tuple[float, GaitState]] = []   # (receive time s, the model's gait state)
         self.diag: dict[str, object] = {}
         self.transitions: list[str] = []
-        self.io = FastSubscriptions(f"{name}_io")
+        self.io = FastSubscriptions(f"{name}_io", namespace=self.namespace)
         for key, (msg_type, topic) in self.HIGH_RATE.items():
             self.io.subscribe(msg_type, topic, lambda b, out=self.raw[key]: out.append((time.time(), b)), qos, raw=True)
         self.io.start()
         n = self.node
-        n.create_subscription(Float64MultiArray, "/exo/gait_state", lambda m: self.gait.append(
-            (time.time(), list(m.data))), qos)
-        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
+        n.create_subscription(Float64MultiArray, contract.GAIT_STATE, lambda m: self.gait.append(
+            (time.time(), GaitState.from_msg(m))), qos)
+        n.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diag, 100)
         self.ex = SingleThreadedExecutor()
         self.ex.add_node(n)
         self._stop = threading.Event()
@@ -89,7 +94,7 @@ class Collector:
 
     @property
     def js(self):
-        """(stamp s, joint positions, joint torques) of /joint_states."""
+        """(stamp s, joint positions, joint torques) of /exo/joint_states."""
         return [(stamp_s(m.header), list(m.position), list(m.effort)) for _, m in self.messages("js")]
 
     @property
@@ -112,8 +117,13 @@ class Collector:
         st = self.diag.get(name)
         return None if st is None else {kv.key: kv.value for kv in st.values}.get(key)
 
+    @property
+    def gait_state(self) -> GaitState | None:
+        """The newest gait state received (None before the first)."""
+        return self.gait[-1][1] if self.gait else None
+
     def call(self, srv_type, name, request, timeout=20.0):
-        """The response of service ``name``; retried (ros_io.call_service); raises ServiceError
+        """The response of service ``name`` (relative: in the graph's namespace, e.g. contract.ENABLE); retried (ros_io.call_service); raises ServiceError
         (a RuntimeError)."""
         return call_service(self.node, srv_type, name, request, timeout_s=timeout, attempt_s=5.0)
 
@@ -142,7 +152,7 @@ def wait(pred, timeout, what, graph):
 
 def recording_every_topic(c: Collector) -> bool:
     """The recorder's /diagnostics say every topic it records has received messages."""
-    st = c.diag.get("exo_bringup: recorder")
+    st = c.diag.get(contract.RECORDER_STATUS)
     if st is None:
         return False
     counts = [int(kv.value) for kv in st.values if kv.key.endswith(" received")]
@@ -154,20 +164,20 @@ def start_walking(c: Collector, graph: Graph, record: bool) -> float:
     topic in the bag), enable the controller, start the model's gait and wait for the ramp-in to end.
     Returns when the gait was started (time.time()). Used by the demo and by the tests' walking
     graph (tests/rig.py)."""
-    drv = [f"exo_can_driver: {m}" for m in c.motors]
+    drv = [contract.driver_status(m) for m in c.motors]
     wait(lambda: all(c.value(n, "cia402") == "OPERATION ENABLED" for n in drv),
          60, "the modules to be OPERATION ENABLED", graph)
     wait(lambda: c.received("ref") > 20 and c.received("js") > 20, 30, "references and joint states", graph)
-    ctl = "exo_control: controller"   # and the controller has them too (DDS matches each pair on its own)
+    ctl = contract.CONTROLLER_STATUS   # and the controller has them too (DDS matches each pair on its own)
     wait(lambda: ctl in c.diag and "no reference" not in c.diag[ctl].message, 30, "the controller's first reference",
          graph)
     if record:   # no walk before its recording is on: every configured topic has reached the bag
         wait(lambda: recording_every_topic(c), 60, "the recorder to record every topic", graph)
-    r = c.call(SetBool, "/exo/enable", SetBool.Request(data=True))
+    r = c.call(SetBool, contract.ENABLE, SetBool.Request(data=True))
     if not r.success:
-        raise RuntimeError(f"/exo/enable refused: {r.message}")
+        raise RuntimeError(f"{contract.resolve(contract.ENABLE, c.namespace)} refused: {r.message}")
     print("exo-demo: modules enabled, controller STANDING; walking")
-    c.call(Trigger, "/model_node/start", Trigger.Request())
+    c.call(Trigger, contract.private(contract.MODEL_NODE, "start"), Trigger.Request())
     t0 = time.time()
-    wait(lambda: c.gait and c.gait[-1][1][4] >= 1.0, 30, "the ramp-in", graph)
+    wait(lambda: c.gait and c.gait_state.blend >= 1.0, 30, "the ramp-in", graph)
     return t0

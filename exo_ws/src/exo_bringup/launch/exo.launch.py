@@ -9,8 +9,10 @@
 
 Each node reads its package's parameter file (installed to share/<pkg>/config); the arguments
 below choose the bus and the graph profile (exo_common.profile: realtime, the default, = those
-files as they are). Not exercised on the development machine (no launch there): the same graph is
-started there by exo-bringup / exo-demo, whose argument lists this mirrors.
+files as they are). Every node runs in the graph's namespace (exo_common.contract.NAMESPACE,
+"exo"), so their relative topic names resolve to /exo/reference etc. Not exercised on the
+development machine (no launch there): the same graph is started there by exo-bringup / exo-demo,
+whose argument lists this mirrors.
 """
 import os
 
@@ -21,6 +23,7 @@ from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
+from exo_common import contract
 from exo_common import profile as graph_profile
 
 
@@ -34,18 +37,19 @@ def profiled_nodes(context):
     emulate = LaunchConfiguration("emulate")
     # evaluated to the text of a YAML list, which launch_ros parses into the string-array parameter
     channels = PythonExpression(["\"['vcan0']\" if '", emulate, "' == 'true' else \"['can0']\""])
+    ns = contract.NAMESPACE
     return [
-        Node(package="exo_model", executable="model_node", name="model_node",
+        Node(package="exo_model", executable="model_node", name=contract.MODEL_NODE, namespace=ns,
              parameters=[{"load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])},
                          prof.parameters("model_node")]),
-        Node(package="exo_module_sim", executable="module_emulator", name="module_emulator",
+        Node(package="exo_module_sim", executable="module_emulator", name=contract.MODULE_EMULATOR, namespace=ns,
              parameters=[params("exo_can_driver", "can_driver.yaml"), prof.parameters("module_emulator"),
                          {"channels": ["vcan0"]}],
              condition=IfCondition(emulate)),
         # the CAN driver and the controller composed in one process (nodes can_driver, controller):
         # the controller's update runs in the driver's bus cycle. Both parameter files apply to both
         # nodes ('/**'); each node declares its own.
-        Node(package="exo_bringup", executable="control_process",
+        Node(package="exo_bringup", executable="control_process", namespace=ns,
              parameters=[params("exo_can_driver", "can_driver.yaml"), params("exo_control", "exo_control.yaml"),
                          prof.parameters("control_process"),
                          {"channels": channels, "autostart": True, "can_log": LaunchConfiguration("can_log")}]),
@@ -61,7 +65,7 @@ def generate_launch_description():
         DeclareLaunchArgument("bag", default_value="", description="bag directory; '' = rosbag2_<date> here"),
         DeclareLaunchArgument("can_log", default_value="", description="CAN log of the driver (.log / .asc); '' = none"),
         OpaqueFunction(function=profiled_nodes),
-        Node(package="exo_bringup", executable="recorder", name="recorder",
+        Node(package="exo_bringup", executable="recorder", name=contract.RECORDER, namespace=contract.NAMESPACE,
              parameters=[params("exo_bringup", "recorder.yaml"), {"output": LaunchConfiguration("bag")}],
              condition=IfCondition(LaunchConfiguration("record"))),
     ])

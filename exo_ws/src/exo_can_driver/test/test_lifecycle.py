@@ -22,29 +22,26 @@ from std_srvs.srv import Trigger
 
 from exo_can_driver import cia402, config
 from exo_can_driver.can_driver_node import CanDriverNode
+from exo_common import contract, profile
 from exo_common.diagnostics import ERROR, OK, WARN
+from exo_common.polling import poll_until
 from exo_module_sim.emulator import ModuleEmulator
 from exo_module_sim.in_process import InProcessModules
 
 # a domain of its own: bringup's graphs pick 1-100 at random, the HIL tests 40 up
 DOMAIN = 200 + os.getpid() % 30
 _channels = itertools.count()
-# this VM stalls processes for up to ~170 ms: the rig's margins (conftest.STALL_TOLERANT), and a
+# this VM stalls processes for up to ~170 ms: the simulation profile's driver timeouts, and a
 # CiA 402 walk gets 3 s as in the HIL graph
-TOLERANT = dict(feedback_timeout_s=0.5, module_timeout_s=0.6, heartbeat_timeout_s=0.4, command_timeout_s=0.4,
-                state_change_timeout_s=3.0)
+TOLERANT = dict(profile.load("simulation").overrides["can_driver"], state_change_timeout_s=3.0)
 # the pytest process is no real-time process: no SCHED_FIFO, no mlockall, CPython's GIL interval
 NOT_REALTIME = {"realtime.priority": 0, "realtime.process_priority": 0, "realtime.mlockall": False}
-LIFECYCLE = "exo_can_driver: lifecycle"
+LIFECYCLE = contract.DRIVER_LIFECYCLE_STATUS
+NS = contract.ros_namespace()   # the node and the test client in the graph's namespace
 
 
-def wait_for(pred, timeout=5.0, step=0.01):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(step)
-    return pred()
+def wait_for(pred, timeout=5.0):
+    return poll_until(pred, timeout, step_s=0.01)
 
 
 class Rig:
@@ -62,11 +59,12 @@ class Rig:
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=DOMAIN)
         overrides = [Parameter(k, value=v) for k, v in {**cfg_kw, **NOT_REALTIME, **params}.items()]
-        self.node = CanDriverNode(bus_source=bus_source, context=self.ctx, parameter_overrides=overrides)
-        self.client = rclpy.create_node("lifecycle_test", context=self.ctx)
+        self.node = CanDriverNode(bus_source=bus_source, context=self.ctx, parameter_overrides=overrides,
+                                  namespace=NS)
+        self.client = rclpy.create_node("lifecycle_test", context=self.ctx, namespace=NS)
         self.diag, self.diag_time, self.states = {}, {}, []
-        self.client.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
-        self.client.create_subscription(JointState, "/exo/motor_states", self.states.append, 100)
+        self.client.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diag, 10)
+        self.client.create_subscription(JointState, contract.MOTOR_STATES, self.states.append, 100)
         self._clients = {}
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
@@ -88,22 +86,22 @@ class Rig:
         return fut.result()
 
     def change_state(self, transition_id) -> bool:
-        """As `ros2 lifecycle set /can_driver <label>`: ChangeState with the transition's id."""
+        """As `ros2 lifecycle set /exo/can_driver <label>`: ChangeState with the transition's id."""
         req = ChangeState.Request(transition=Transition(id=transition_id))
-        return self.call(ChangeState, "/can_driver/change_state", req).success
+        return self.call(ChangeState, contract.private(contract.CAN_DRIVER, "change_state"), req).success
 
     def get_state(self) -> str:
-        """As `ros2 lifecycle get /can_driver`."""
-        return self.call(GetState, "/can_driver/get_state", GetState.Request()).current_state.label
+        """As `ros2 lifecycle get /exo/can_driver`."""
+        return self.call(GetState, contract.private(contract.CAN_DRIVER, "get_state"), GetState.Request()).current_state.label
 
     def transitions(self) -> set:
-        """As `ros2 lifecycle list /can_driver`: the labels of the transitions available now."""
-        r = self.call(GetAvailableTransitions, "/can_driver/get_available_transitions",
+        """As `ros2 lifecycle list /exo/can_driver`: the labels of the transitions available now."""
+        r = self.call(GetAvailableTransitions, contract.private(contract.CAN_DRIVER, "get_available_transitions"),
                       GetAvailableTransitions.Request())
         return {t.transition.label for t in r.available_transitions}
 
     def trigger(self, service) -> Trigger.Response:
-        return self.call(Trigger, f"/can_driver/{service}", Trigger.Request())
+        return self.call(Trigger, contract.private(contract.CAN_DRIVER, service), Trigger.Request())
 
     def lifecycle_status(self, after: float):
         """The first lifecycle status published after ``after`` (monotonic s), None if none came."""
