@@ -39,7 +39,7 @@ GUEST_ARGS = {"control_process": ["-p", "state_timeout_s:=1.0", *GUEST_TIMEOUTS,
                                   "-p", "kd_Nms_per_rad:=[4.0, 1.5, 4.0, 1.5]"],
               "module_emulator": ["-p", "heartbeat_timeout_s:=1.0", "-p", "command_timeout_s:=1.0"],
               # the walk integrated in 10 ms steps (its points come every 10 ms anyway): 5 x less CPU
-              "model_node": ["-p", "step_s:=0.01", "-p", "loop_priority:=0"]}
+              "model_node": ["-p", "model_node.step_s:=0.01", "-p", "model_node.loop_priority:=0"]}
 
 
 def test_walk_on_vcan(tmp_path):

@@ -32,10 +32,25 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_typestore
 from ruamel.yaml import YAML
 
+from exo_common.param_spec import POSITIVE, Rule
+
 BAG_VERSION = 9   # rosbag2 metadata version of ROS 2 Jazzy
 MCAP_MESSAGE_OVERHEAD = 31   # bytes of an MCAP message record besides its data (opcode, length, header)
 
 _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def _check_topics(topics) -> None:
+    bad = [t for t in topics if not t.startswith("/")]
+    if bad:
+        raise ValueError(f"topics must be absolute names (starting with /), got {bad}")
+
+
+#: what the keys of the recorder's parameter file (config/recorder.yaml) allow: the recorder node's
+#: parameter descriptors and checks (exo_common.param_spec)
+RECORDER_RULES = {"discovery_period_s": POSITIVE, "diagnostics_period_s": POSITIVE, "flush_period_s": POSITIVE,
+                  "max_bag_size": Rule(low=0, note="0 = no split"),
+                  "max_bag_duration_s": Rule(low=0.0, note="0 = no split"), "topics": Rule(check=_check_topics)}
 
 
 def qos(reliability: str = "reliable", durability: str = "volatile", history: str = "keep_last",

@@ -8,7 +8,7 @@ module_emulator (exo_module_sim). On vcan (where the kernel has it) the emulator
 on vcan0; otherwise the driver uses python-can's virtual bus with the emulated modules in the
 control process. ``buses=2`` puts each leg on its own bus (two channels, modules 0-1 on the first,
 2-3 on the second), so that 1 kHz fits the bus budget. The emulated modules model the exo on a test stand, so the model node is told
-load:=suspended. Ctrl-C (SIGINT/SIGTERM) stops every process (SIGINT, then SIGKILL after 5 s).
+model_node.load:=suspended. Ctrl-C (SIGINT/SIGTERM) stops every process (SIGINT, then SIGKILL after 5 s).
 On a real exo computer: ``ros2 run`` each node with the same parameters, or the launch file
 ``ros2 launch exo_bringup exo.launch.py`` (real Jazzy installs).
 """
@@ -49,7 +49,7 @@ SIM_TIMEOUTS = {
                 "-p", "command_timeout_s:=0.4", "-p", "stale_command_s:=0.03",
                 "-p", "reference_timeout_s:=0.4", "-p", "state_timeout_s:=0.4"],
     "emulator": ["-p", "heartbeat_timeout_s:=0.4", "-p", "command_timeout_s:=0.4"],
-    "model": ["-p", "horizon_s:=0.4"],   # the reference chunk's horizon: a gap longer than it is a FAULT
+    "model": ["-p", "model_node.horizon_s:=0.4"],   # the reference chunk's horizon: a gap longer than it is a FAULT
 }
 
 
@@ -92,10 +92,10 @@ def node_commands(bus: str, speed: float | None = None, extra: dict | None = Non
     cycle (SYNC) rate, 500 Hz; ``buses`` 1 or 2 (one per leg)."""
     extra = extra or {}
     to = SIM_TIMEOUTS if sim_timeouts else {"control": [], "emulator": [], "model": []}
-    speed_args = ["-p", f"speed_m_s:={speed}"] if speed is not None else []
+    speed_args = ["-p", f"gait.speed_m_s:={float(speed)}"] if speed is not None else []
     sync = ["-p", f"sync_period_s:={1.0 / rate_hz}"] if rate_hz else []
     layout = bus_layout(bus, buses)
-    cmds = {"model_node": [str(BIN / "model_node"), "--ros-args", "-p", "load:=suspended", *speed_args, *to["model"]]}
+    cmds = {"model_node": [str(BIN / "model_node"), "--ros-args", "-p", "model_node.load:=suspended", *speed_args, *to["model"]]}
     if bus == "vcan":
         cmds["module_emulator"] = [str(BIN / "module_emulator"), "--ros-args", "-p", "interface:=socketcan",
                                    *layout, *to["emulator"], *sync]

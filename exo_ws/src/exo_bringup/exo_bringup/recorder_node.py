@@ -1,7 +1,8 @@
 """ROS 2 shell of the recorder: subscribes the configured topics serialized and hands them, with
 the middleware's receive time (ns), to exo_bringup.bag.BagWriter on a writer thread.
 
-Parameters (config/recorder.yaml): ``output`` (bag directory), ``topics``, ``discovery_period_s``,
+Parameters (config/recorder.yaml, described by its comments; read at start, read-only; what each
+allows: bag.RECORDER_RULES): ``output`` (bag directory), ``topics``, ``discovery_period_s``,
 ``max_bag_size`` (bytes) and ``max_bag_duration_s`` (splits), ``flush_period_s``.
 A configured topic is subscribed as soon as it appears in the graph, with its publishers' type and
 QoS (the QoS offered is stored in the bag). SIGINT/SIGTERM: stop receiving, write everything
@@ -24,10 +25,11 @@ from rclpy.qos import QoSProfile
 from std_msgs.msg import Header
 
 from exo_common import diagnostics
-from exo_model import params as model_params
+from exo_common.param_spec import specs_from_file
+from exo_common.parameters import NodeParameters
 from exo_common.ros_io import FastSubscriptions, diagnostic_status, run
 
-from .bag import BagWriter, qos
+from .bag import RECORDER_RULES, BagWriter, qos
 
 CONFIG = Path(__file__).parent / "config" / "recorder.yaml"
 DISCOVERY_GRACE_S = 5.0   # a configured topic may take this long to appear before it is a warning
@@ -42,24 +44,24 @@ def _msg_class(type_name: str):
 class RecorderNode(Node):
     def __init__(self):
         super().__init__("recorder")
-        p = model_params.load(CONFIG)
-        for k, v in p.items():
-            self.declare_parameter(k, v)
-        self.wanted = list(self.get_parameter("topics").value)
-        gp = self.get_parameter
-        output = gp("output").value or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
-        self.bag = BagWriter(output, max_bytes=gp("max_bag_size").value,
-                             max_duration_s=gp("max_bag_duration_s").value, flush_period_s=gp("flush_period_s").value)
+        v = NodeParameters(self, specs_from_file(CONFIG, RECORDER_RULES)).values
+        self.wanted = list(v["topics"])
+        output = v["output"] or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        try:
+            self.bag = BagWriter(output, max_bytes=v["max_bag_size"], max_duration_s=v["max_bag_duration_s"],
+                                 flush_period_s=v["flush_period_s"])
+        except (ValueError, OSError) as exc:   # e.g. the output directory exists
+            raise SystemExit(f"recorder: {exc}") from None
         self.received: dict[str, int] = {}
         self._queue: queue.Queue = queue.Queue()
         self.write_error = ""
         self._started = time.monotonic()
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_timer(gp("diagnostics_period_s").value, self.publish_diagnostics)
+        self.create_timer(v["diagnostics_period_s"], self.publish_diagnostics)
         self.io = FastSubscriptions("recorder_io").start()
         self._writer = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
         self._writer.start()
-        self.create_timer(self.get_parameter("discovery_period_s").value, self.discover)
+        self.create_timer(v["discovery_period_s"], self.discover)
         self.discover()
         self.get_logger().info(f"recording {self.wanted} to {self.bag.path}")
 

@@ -32,8 +32,10 @@ def generate_launch_description():
         DeclareLaunchArgument("record", default_value="true", description="record the walk (recorder node)"),
         DeclareLaunchArgument("bag", default_value="", description="bag directory; '' = rosbag2_<date> here"),
         DeclareLaunchArgument("can_log", default_value="", description="CAN log of the driver (.log / .asc); '' = none"),
+        # the model node declares its file's keys by their nested names (model_node.load, gait.speed_m_s)
         Node(package="exo_model", executable="model_node", name="model_node",
-             parameters=[{"load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])}]),
+             parameters=[params("exo_model", "exo_model.yaml"),
+                         {"model_node.load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])}]),
         Node(package="exo_module_sim", executable="module_emulator", name="module_emulator",
              parameters=[params("exo_can_driver", "can_driver.yaml"), {"channels": ["vcan0"]}],
              condition=IfCondition(emulate)),

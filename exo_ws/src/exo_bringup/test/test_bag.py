@@ -117,3 +117,14 @@ def test_kill_between_split_close_and_metadata_rewrite(tmp_path):
     assert [v for _, _, v in read_all(tmp_path / "k")] == list(range(300))
     assert (tmp_path / "k" / "metadata.yaml").read_text() == full
     assert unclosed(tmp_path / "k") == [] and [p.name for p in unclosed(tmp_path / "k2")] == ["k2_2"]
+
+
+def test_recorder_parameters_described_and_checked():
+    from exo_common.param_file import package_config
+    from exo_common.param_spec import specs_from_file
+    from exo_bringup.bag import RECORDER_RULES
+    specs = {s.name: s for s in specs_from_file(package_config("exo_bringup", "recorder.yaml"), RECORDER_RULES)}
+    for s in specs.values():
+        assert s.description and s.read_only and s.refusal(s.default) is None, s.name
+    assert specs["topics"].refusal(["/exo/reference", "joint_states"]).startswith("topics must be absolute names")
+    assert specs["flush_period_s"].refusal(0.0) == "must be > 0 s"

@@ -55,7 +55,7 @@ log = logging.getLogger(__name__)
 # BaseNode402 warns that the mode objects are not in a PDO: by design here, the mode is set by SDO
 # at boot and does not change while cycling.
 logging.getLogger("canopen.profiles.p402").setLevel(logging.ERROR)
-MODES = {"CSP": 8, "CST": 10}
+MODES = cia402.MODES
 READ_SLICE_S = 2e-4   # the read step waits for frames in slices of this (s)
 
 

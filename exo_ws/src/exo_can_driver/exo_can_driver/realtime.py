@@ -28,10 +28,11 @@ import os
 import sys
 from dataclasses import dataclass
 
-from exo_common.periodic import set_fifo
+from exo_common.periodic import FIFO_PRIORITIES, set_fifo
 
 PARAMETERS = ("realtime.priority", "realtime.process_priority", "realtime.mlockall", "realtime.cpus",
               "realtime.switch_interval_s", "realtime.gc")
+GC_MODES = ("default", "freeze")
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 
 
@@ -49,13 +50,14 @@ class Settings:
         s = cls(int(p.get("priority", 0)), int(p.get("process_priority", 0)), bool(p.get("mlockall", False)),
                 tuple(int(c) for c in (p.get("cpus") or ()) if int(c) >= 0), float(p.get("switch_interval_s", 0.0)),
                 str(p.get("gc", "default")))
-        if not 0 <= s.priority <= 99:
+        lo, hi = FIFO_PRIORITIES
+        if not lo <= s.priority <= hi:
             raise ValueError(f"realtime.priority must be 0 (off) or 1..99 (SCHED_FIFO), got {s.priority}")
-        if not 0 <= s.process_priority <= 99 or (s.priority and s.process_priority >= s.priority):
+        if not lo <= s.process_priority <= hi or (s.priority and s.process_priority >= s.priority):
             raise ValueError(f"realtime.process_priority must be 0 (off) or below realtime.priority "
                              f"({s.priority}), got {s.process_priority}")
-        if s.gc not in ("default", "freeze"):
-            raise ValueError(f"realtime.gc must be 'default' or 'freeze', got {s.gc!r}")
+        if s.gc not in GC_MODES:
+            raise ValueError(f"realtime.gc must be one of {', '.join(GC_MODES)}, got {s.gc!r}")
         if s.switch_interval_s < 0:
             raise ValueError(f"realtime.switch_interval_s must be >= 0, got {s.switch_interval_s}")
         return s

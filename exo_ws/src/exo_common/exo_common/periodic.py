@@ -72,6 +72,10 @@ def spread_ms(samples_s) -> dict:
     return {"p50_ms": float(p50), "p99_ms": float(p99), "max_ms": float(top)}
 
 
+#: SCHED_FIFO priorities (Linux 1..99), with 0 = the normal scheduler: a loop's or a thread's setting
+FIFO_PRIORITIES = (0, 99)
+
+
 def set_fifo(priority: int) -> str:
     """SCHED_FIFO ``priority`` for the calling thread (Linux: that thread only; the threads it
     starts later inherit it). Returns what happened, for /diagnostics: "SCHED_FIFO n" or

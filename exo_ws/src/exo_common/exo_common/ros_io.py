@@ -13,6 +13,7 @@ from __future__ import annotations
 import collections
 import os
 import select
+import sys
 import threading
 import time
 import traceback
@@ -64,8 +65,13 @@ def run_nodes(build, args=None, executor: str = "single"):
     """rclpy.init, ``build()`` -> the nodes of this process (composed in one executor: "single" =
     rclpy's SingleThreadedExecutor, "events" = rclpy.experimental.EventsExecutor), spin, clean
     shutdown on Ctrl-C/SIGTERM; returns the nodes (destroyed in the order ``build`` gave them, so
-    a node whose threads use a later node's publishers stops them first)."""
-    rclpy.init(args=args)
+    a node whose threads use a later node's publishers stops them first). A node refusing its
+    parameters ends the process by SystemExit with one line (exo_common.parameters); so does a
+    command line rcl cannot parse (e.g. a -p value that is not YAML)."""
+    try:
+        rclpy.init(args=args)
+    except RCLError as exc:   # the user's command line, not a crash: no traceback
+        raise SystemExit(f"{os.path.basename(sys.argv[0])}: {exc}") from None
     nodes = []
     try:
         nodes = list(build())

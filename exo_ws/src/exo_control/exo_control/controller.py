@@ -18,6 +18,7 @@ import threading
 import time
 
 import numpy as np
+from exo_model.knee_linkage import KneeLinkage, KneeLinkageTable
 
 from .control_law import ControlLaw, soft_start_scale
 from .joint_map import JointMap
@@ -40,7 +41,7 @@ class CycleOutput:
 class Controller:
     def __init__(self, joints, model_p: dict, control_p: dict):
         self.joints = list(joints)
-        self.map = JointMap(self.joints)
+        self.map = JointMap(self.joints, KneeLinkageTable(KneeLinkage.from_parameters(model_p)))
         self.motors = self.map.motors
         self.limits = Limits.from_parameters(model_p, control_p)
         self.law = ControlLaw(self.map, self.limits, control_p["kp_Nm_per_rad"], control_p["kd_Nms_per_rad"])

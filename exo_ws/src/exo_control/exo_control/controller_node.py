@@ -12,6 +12,8 @@ per cycle each: /exo/motor_commands (sensor_msgs/JointState, motor side: <joint>
 rad, velocity rad/s, effort N m) and /joint_states (joint side, measured: rad, rad/s, N m), both
 stamped with the SYNC time of the motor states they come from; /diagnostics (2 Hz).
 Services: /exo/enable (SetBool), /exo/estop, /exo/reset, /exo/recover (Trigger).
+Parameters (read at start, read-only): exo_control.yaml's (but rate_hz, the bus cycle's) and, from
+exo_model.yaml, the joints, joint ranges and knee geometry it enforces (exo_control.params.node_specs).
 """
 from __future__ import annotations
 
@@ -25,6 +27,7 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from exo_common import diagnostics
+from exo_common.parameters import NodeParameters
 from exo_model import params as model_params
 from exo_common.ros_io import FastSubscriptions, diagnostic_status, guarded_tick, stamp_msg
 
@@ -39,12 +42,11 @@ class ControllerNode(Node):
         """``module_names``: the CAN driver's modules in its order; ``halt()`` quick-stops them
         (ESTOP), ``recover()`` fault-resets and re-enables them (the driver node's, same process)."""
         super().__init__("controller", **node_kw)
-        cp = control_params.load()
-        cp.pop("rate_hz", None)   # the rate is the bus cycle's (the driver's sync_period_s)
-        for k, v in cp.items():
-            self.declare_parameter(k, v)
-        cp = {k: self.get_parameter(k).value for k in cp}
-        mp = model_params.load()
+        prm = NodeParameters(self, control_params.node_specs())   # all read at start (read-only)
+        nested = prm.nested()
+        # exo_model's joints, joint ranges and knee geometry as declared (its file's, or -p's)
+        mp = {**model_params.load(), **{k: nested[k] for k in control_params.MODEL_KEYS}}
+        cp = {k: v for k, v in nested.items() if k not in control_params.MODEL_KEYS}
         self.halt, self.recover = halt, recover
         self.core = Controller(mp["joints"], mp, cp)
         self.joints, self.motors = self.core.joints, self.core.motors

@@ -92,11 +92,22 @@ def _read_csv(path):
     return {k: np.array([float(r[k]) for r in records]) for k in reader.fieldnames}
 
 
-def cadence_at(speed: float, p: dict | None = None) -> float:
-    """Cadence (steps/min) of the source subject at ``speed`` (m/s), linear in its own table."""
-    p = p or _params.load()
+def _cadence_table(p: dict) -> tuple[np.ndarray, np.ndarray]:
     table = _read_csv(_params.data_path(p["gait"]["cadence_file"]))
-    v, c = table["speed_m_s"], table["cadence_steps_per_min"]
+    return table["speed_m_s"], table["cadence_steps_per_min"]
+
+
+def speed_range(p: dict | None = None) -> tuple[float, float]:
+    """The walking speeds (m/s, inclusive) the gait data covers: its cadence table's first and last."""
+    v, _ = _cadence_table(p or _params.load())
+    return float(v[0]), float(v[-1])
+
+
+def cadence_at(speed: float, p: dict | None = None) -> float:
+    """Cadence (steps/min) of the source subject at ``speed`` (m/s), linear in its own table
+    (ValueError outside ``speed_range``)."""
+    p = p or _params.load()
+    v, c = _cadence_table(p)
     if not v[0] <= speed <= v[-1]:
         raise ValueError(f"speed {speed} m/s is outside the measured {v[0]}..{v[-1]} m/s of the "
                          "gait data; choose a speed in that range")

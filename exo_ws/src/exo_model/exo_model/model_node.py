@@ -13,21 +13,20 @@ Publishes at ``model_node.publish_rate_hz`` (<= 50 Hz; own thread, absolute dead
   double, 1 single right, 2 single left), walking (0/1), strides, blend 0..1 (standing..walking),
   speed m/s, assist ratio].
 - /diagnostics (2 Hz): state, speed, strides, loop period p50/p99/max (levels: exo_common.diagnostics).
-Services: ~/start, ~/stop (std_srvs/Trigger). Parameters: speed_m_s, assist_ratio and load
-(suspended | ground | ground_paper) may change at run time (applied at the next stride boundary,
-smoothly); subject_height_m / subject_mass_kg, publish_rate_hz, horizon_s, point_period_s, step_s,
-ramp_time_s, data_file are read at start.
+Services: ~/start, ~/stop (std_srvs/Trigger). Parameters: every key of config/exo_model.yaml
+under its own name (exo_model.node_parameters), so ``--params-file exo_model.yaml`` applies the
+file; ``gait.speed_m_s``, ``model_node.assist_ratio`` and ``model_node.load`` (suspended | ground |
+ground_paper) may change at run time (applied at the next stride boundary, smoothly), the others
+are read at start (read-only).
 The walk runs ahead of wall time by the horizon: start, stop, speed and assist take effect at the
 walk's clock, up to horizon_s + point_period_s later in wall time than the call.
 """
 from __future__ import annotations
 
-import copy
 import threading
 
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout
@@ -35,60 +34,53 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from exo_common import diagnostics
+from exo_common.parameters import NodeParameters
 from exo_common.periodic import PeriodicLoop
 from exo_common.ros_io import diagnostic_status, guarded_tick, run, stamp_msg
 
-from . import params
-from .reference_stream import ReferenceStream, check_stream_parameters
+from . import node_parameters
+from .reference_stream import ReferenceStream
 from .walk import WalkReference
 
 GAIT_STATE_LABELS = ("phase", "support", "walking", "strides", "blend", "speed_m_s", "assist_ratio")
-STREAM = ("publish_rate_hz", "horizon_s", "point_period_s", "step_s")
-READ_AT_START = ("subject_height_m", "subject_mass_kg", *STREAM, "ramp_time_s", "data_file", "loop_priority")
 
 
 class ModelNode(Node):
-    def __init__(self):
-        super().__init__("model_node")
-        p = copy.deepcopy(params.load())
-        mp = p["model_node"]
-        decl = {"speed_m_s": p["gait"]["speed_m_s"], "assist_ratio": mp["assist_ratio"],
-                **{k: float(mp[k]) for k in STREAM}, "ramp_time_s": mp["ramp_time_s"], "load": mp["load"],
-                "start_walking": mp["start_walking"], "loop_priority": int(mp.get("loop_priority", 0)),
-                "subject_height_m": p["subject"]["height_m"],
-                "subject_mass_kg": p["subject"]["mass_kg"], "data_file": p["gait"]["data_file"]}
-        for k, v in decl.items():
-            self.declare_parameter(k, v)
-        v = {k: self.get_parameter(k).value for k in decl}
-        p["subject"].update(height_m=v["subject_height_m"], mass_kg=v["subject_mass_kg"])
-        p["gait"]["data_file"] = v["data_file"]
-        mp.update(ramp_time_s=v["ramp_time_s"], load=v["load"], assist_ratio=v["assist_ratio"])
+    def __init__(self, **node_kw):
+        """``node_kw``: rclpy Node's (a context of its own, parameter_overrides: tests)."""
+        super().__init__("model_node", **node_kw)
+        self.parameters = NodeParameters(self, node_parameters.specs())
         try:
-            check_stream_parameters(*(v[k] for k in STREAM))
+            node_parameters.check(self.parameters.values)
         except ValueError as exc:
             raise SystemExit(f"model_node: {exc}") from None
-        self.walk = WalkReference(p, speed=v["speed_m_s"], assist=v["assist_ratio"])
-        self.stream = ReferenceStream(self.walk, v["horizon_s"], v["point_period_s"], v["step_s"])
-        self.dt = 1.0 / v["publish_rate_hz"]
+        p = self.parameters.nested()
+        mp = p["model_node"]
+        try:   # the data files named by the parameters, the model's own checks
+            self.walk = WalkReference(p)
+        except (ValueError, OSError) as exc:
+            raise SystemExit(f"model_node: {exc}") from None
+        self.stream = ReferenceStream(self.walk, mp["horizon_s"], mp["point_period_s"], mp["step_s"])
+        self.dt = 1.0 / mp["publish_rate_hz"]
         self._lock = threading.Lock()   # the walk: stepped by the loop thread, commanded by services
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.ref_pub = self.create_publisher(JointTrajectory, "/exo/reference", qos)
         self.state_pub = self.create_publisher(Float64MultiArray, "/exo/gait_state", qos)
         self.create_service(Trigger, "~/start", self.on_start)
         self.create_service(Trigger, "~/stop", self.on_stop)
-        self.add_on_set_parameters_callback(self.on_parameters)
+        self.parameters.on_change(self.on_parameter)
         self.layout = MultiArrayLayout(dim=[MultiArrayDimension(label=",".join(GAIT_STATE_LABELS),
                                                                 size=len(GAIT_STATE_LABELS), stride=1)])
-        if v["start_walking"]:
+        if mp["start_walking"]:
             self.walk.start()
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._since = diagnostics.Delta()
         self.last = None   # the walk's sample at now of the latest chunk (walk.Sample)
         self.create_timer(0.5, self.publish_diagnostics)
         self.loop = PeriodicLoop(self.dt, guarded_tick(self, self.tick), "model",
-                                 priority=int(v["loop_priority"])).start()
-        self.get_logger().info(f"gait reference: chunks of {v['horizon_s']} s every {v['point_period_s']} s at "
-                               f"{v['publish_rate_hz']:g} Hz, {self.walk.speed} m/s, assist {self.walk.assist}, "
+                                 priority=mp["loop_priority"]).start()
+        self.get_logger().info(f"gait reference: chunks of {mp['horizon_s']} s every {mp['point_period_s']} s at "
+                               f"{mp['publish_rate_hz']:g} Hz, {self.walk.speed} m/s, assist {self.walk.assist}, "
                                f"load {self.walk.load}")
 
     def tick(self, _monotonic: float):
@@ -135,23 +127,14 @@ class ModelNode(Node):
         response.success, response.message = True, "stopping at the next stride boundary (ramping out)"
         return response
 
-    def on_parameters(self, changed):
-        for prm in changed:
-            try:
-                if prm.name == "speed_m_s":
-                    with self._lock:
-                        self.walk.set_speed(prm.value)
-                elif prm.name == "assist_ratio":
-                    with self._lock:
-                        self.walk.set_assist(prm.value)
-                elif prm.name == "load":
-                    with self._lock:
-                        self.walk.set_load(prm.value)
-                elif prm.name in READ_AT_START:
-                    return SetParametersResult(successful=False, reason=f"{prm.name} is read at start: restart the node")
-            except ValueError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+    def on_parameter(self, name, value):
+        """A run-time change of a settable parameter (validated already; the walk applies it at the
+        next stride boundary). ValueError refuses it."""
+        setter = {node_parameters.SPEED: self.walk.set_speed, node_parameters.ASSIST: self.walk.set_assist,
+                  node_parameters.LOAD: self.walk.set_load}.get(name)
+        if setter is not None:
+            with self._lock:
+                setter(value)
 
     def destroy_node(self):
         self.loop.stop()

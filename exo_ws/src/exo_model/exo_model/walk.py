@@ -38,6 +38,8 @@ from .requirements import InverseDynamics
 
 #: Feed-forward models of WalkReference (see the module docstring).
 LOADS = ("suspended", "ground", "ground_paper")
+#: The assist ratio's range: the scale of the feed-forward torque (0 = none, 1 = the model's).
+ASSIST_RANGE = (0.0, 1.0)
 
 
 def blend_motion(g, gd, gdd, rate, rate_d, w, wd, wdd):
@@ -116,8 +118,9 @@ class WalkReference:
     @staticmethod
     def _check_assist(a):
         a = float(a)
-        if not 0.0 <= a <= 1.0:
-            raise ValueError(f"assist ratio must be within 0..1, got {a}")
+        lo, hi = ASSIST_RANGE
+        if not lo <= a <= hi:
+            raise ValueError(f"assist ratio must be within {lo:g}..{hi:g}, got {a}")
         return a
 
     @staticmethod

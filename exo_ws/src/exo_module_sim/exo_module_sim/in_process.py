@@ -14,10 +14,11 @@ as it is sent, as on a wire.
 """
 from __future__ import annotations
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from exo_common.parameters import NodeParameters
 
 from .emulator import ModuleEmulator
 from .inline_bus import FastVirtualBus, attach_inline
+from .node_parameters import IN_PROCESS, parse_inject
 
 
 class InProcessModules:
@@ -27,20 +28,14 @@ class InProcessModules:
 
     def open(self, node, cfg):
         """The driver's buses (one per ``cfg.channels`` entry), or None when not emulating."""
-        node.declare_parameter("emulate_modules", False, ParameterDescriptor(
-            description="emulate the modules in this process on python-can's virtual bus (simulated walk)",
-            read_only=True))
-        node.declare_parameter("emulator_seed", 0, ParameterDescriptor(
-            description="noise seed of the emulated plant", read_only=True))
-        node.declare_parameter("inject", "", ParameterDescriptor(
-            description="'module:kind' injects a fault into an emulated module now (tests)"))
-        node.add_on_set_parameters_callback(self._on_parameters)
-        if not node.get_parameter("emulate_modules").value:
+        prm = NodeParameters(node, IN_PROCESS)   # node_parameters.IN_PROCESS has what each one is
+        prm.on_change(self._on_parameter)
+        if not prm.values["emulate_modules"]:
             return None
         if cfg.interface != "virtual":
             raise SystemExit(f"{node.get_name()}: emulate_modules needs interface:=virtual (on vcan run "
                              "module_emulator as its own process)")
-        seed = node.get_parameter("emulator_seed").value
+        seed = prm.values["emulator_seed"]
         self._driver_buses = [FastVirtualBus(channel=ch) for ch in cfg.channels]
         for b, ch in enumerate(cfg.channels):
             ebus = FastVirtualBus(channel=ch)
@@ -49,17 +44,15 @@ class InProcessModules:
             self.emulators.append((ebus, emu))
         return list(self._driver_buses)
 
-    def _on_parameters(self, params):
-        for p in params:
-            if p.name == "inject" and p.value:
-                if not self.emulators:
-                    return SetParametersResult(successful=False, reason="no emulated modules in this process")
-                try:
-                    module, kind = p.value.split(":")
-                    self.emulators[0][1].inject(module, kind)
-                except (ValueError, KeyError) as exc:
-                    return SetParametersResult(successful=False, reason=f"inject {p.value!r}: {exc}")
-        return SetParametersResult(successful=True)
+    def _on_parameter(self, name, value):
+        """``inject`` (validated already): the fault now; ValueError (the reason) refuses it."""
+        if name == "inject" and value:
+            if not self.emulators:
+                raise ValueError("no emulated modules in this process")
+            try:
+                self.emulators[0][1].inject(*parse_inject(value))
+            except KeyError as exc:
+                raise ValueError(str(exc)) from None
 
     def close(self):
         """After the driver closed: the emulators, then every bus made here."""

@@ -2,16 +2,16 @@
 
 Parameters: the package's can_driver.yaml (bus, node ids, scaling), plus ``seed`` (plant noise),
 ``emulate`` (module names; empty = all of the parameter file), ``faults`` (list of
-"module:kind:at_s", at_s seconds after the module went OPERATIONAL; kinds: see emulator.FAULT_KINDS)
-and ``inject`` (set at run time to "module:kind" to inject a fault now, e.g.
-``ros2 param set /module_emulator inject right_knee_motor:overcurrent``).
+"module:kind:at_s", at_s seconds after the module went OPERATIONAL; kinds: see emulator.FAULT_KINDS),
+``bus_index`` and ``inject`` (set at run time to "module:kind" to inject a fault now, e.g.
+``ros2 param set /module_emulator inject right_knee_motor:overcurrent``); node_parameters.EMULATOR
+describes them. Every one but ``inject`` is read at start (read-only).
 Publishes /diagnostics (the emulated modules' own view: state, output torque, angle, temperature).
 """
 from __future__ import annotations
 
 import can
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from exo_common import diagnostics
@@ -20,44 +20,42 @@ from exo_common.ros_io import diagnostic_status, run
 from exo_can_driver import cia402
 from exo_can_driver.ros_shell import bus_config, declare_bus_parameters
 
-from .emulator import Fault, ModuleEmulator
-
-
-def parse_fault(text: str) -> Fault:
-    try:
-        module, kind, at = text.split(":")
-        return Fault(module, kind, float(at))
-    except ValueError as exc:
-        raise ValueError(f"fault {text!r}: expected 'module:kind:at_s' ({exc})") from None
+from .emulator import ModuleEmulator
+from .node_parameters import EMULATOR, parse_fault, parse_inject
 
 
 class ModuleEmulatorNode(Node):
     def __init__(self):
         super().__init__("module_emulator")
-        declare_bus_parameters(self, {"seed": 0, "emulate": [""], "faults": [""], "inject": "",
-                                      "bus_index": 0})
+        prm = declare_bus_parameters(self, EMULATOR)
         self.cfg = bus_config(self)
-        faults = [parse_fault(f) for f in self.get_parameter("faults").value if f]
-        names = [n for n in self.get_parameter("emulate").value if n] or None
-        b = self.get_parameter("bus_index").value
+        faults = [parse_fault(f) for f in prm.values["faults"] if f]
+        names = [n for n in prm.values["emulate"] if n] or None
+        b = prm.values["bus_index"]
+        if b >= len(self.cfg.channels):
+            raise SystemExit(f"module_emulator: parameter bus_index:={b} refused: must index channels "
+                             f"(0..{len(self.cfg.channels) - 1} for {list(self.cfg.channels)})")
+        known = [m.name for m in self.cfg.modules]
+        unknown = [n for n in names or () if n not in known]
+        if unknown:
+            raise SystemExit(f"module_emulator: parameter emulate:={names} refused: {unknown} are not modules "
+                             f"of the parameter file ({', '.join(known)})")
         self.bus = can.Bus(interface=self.cfg.interface, channel=self.cfg.channels[b], bitrate=self.cfg.bitrate)
         self.emu = ModuleEmulator(self.bus, self.cfg, names, faults, seed=self.get_parameter("seed").value,
                                   bus_index=b)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(0.2, self.publish_diagnostics)
-        self.add_on_set_parameters_callback(self.on_parameters)
+        prm.on_change(self.on_parameter)
         self.get_logger().info(f"emulating {sorted(self.emu.snapshot())} on {self.cfg.interface}:"
                                f"{self.cfg.channels[b]}" + (f", faults {faults}" if faults else ""))
 
-    def on_parameters(self, params):
-        for p in params:
-            if p.name == "inject" and p.value:
-                try:
-                    module, kind = p.value.split(":")
-                    self.emu.inject(module, kind)
-                except (ValueError, KeyError) as exc:
-                    return SetParametersResult(successful=False, reason=f"inject {p.value!r}: {exc}")
-        return SetParametersResult(successful=True)
+    def on_parameter(self, name, value):
+        """``inject`` (validated already): the fault now; KeyError (a module not emulated here) refuses it."""
+        if name == "inject" and value:
+            try:
+                self.emu.inject(*parse_inject(value))
+            except KeyError as exc:
+                raise ValueError(str(exc)) from None
 
     def publish_diagnostics(self):
         arr = DiagnosticArray()

@@ -4,6 +4,7 @@
   ros__parameters:
     output: ""                       # bag directory (must not exist yet); "" = rosbag2_YYYY_MM_DD-HH_MM_SS here
                                      # (as ros2 bag record names it)
+    # the topics recorded (absolute names)
     topics: [/exo/reference, /exo/gait_state, /exo/motor_commands, /exo/motor_states, /joint_states,
              /diagnostics]
     discovery_period_s: 0.5          # how often the graph is searched for configured topics not yet recorded

@@ -4,12 +4,12 @@
   ros__parameters:
     interface: socketcan          # socketcan (vcan0/can0) | virtual (python-can, in-process tests)
     channels: [vcan0]             # one bus; [can0, can1] with modules.bus = [0, 0, 1, 1] for one bus per leg
-    bitrate: 1000000
+    bitrate: 1000000              # bit/s of every bus
     host_node_id: 100             # the host's heartbeat: COB-ID 0x700 + 100
     sync_period_s: 0.002          # control rate 500 Hz: SYNC, TPDO1 x N, update, RPDO1 x N; 1 kHz needs 2 buses
     feedback_window: 0.5          # of the SYNC period: the read step waits this long for every TPDO1 of its SYNC
-    host_heartbeat_s: 0.02
-    module_heartbeat_s: 0.05
+    host_heartbeat_s: 0.02        # the host's heartbeat period (the modules' consumers watch it)
+    module_heartbeat_s: 0.05      # each module's heartbeat period (0x1017)
     heartbeat_timeout_s: 0.1      # a module that misses the host heartbeat this long quick-stops (0x1016)
     module_timeout_s: 0.2         # the driver faults a module whose heartbeat is this old
     feedback_timeout_s: 0.1       # the driver faults a module whose TPDO1 is this old (stale feedback)
@@ -32,9 +32,9 @@
       switch_interval_s: 0.0005   # sys.setswitchinterval: the longest GIL hold by another thread (s); 0 = CPython's 5 ms
       gc: default                 # freeze = gc.freeze() after start-up (did not help here); default = CPython's
     modules:
-      names: [left_hip_motor, left_knee_motor, right_hip_motor, right_knee_motor]
-      node_ids: [1, 2, 3, 4]
-      bus: [0, 0, 0, 0]
+      names: [left_hip_motor, left_knee_motor, right_hip_motor, right_knee_motor]   # <leg>_<joint>_motor
+      node_ids: [1, 2, 3, 4]                             # CANopen node id of each module
+      bus: [0, 0, 0, 0]                                  # index into channels of each module's bus
       encoder_increments: [16384, 16384, 16384, 16384]   # per motor revolution
       gear_ratio: [100.0, 100.0, 100.0, 100.0]           # motor rev per output rev
       rated_torque_Nm: [60.0, 120.0, 60.0, 120.0]        # at the output shaft (0x6076)

@@ -4,9 +4,9 @@
 # the knees). Joint ranges (Table 1) come from exo_model's parameter file, not from here.
 /**:
   ros__parameters:
-    rate_hz: 500.0
+    rate_hz: 500.0                                   # nominal; the controller runs at the bus cycle's (can_driver sync_period_s)
     kp_Nm_per_rad: [100.0, 60.0, 100.0, 60.0]       # PD on the joint error (feed-forward does the rest)
-    kd_Nms_per_rad: [10.0, 4.0, 10.0, 4.0]
+    kd_Nms_per_rad: [10.0, 4.0, 10.0, 4.0]           # D gain on the joint speed error
     torque_limit_Nm: [80.0, 170.0, 80.0, 170.0]      # motor side, clipped (modules: 90 / 180 N m)
     speed_limit_rad_s: [10.0, 10.0, 10.0, 10.0]      # motor side: above it -> FAULT (walking needs <= 3.6)
     speed_filter_s: 0.05                             # ... once it has lasted this long (drive-style overspeed filter)

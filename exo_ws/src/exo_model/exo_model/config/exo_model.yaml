@@ -8,8 +8,8 @@
     joints: [left_hip, left_knee, right_hip, right_knee]
 
     subject:                       # the paper's reference subject (Sec. II)
-      height_m: 1.70
-      mass_kg: 70.0
+      height_m: 1.70               # body height H (the segment lengths scale with it)
+      mass_kg: 70.0                # body mass (the segment masses scale with it)
       anthropometry_file: segment_parameters_winter2009.csv   # in exo_model/data, see PROVENANCE.md
 
     exo:
@@ -30,7 +30,7 @@
         knee_module: 1.1           # motor-reduction module at A (knee_linkage.l_AB_m above the knee)
         hip_module: 1.1            # per hip, stator on the waist: lumped on the torso at the hip
         backpack_waist: 4.0        # backpack + waist mechanism, on the torso
-      backpack_com_from_hip_m: 0.25
+      backpack_com_from_hip_m: 0.25  # backpack + waist centre of mass above the hips
 
     # Table 1 of the paper. Assist range: where the modules drive the joint while walking at
     # 0.8 m/s; motion range: mechanical limits (the knee's -90 deg is the hard stop).
@@ -55,8 +55,8 @@
 
     gait:
       data_file: fukuchi2018_WBDS01_T03_0p85ms   # _right.csv / _left.csv in exo_model/data
-      cadence_file: h2a_subject01_cadence.csv
-      speed_m_s: 0.8
+      cadence_file: h2a_subject01_cadence.csv   # the subject's cadence per speed, in exo_model/data
+      speed_m_s: 0.8               # walking speed, within the cadence table's speeds; settable at run time
       source_speed_m_s: 0.85       # speed of the data file's trial
       harmonics: 20                # Fourier harmonics kept of each joint curve
       lowpass_cutoff_hz: 4.0       # zero-phase Butterworth (4th order) cutoff, see gait.py
@@ -71,7 +71,7 @@
       horizon_s: 0.1               # a chunk covers this far ahead; >= 2 publish periods (refused below)
       point_period_s: 0.01         # time between a chunk's points; a whole multiple of step_s
       step_s: 0.002                # the walk's integration step (runs ahead of wall time by the horizon)
-      assist_ratio: 1.0            # 0..1 scaling of the feed-forward torque
+      assist_ratio: 1.0            # 0..1 scaling of the feed-forward torque; settable at run time
       ramp_time_s: 2.0             # standing <-> walking blend (quintic, C2)
       start_walking: false         # start walking at launch (else call ~/start)
       loop_priority: 20            # SCHED_FIFO priority of the publishing loop, 0 = normal: the reference
