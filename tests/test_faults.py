@@ -29,7 +29,7 @@ from rig import JOINTS, MOTORS, PROFILE, RATE_HZ, TRACKING_RMS_DEG, stamp_s, wai
 
 # The graph's timeouts on this VM (the simulation graph profile, exo_common.profile): the reference
 # chunks' horizon (a gap longer than it faults the controller), 0.4 s there.
-REFERENCE_TIMEOUT_S = PROFILE.parameters("model_node")["horizon_s"]
+REFERENCE_TIMEOUT_S = PROFILE.parameters("model_node")["model_node.horizon_s"]
 TOLERANCE_S = 0.5          # this VM stalls whole processes for up to ~0.3 s now and then (measured)
 # After a recovery the torque ramps in over soft_start_s (0.5 s) and takes up a leg that hung during
 # the fault: how far it hung depends on the gait phase. Measured over 0.5 s windows after 12

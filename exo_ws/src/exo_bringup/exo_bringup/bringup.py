@@ -9,7 +9,7 @@ module_emulator (exo_module_sim). On vcan (where the kernel has it) the emulator
 on vcan0; otherwise the driver uses python-can's virtual bus with the emulated modules in the
 control process. ``buses=2`` puts each leg on its own bus (two channels, modules 0-1 on the first,
 2-3 on the second), so that 1 kHz fits the bus budget. The emulated modules model the exo on a test stand, so the model node is told
-load:=suspended. The graph profile (exo_common.profile; default simulation: this VM's stall-tolerant
+model_node.load:=suspended. The graph profile (exo_common.profile; default simulation: this VM's stall-tolerant
 timeouts and rate) sets the timeouts and the bus cycle's rate; realtime = the parameter files as
 they are. Every process is started in the graph's namespace (``-r __ns:=/exo``, the contract's
 NAMESPACE; ``--namespace`` another, for a second graph in the same ROS domain), so the nodes'
@@ -85,9 +85,9 @@ def node_commands(bus: str, speed: float | None = None, extra: dict | None = Non
     extra = extra or {}
     prof = graph_profile.load(profile)
     ros = ros_args(namespace)
-    speed_args = ["-p", f"speed_m_s:={speed}"] if speed is not None else []
+    speed_args = ["-p", f"gait.speed_m_s:={float(speed)}"] if speed is not None else []
     layout = bus_layout(bus, buses)
-    cmds = {"model_node": [str(BIN / "model_node"), *ros, "-p", "load:=suspended", *speed_args,
+    cmds = {"model_node": [str(BIN / "model_node"), *ros, "-p", "model_node.load:=suspended", *speed_args,
                            *prof.ros_args("model_node")]}
     if bus == "vcan":
         cmds["module_emulator"] = [str(BIN / "module_emulator"), *ros, "-p", "interface:=socketcan",

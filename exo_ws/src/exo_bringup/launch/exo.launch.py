@@ -38,9 +38,11 @@ def profiled_nodes(context):
     # evaluated to the text of a YAML list, which launch_ros parses into the string-array parameter
     channels = PythonExpression(["\"['vcan0']\" if '", emulate, "' == 'true' else \"['can0']\""])
     ns = contract.NAMESPACE
+    # the model node declares its file's keys by their nested names (model_node.load, gait.speed_m_s)
     return [
         Node(package="exo_model", executable="model_node", name=contract.MODEL_NODE, namespace=ns,
-             parameters=[{"load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])},
+             parameters=[params("exo_model", "exo_model.yaml"),
+                         {"model_node.load": PythonExpression(["'suspended' if '", emulate, "' == 'true' else 'ground'"])},
                          prof.parameters("model_node")]),
         Node(package="exo_module_sim", executable="module_emulator", name=contract.MODULE_EMULATOR, namespace=ns,
              parameters=[params("exo_can_driver", "can_driver.yaml"), prof.parameters("module_emulator"),

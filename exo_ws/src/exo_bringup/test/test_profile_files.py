@@ -12,12 +12,12 @@ from exo_model import params as model_params
 from exo_model.reference_stream import check_stream_parameters
 
 # the parameters a node declares, per parameter file of graph.yaml (as each node declares them:
-# can_driver.yaml flattened, exo_control.yaml, the model node's section of exo_model.yaml)
+# can_driver.yaml, exo_control.yaml and exo_model.yaml flattened; the joints are the contract's)
 DECLARED = {"can_driver": can_config.flatten(can_config.raw()), "exo_control": control_params.load(),
-            "exo_model": model_params.load()["model_node"]}
+            "exo_model": {k: v for k, v in can_config.flatten(model_params.load()).items() if k != "joints"}}
 # the overrides that are a tolerance (a stall of this length is not a fault): only ever longer
 TOLERANCES = ("feedback_timeout_s", "module_timeout_s", "heartbeat_timeout_s", "command_timeout_s",
-              "stale_command_s", "reference_timeout_s", "state_timeout_s", "horizon_s")
+              "stale_command_s", "reference_timeout_s", "state_timeout_s", "model_node.horizon_s")
 
 
 def kind(v):
@@ -65,7 +65,8 @@ def file_values(process):
 @pytest.mark.parametrize("name", profile.names())
 def test_the_model_node_accepts_each_profiles_stream(name):
     mp = {**DECLARED["exo_model"], **profile.load(name).parameters("model_node")}
-    check_stream_parameters(mp["publish_rate_hz"], mp["horizon_s"], mp["point_period_s"], mp["step_s"])
+    check_stream_parameters(*(mp[f"model_node.{k}"] for k in ("publish_rate_hz", "horizon_s", "point_period_s",
+                                                              "step_s")))
 
 
 @pytest.mark.parametrize("name", profile.names())

@@ -22,13 +22,14 @@ from typing import Iterable, Mapping
 
 import yaml
 
-from .param_file import package_config
+from .param_file import flatten, package_config
 
-# The parameter files a profile's overrides are keyed by: (package, file), and the section of the
-# file the node's parameters are in (the model node declares the model_node section's keys)
-PARAMETER_FILES = {"can_driver": ("exo_can_driver", "can_driver.yaml", None),
-                   "exo_control": ("exo_control", "exo_control.yaml", None),
-                   "exo_model": ("exo_model", "exo_model.yaml", "model_node")}
+# The parameter files a profile's overrides are keyed by: (package, file). An override is written
+# as in its file (nested sections); a node declares a nested key under its dotted ROS name
+# (model_node.horizon_s), and so does the profile give it (param_file.flatten).
+PARAMETER_FILES = {"can_driver": ("exo_can_driver", "can_driver.yaml"),
+                   "exo_control": ("exo_control", "exo_control.yaml"),
+                   "exo_model": ("exo_model", "exo_model.yaml")}
 # The processes of the graph and the parameter files their nodes read
 PROCESS_FILES = {"control_process": ("can_driver", "exo_control"),   # CAN driver + controller, composed
                  "can_driver_node": ("can_driver",),                  # the driver alone (HIL tests)
@@ -117,7 +118,7 @@ def load(name: str) -> Profile:
                 continue
             if f not in PARAMETER_FILES:
                 raise ValueError(f"graph profile {p!r}: {f!r} is no parameter file ({', '.join(PARAMETER_FILES)})")
-            overrides.setdefault(f, {}).update(values or {})
+            overrides.setdefault(f, {}).update(flatten(values or {}))
     rate = next(profiles[p]["rate"] for p in chain if "rate" in profiles[p])
     m = doc["machine_rate"]
     return Profile(name, rate, overrides, int(m["full_rate_min_cpus"]), float(m["reduced_rate_hz"]))

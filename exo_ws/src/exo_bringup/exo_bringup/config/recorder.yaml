@@ -6,6 +6,8 @@
   ros__parameters:
     output: ""                       # bag directory (must not exist yet); "" = rosbag2_YYYY_MM_DD-HH_MM_SS here
                                      # (as ros2 bag record names it)
+    # the topics recorded: relative names resolve in the recorder's namespace (the graph's:
+    # reference -> /exo/reference); /diagnostics is absolute
     topics: [reference, gait_state, motor_commands, motor_states, joint_states, /diagnostics]
     discovery_period_s: 0.5          # how often the graph is searched for configured topics not yet recorded
     max_bag_size: 0                  # bytes of messages per storage file before a split (ros2 bag record -b); 0 = no

@@ -4,7 +4,7 @@
 # computer: the "realtime" profile is those files as they are. Per parameter file:
 #   can_driver:  exo_can_driver's can_driver.yaml (the CAN driver node and the module emulator node)
 #   exo_control: exo_control.yaml (the controller node)
-#   exo_model:   the model_node section of exo_model.yaml (the model node)
+#   exo_model:   exo_model.yaml (the model node; its keys nested as in the file: model_node.horizon_s)
 # rate: "file" = the driver's parameter file (sync_period_s: 500 Hz), "machine" = the rule below,
 # or Hz. Units: s, Hz; gains N m/rad, N m s/rad.
 
@@ -35,7 +35,8 @@ profiles:
       reference_timeout_s: 0.4
       state_timeout_s: 0.4
     exo_model:
-      horizon_s: 0.4          # the reference chunk's horizon: a gap longer than it is a FAULT
+      model_node:
+        horizon_s: 0.4        # the reference chunk's horizon: a gap longer than it is a FAULT
 
   # The one-CPU UML guest of the HIL tests (scripts/test-hil), the whole graph on vcan0: the
   # simulation's values, and these over them. Every process (model, control process, emulator,
@@ -65,5 +66,6 @@ profiles:
       kp_Nm_per_rad: [40.0, 25.0, 40.0, 25.0]
       kd_Nms_per_rad: [4.0, 1.5, 4.0, 1.5]
     exo_model:
-      step_s: 0.01            # the walk integrated in 10 ms steps (its points come every 10 ms anyway): 5 x less CPU
-      loop_priority: 0
+      model_node:
+        step_s: 0.01          # the walk integrated in 10 ms steps (its points come every 10 ms anyway): 5 x less CPU
+        loop_priority: 0

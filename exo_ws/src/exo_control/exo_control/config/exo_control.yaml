@@ -5,7 +5,7 @@
 /**:
   ros__parameters:
     kp_Nm_per_rad: [100.0, 60.0, 100.0, 60.0]       # PD on the joint error (feed-forward does the rest)
-    kd_Nms_per_rad: [10.0, 4.0, 10.0, 4.0]
+    kd_Nms_per_rad: [10.0, 4.0, 10.0, 4.0]           # D gain on the joint speed error
     torque_limit_Nm: [80.0, 170.0, 80.0, 170.0]      # motor side, clipped (modules: 90 / 180 N m)
     speed_limit_rad_s: [10.0, 10.0, 10.0, 10.0]      # motor side: above it -> FAULT (walking needs <= 3.6)
     speed_filter_s: 0.05                             # ... once it has lasted this long (drive-style overspeed filter)
