@@ -45,8 +45,8 @@ def test_no_rate_argument_at_the_files_rate():
 def test_the_control_process_gets_the_driver_and_controller_sets():
     got = params("simulation", "control_process", rate_hz=500.0)
     assert got["feedback_timeout_s"] == 0.5 and got["reference_timeout_s"] == 0.4
-    assert "horizon_s" not in got   # the model's
-    assert params("simulation", "model_node") == {"horizon_s": 0.4}
+    assert "model_node.horizon_s" not in got and "horizon_s" not in got   # the model's
+    assert params("simulation", "model_node") == {"model_node.horizon_s": 0.4}   # its dotted ROS name
     assert "reference_timeout_s" not in params("simulation", "module_emulator")
 
 
@@ -55,7 +55,8 @@ def test_guest_is_the_simulation_with_its_own_values_over_it():
     assert guest["reference_timeout_s"] == sim["reference_timeout_s"] == 0.4   # the base's
     assert guest["heartbeat_timeout_s"] == 1.0 > sim["heartbeat_timeout_s"]    # its own wins
     assert guest["realtime.priority"] == 0
-    assert params("guest", "model_node") == {"horizon_s": 0.4, "step_s": 0.01, "loop_priority": 0}
+    assert params("guest", "model_node") == {"model_node.horizon_s": 0.4, "model_node.step_s": 0.01,
+                                             "model_node.loop_priority": 0}
 
 
 def test_only_keeps_the_named_parameters():

@@ -14,7 +14,8 @@ def specs():
 
 
 def test_every_key_of_the_file_described_and_its_default_allowed(specs):
-    assert set(specs) == set(param_file.flatten(params.load()))
+    # the file's keys (params.load adds the joints, which are the contract's: no parameter)
+    assert set(specs) == set(param_file.flatten(param_file.load(params.config_path())))
     for s in specs.values():
         assert s.description, s.name
         assert s.refusal(s.default) is None, (s.name, s.refusal(s.default))
