@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 from exo_bringup.bringup import BIN, ros_env
+from exo_common import contract
 
 PUBLISHER = textwrap.dedent("""
     import json, sys, time
@@ -41,7 +42,7 @@ PUBLISHER = textwrap.dedent("""
     while time.monotonic() < end and not all(p.get_subscription_count() for p in pubs):
         time.sleep(0.05)
     time.sleep(1.0)   # the subscriber's discovery of the publisher settles
-    names = ["left_hip", "left_knee", "right_hip", "right_knee"]
+    names = list(contract.JOINTS)
     sent = [0]
     def tick(now):
         msg = JointState(name=names, position=[now] * 4, velocity=[0.1] * 4, effort=[1.0] * 4)

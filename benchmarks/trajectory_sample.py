@@ -17,9 +17,10 @@ from types import SimpleNamespace as NS
 import numpy as np
 from scipy.interpolate import BPoly
 
+from exo_common import contract
 from exo_control.trajectory import Chunk, chunk_from_msg
 
-JOINTS = ("left_hip", "left_knee", "right_hip", "right_knee")
+JOINTS = contract.JOINTS
 
 
 def per_call(fn, whens, repeat=5):

@@ -6,12 +6,13 @@ import time
 import numpy as np
 import pytest
 
+from exo_common import contract
 from exo_control import params as control_params
 from exo_control.controller import Controller
 from exo_control.trajectory import Chunk
 from exo_model import params as model_params
 
-JOINTS = ["left_hip", "left_knee", "right_hip", "right_knee"]
+JOINTS = list(contract.JOINTS)
 
 
 @pytest.fixture

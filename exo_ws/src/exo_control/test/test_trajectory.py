@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 from scipy.interpolate import BPoly
 
+from exo_common import contract
 from exo_control.trajectory import Chunk, NonFiniteReference, chunk_from_msg
 
-JOINTS = ("left_hip", "left_knee", "right_hip", "right_knee")
+JOINTS = contract.JOINTS
 START = 1.7e9 + 0.123   # s since the epoch, as a header stamp would be
 
 

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from exo_common import contract
+
 from . import kinematics, params, plots, published_comparison
 from .gait import JOINT_NAMES, LEFT_PHASE_OFFSET, SUPPORT_NAMES, GaitReference
 from .ground_loads import MeasuredLoads
@@ -73,7 +75,7 @@ def build_report(speed: float, out: Path, samples: int = 1000, param_file=None, 
         header += [f"{name}_angle_rad", f"{name}_speed_rad_s", f"{name}_torque_Nm"]
         cols += [cycle.angle[:, cycle.column(name)], cycle.speed[:, cycle.column(name)],
                  cycle.torque[:, cycle.column(name)]]
-    for name in ("left_hip", "left_knee", "right_hip", "right_knee"):
+    for name in contract.JOINTS:   # the actuated joints (a module each)
         header += [f"{name}_module_angle_rad", f"{name}_module_speed_rad_s", f"{name}_module_torque_Nm"]
         i = cycle.column(name)
         cols += [cycle.motor_angle[:, i], cycle.motor_speed[:, i], cycle.motor_torque[:, i]]
