@@ -6,7 +6,8 @@ each console script with one line naming parameter, value and what is allowed, n
 
 The model node runs in this process (its own rclpy context and ROS domain); the control process
 (CAN driver + controller, emulated modules on python-can's virtual bus), the module emulator and
-the recorder as their console scripts. Nothing here runs a bus cycle: seconds, not minutes.
+the recorder as their console scripts. No walk: the driver is configured (its bus cycle runs, the
+modules are not enabled) for the emulated modules' fault injection; seconds, not minutes.
 """
 import os
 import subprocess
@@ -18,6 +19,8 @@ from pathlib import Path
 import pytest
 import rclpy
 import yaml
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -143,7 +146,7 @@ def model(ros, tmp_path_factory):
 
 def test_model_node_declares_its_files_keys_and_applies_a_params_file(model):
     node, pc = model
-    d = check_descriptors(pc, param_file.flatten(model_params.load()))
+    d = check_descriptors(pc, param_file.flatten(param_file.load(model_params.config_path())))   # the file's keys
     assert pc.get("model_node.publish_rate_hz") == 25.0 and node.dt == pytest.approx(1 / 25)
     assert pc.get("gait.speed_m_s") == 1.0 and node.walk.speed == 1.0
     sp = d["gait.speed_m_s"]
@@ -198,6 +201,12 @@ def test_can_driver_parameters(control):
     assert not ok and why
     ok, why = pc.set("inject", "left_hip_motor:boom")
     assert not ok and "unknown fault 'boom'" in why
+    # unconfigured (no autostart): the emulated modules power up at configure
+    ok, why = pc.set("inject", "left_hip_motor:overtemperature")
+    assert not ok and "no emulated modules in this process" in why
+    configure = ParameterClient(client, ex, "can_driver")._call(
+        ChangeState, "change_state", ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)))
+    assert configure.success
     ok, why = pc.set("inject", "nobody:overcurrent")
     assert not ok and "not emulated here" in why
     assert pc.set("inject", "left_hip_motor:overtemperature") == (True, "")
@@ -206,7 +215,7 @@ def test_can_driver_parameters(control):
 def test_controller_parameters(control):
     _, client, ex = control
     pc = ParameterClient(client, ex, "controller")
-    d = check_descriptors(pc, ["kp_Nm_per_rad", "reference_timeout_s", "joints", "joint_ranges_deg.knee_motion",
+    d = check_descriptors(pc, ["kp_Nm_per_rad", "reference_timeout_s", "joint_ranges_deg.knee_motion",
                                "knee_linkage.l_AF_m"])
     assert "rate_hz" not in d and all(x.read_only for x in d.values())
     assert list(pc.get("joint_ranges_deg.knee_motion")) == model_params.load()["joint_ranges_deg"]["knee_motion"]
