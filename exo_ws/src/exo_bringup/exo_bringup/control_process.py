@@ -6,7 +6,8 @@ As ros2_control's controller_manager: one real-time thread (the driver's bus cyc
 modules' TPDO1s, calls the controller's update and writes the RPDO1s, with no DDS hop between
 measurement and command. ROS stays off that path: the nodes' subscriptions, services, parameters
 and /diagnostics run in this process's executor and threads; the per-cycle topics are published
-by a publisher thread fed through a bounded queue (exo_common.ros_io.QueuedPublisher).
+by the driver's monitoring relay, a process of its own fed through shared memory (exo_common.
+monitor_relay: not even the GIL is shared with the cycle).
 
 The driver node is a managed (lifecycle) node: ``autostart:=true`` (exo-bringup, the demo, the
 launch file) configures and activates it at start, else ``ros2 lifecycle set /can_driver
@@ -17,8 +18,8 @@ emulated modules power up at each configure and go at each cleanup.
 Parameters: the driver node's (exo_can_driver/config/can_driver.yaml, node name can_driver, its
 ``realtime.*`` set-up of the cycle thread) and the controller's (exo_control/config/
 exo_control.yaml, node name controller). Publication is asynchronous (Fast DDS's publisher thread
-writes), so a stopped subscriber cannot hold up this process; RMW_FASTRTPS_PUBLICATION_MODE in
-the environment overrides it.
+writes; RMW_FASTRTPS_PUBLICATION_MODE in the environment overrides it), and the per-cycle topics
+leave from the relay process, so a stopped subscriber cannot hold up the cycle.
 """
 from __future__ import annotations
 
@@ -38,8 +39,8 @@ def build():
     # the driver node starts unconfigured (lifecycle): its module names come from its parameters;
     # halt and recover act on the modules of whatever driver the node holds when called
     controller = ControllerNode(driver.names, driver.halt, driver.recover)
-    driver.attach(controller.update, controller.cycle_extra)
-    # in this order: the driver's cycle and publisher thread stop before the controller's publishers go
+    driver.attach(controller.update, controller.monitor_topics, controller.monitor_fill)
+    # in this order: the driver's cycle (and with it the controller's update) stops first
     return [driver, controller]
 
 

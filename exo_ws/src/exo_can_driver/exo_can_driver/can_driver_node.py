@@ -16,8 +16,9 @@ Topics and services are the graph's contract (exo_common.contract), relative nam
 the node's namespace (the graph's: /exo). Topics: publishes /exo/motor_states (sensor_msgs/JointState, motor side: names
 <leg>_<joint>_motor, position rad, velocity rad/s, effort N m; one message per SYNC cycle, stamped
 with the SYNC's time, the instant the modules sampled) and /diagnostics
-(diagnostic_msgs/DiagnosticArray, 2 Hz). The cycle thread never publishes: it hands each cycle to a
-publisher thread through a bounded queue (ros_io.QueuedPublisher; dropped entries are counted).
+(diagnostic_msgs/DiagnosticArray, 2 Hz). The cycle thread never publishes: it fills each cycle's
+record for the monitoring relay, a process of its own (node can_driver_monitor, exo_common.
+monitor_relay: no lock shared with rclpy or DDS, not even the GIL; records the relay lost are counted).
 
 Composed with the controller in one process (exo_bringup.control_process, ``attach``), the
 controller's update runs in the cycle thread and /exo/motor_commands is published for monitoring.
@@ -55,7 +56,8 @@ from exo_common import contract, diagnostics
 from exo_common.periodic import spread_ms
 from std_msgs.msg import Header
 
-from exo_common.ros_io import FastSubscriptions, QueuedPublisher, diagnostic_status, guarded_tick, run, stamp_msg
+from exo_common.monitor_relay import MonitorRelay
+from exo_common.ros_io import FastSubscriptions, diagnostic_status, run
 from exo_common.stamps import stamp_s
 
 from . import cia402, lifecycle, realtime
@@ -66,7 +68,7 @@ from .ros_shell import bus_config, declare_bus_parameters
 AUTOSTART_TRIES = 3
 
 
-MONITOR_DEPTH_S = 2.0   # the publisher queue holds this much of the cycle (a stalled DDS write, a frozen reader)
+MONITOR_DEPTH_S = 2.0   # the monitoring ring holds this much of the cycle (a stalled DDS write, a frozen reader)
 
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -117,10 +119,6 @@ class CanDriverNode(LifecycleNode):
         self._since = diagnostics.Delta()   # counters since the last diagnostics report
         self._tpdo1_lost = diagnostics.Lost()   # per module: TPDO1 frames lost since the last report
         self._last_reject_log = 0.0
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.state_pub = self.create_publisher(JointState, contract.MOTOR_STATES, qos)
-        self._state_msg = JointState(name=self.names)
-        self._guarded_publish_states = guarded_tick(self, self._publish_states)
         self.diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         # commands: only the newest matters; a deeper queue would hand a loaded driver old ones
         self.io = FastSubscriptions("can_driver_io", context=self.context,  # the commands, on their own thread
@@ -128,9 +126,9 @@ class CanDriverNode(LifecycleNode):
         if not composed:
             self.io.subscribe(JointState, contract.MOTOR_COMMANDS, self.on_command,
                               QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        self.monitor = QueuedPublisher("can_driver", int(MONITOR_DEPTH_S / self.cfg.sync_period_s),
-                                       self.get_logger()).start()
-        self._cycle_extra = None    # attach(): the controller's part of each cycle's monitoring
+        self.monitor: MonitorRelay | None = None   # started at the first configure (after attach)
+        self._monitor_topics = [(contract.MOTOR_STATES, self.names)]   # attach() adds the controller's
+        self._monitor_fill = None    # attach(): fills the controller's blocks of each cycle's record
         self.composed = composed
         self.walk_s = walk_s = self.get_parameter("state_change_timeout_s").value   # CiA 402 state walks
         services = {"init": None, "enable": lambda: self.driver.enable(walk_s),
@@ -252,6 +250,7 @@ class CanDriverNode(LifecycleNode):
             # the driver's counters start again from 0; the node's own go on (counted since now)
             self._since, self._tpdo1_lost = diagnostics.Delta(), diagnostics.Lost()
             self._since("rejected", self.rejected)
+            self._start_monitor()
             self._since("dropped", self.monitor.dropped)
             self._faults_published = ()
             self.driver = drv
@@ -399,34 +398,36 @@ class CanDriverNode(LifecycleNode):
             if any(faults):
                 self.publish_diagnostics()
 
-    def attach(self, update, cycle_extra):
+    def attach(self, update, monitor_topics, monitor_fill):
         """Compose with a controller: ``update(feedback)`` runs in the cycle thread between read and
-        write (driver.CanDriver.update); ``cycle_extra()`` -> (fn, data) is queued for the publisher
-        thread after each cycle (the controller's /exo/motor_commands, /exo/joint_states). The node
-        must have been made ``composed`` (no /exo/motor_commands subscription)."""
+        write (driver.CanDriver.update); ``monitor_topics`` [(topic, names)] are published per cycle
+        by the monitoring relay (the controller's /exo/motor_commands, /exo/joint_states), filled by
+        ``monitor_fill(*blocks)`` (exo_common.monitor_relay.Block, in that order) in the cycle
+        thread after each write. Before the first configure; the node must have been made
+        ``composed`` (no /exo/motor_commands subscription)."""
         if not self.composed:
             raise RuntimeError("attach() needs CanDriverNode(composed=True)")
+        if self.monitor is not None:
+            raise RuntimeError("attach() after the first configure: the monitoring relay runs already")
         self._update = update   # to the driver made at each configure
-        if self.driver is not None:
-            self.driver.update = update
-        self._cycle_extra = cycle_extra
+        self._monitor_topics = [(contract.MOTOR_STATES, self.names), *monitor_topics]
+        self._monitor_fill = monitor_fill
+
+    def _start_monitor(self):
+        """The monitoring relay, once (it outlives cleanup and configure, as the topics do)."""
+        if self.monitor is None:
+            topics = [(self.resolve_topic_name(t), names) for t, names in self._monitor_topics]
+            self.monitor = MonitorRelay(f"{self.get_name()}_monitor", self.get_namespace(), topics,
+                                        slots=int(MONITOR_DEPTH_S / self.cfg.sync_period_s),
+                                        domain_id=self.context.get_domain_id()).start()
 
     def _on_cycle(self, fb, commanded: bool):
-        """In the cycle thread: the cycle's states (and the controller's outputs) to the queue."""
-        self.monitor.put(self._guarded_publish_states, (fb.t_sync, fb.position.tolist(), fb.velocity.tolist(),
-                                                        fb.torque.tolist()))
-        if self._cycle_extra is not None:
-            self.monitor.put(*self._cycle_extra())
-        self.monitor.wake()
-
-    def _publish_states(self, data):
-        """In the publisher thread. One message object, filled anew each time (publish serializes it
-        at once): building a JointState field by field costs several times the filling."""
-        t, pos, vel, tau = data
-        msg = self._state_msg
-        msg.header.stamp = stamp_msg(t)
-        msg.position, msg.velocity, msg.effort = pos, vel, tau
-        self.state_pub.publish(msg)
+        """In the cycle thread: the cycle's states (and the controller's outputs) to the relay."""
+        blocks = self.monitor.blocks_views
+        blocks[0].fill(fb.t_sync, fb.position, fb.velocity, fb.torque)
+        if self._monitor_fill is not None:
+            self._monitor_fill(*blocks[1:])
+        self.monitor.publish()
 
     def publish_diagnostics(self):
         """One status per module and per bus; levels by exo_common.diagnostics' rules. Module: ERROR
@@ -469,7 +470,9 @@ class CanDriverNode(LifecycleNode):
         since = self._since
         slow = diagnostics.loop_finding(timing, self.cfg.sync_period_s, since("missed", timing["missed"]))
         cmd_bad = {"rejected": since("rejected", self.rejected), "expired": since("expired", self.driver.expired_cycles),
-                   "monitoring entries dropped": since("dropped", self.monitor.dropped)}
+                   "monitoring records dropped": since("dropped", self.monitor.dropped)}
+        relay = (diagnostics.WARN, "monitoring relay not running: no per-cycle topics") if not self.monitor.alive \
+            else (diagnostics.OK, "")
         # the measurement -> command delay: composed, SYNC -> the RPDO1s in the same cycle; alone,
         # the age of the received command (from the stamp of the motor states it used)
         ages = self.driver.write_delays if self.composed else self.command_ages
@@ -485,7 +488,7 @@ class CanDriverNode(LifecycleNode):
                 *((diagnostics.WARN, f"{n} {k.replace('_', ' ')}" + (f" (last: {b['last_error_frame']})"
                                                                       if k == "error_frames" else ""))
                   for k, n in {**bad, **cmd_bad}.items() if n and k not in ("send_errors", "receive_errors")),
-                slow)
+                slow, relay)
             arr.status.append(diagnostic_status(
                 contract.driver_bus_status(self.cfg.channels[i]), b["channel"], level,
                 f"load {100 * b['load']:.1f} % (budget {100 * b['budget_load']:.1f} %)" + (f"; {why}" if why else ""), (
@@ -501,7 +504,7 @@ class CanDriverNode(LifecycleNode):
                     *((f"realtime_{k}", v) for k, v in self.realtime_report.items()),
                     ("feedback_late", timing["feedback_late"]), ("update_errors", self.driver.update_errors),
                     ("cycle_errors", self.driver.cycle_errors),
-                    ("monitor_dropped", self.monitor.dropped), ("monitor_high_water", self.monitor.high_water),
+                    ("monitor_dropped", self.monitor.dropped), ("monitor_behind", self.monitor.behind),
                     ("syncs", self.driver.syncs), ("commands_rejected", self.rejected),
                     ("commands_silent", self.commands_silent), ("expired_command_cycles", self.driver.expired_cycles),
                     ("can_log_frames", self.driver.can_log.frames if self.driver.can_log else 0),
@@ -514,7 +517,8 @@ class CanDriverNode(LifecycleNode):
         """Release (no disable walk: the modules' watchdogs stop the motors), then the node."""
         self.io.close()
         self._release()
-        self.monitor.close()
+        if self.monitor is not None:
+            self.monitor.close()
         if self.can_log is not None:
             self.can_log.stop()
         super().destroy_node()

@@ -1,7 +1,6 @@
 """What the suite's ROS 2 shells share (rclpy): ``run`` (a node's main) and high-rate
-subscriptions on a minimal node with its own executor thread; publishing off a real-time thread
-through a bounded queue (``QueuedPublisher``); a /diagnostics status builder; a service call
-with retry (``call_service``).
+subscriptions on a minimal node with its own executor thread; a /diagnostics status builder; a
+service call with retry (``call_service``). (Publishing off a real-time thread: monitor_relay.)
 
 rclpy's executor rebuilds its wait set from every entity of a node (publishers' and subscriptions'
 QoS event handlers, parameter services, timers, services) on each wake-up; a node receiving two
@@ -11,9 +10,7 @@ rosout), taken by a plain wait-set loop on their own thread.
 """
 from __future__ import annotations
 
-import collections
 import os
-import select
 import sys
 import threading
 import time
@@ -190,86 +187,3 @@ class FastSubscriptions:
         if self._thread.is_alive():
             self._thread.join(timeout=2)
         self.node.destroy_node()
-
-
-class QueuedPublisher:
-    """Publishing for a real-time thread that must never wait for rclpy or DDS.
-
-    ``put(fn, data)`` (the real-time thread) appends to a bounded queue and returns: it takes no
-    lock, makes no rclpy call; a full queue drops its oldest entry and counts it (``dropped``).
-    ``wake()`` (the real-time thread, once its cycle's entries are in) writes to an eventfd, a
-    system call without a Python lock. A thread of its own, blocked on that eventfd (GIL released),
-    then takes the entries in order and calls ``fn(data)``, which builds and publishes the
-    messages. So the publishing runs right after the cycle's write, in the idle part of the
-    period, instead of at a random phase where it would hold the GIL when the cycle wakes; and a
-    stopped subscriber or a slow DDS write delays this thread only. ``depth`` entries."""
-
-    def __init__(self, name: str, depth: int, logger=None):
-        self.depth = int(depth)
-        self._q: collections.deque = collections.deque()
-        self.dropped = self.errors = 0
-        self.high_water = 0
-        self._logger = logger
-        self._stop = threading.Event()
-        self._fd = os.eventfd(0, os.EFD_NONBLOCK)
-        self._thread = threading.Thread(target=self._run, name=f"{name}-publish", daemon=True)
-
-    def start(self):
-        self._thread.start()
-        return self
-
-    def put(self, fn, data) -> None:
-        q = self._q
-        n = len(q)
-        if n >= self.depth:
-            try:
-                q.popleft()
-                self.dropped += 1
-            except IndexError:   # drained meanwhile
-                pass
-        elif n > self.high_water:
-            self.high_water = n
-        q.append((fn, data))
-
-    def wake(self) -> None:
-        try:
-            os.eventfd_write(self._fd, 1)
-        except BlockingIOError:   # the counter is full: the thread is awake anyway
-            pass
-
-    def _run(self):
-        q, fd = self._q, self._fd
-        poller = select.poll()
-        poller.register(fd, select.POLLIN)
-        while not self._stop.is_set():
-            if not poller.poll(500):   # ms; wakes up to look at the stop flag
-                continue
-            try:
-                os.eventfd_read(fd)
-            except BlockingIOError:
-                pass
-            while q:
-                fn, data = q.popleft()
-                try:
-                    fn(data)
-                except Exception:  # noqa: BLE001 - one failed publish must not end monitoring
-                    self.errors += 1
-                    if self._logger is not None and not self._stop.is_set():
-                        self._logger.error(f"publish failed ({self.errors} so far):\n" + traceback.format_exc(),
-                                           throttle_duration_sec=1.0)
-
-    def close(self, drain_s: float = 1.0):
-        """Publish what is queued (up to ``drain_s``), then stop the thread."""
-        end = time.monotonic() + drain_s
-        while self._q and time.monotonic() < end and self._thread.is_alive():
-            self.wake()
-            time.sleep(0.01)
-        self._stop.set()
-        self.wake()
-        if self._thread.is_alive():
-            self._thread.join(timeout=2)
-        os.close(self._fd)
-
-    @property
-    def queued(self) -> int:
-        return len(self._q)

@@ -2,13 +2,13 @@
 
 It runs composed with the CAN driver node in one control process (exo_bringup.control_process):
 the driver's cycle thread calls ``update`` (read -> update -> write, no DDS in between); nothing
-here runs on that thread but ``update`` and ``cycle_extra``, which take no lock and make no rclpy call.
+here runs on that thread but ``update`` and ``monitor_fill``, which take no lock and make no rclpy call.
 
 Topics and services are the graph's contract (exo_common.contract), relative names that resolve in
 the node's namespace (the graph's: /exo). Subscribes /exo/reference (trajectory_msgs/JointTrajectory:
 a chunk of points with time_from_start; joint_names = the contract's joints; positions rad, velocities rad/s,
 accelerations rad/s^2, effort = feed-forward N m; controller.trajectory samples it every cycle) and
-/exo/gait_state (its walking field, contract.GaitState). Publishes, through the driver's publisher thread, one message
+/exo/gait_state (its walking field, contract.GaitState). Publishes, through the driver's monitoring relay, one message
 per cycle each: /exo/motor_commands (sensor_msgs/JointState, motor side: <joint>_motor, position
 rad, velocity rad/s, effort N m) and /exo/joint_states (joint side, measured: rad, rad/s, N m), both
 stamped with the SYNC time of the motor states they come from; /diagnostics (2 Hz).
@@ -22,7 +22,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -30,7 +29,7 @@ from trajectory_msgs.msg import JointTrajectory
 from exo_common import contract, diagnostics
 from exo_common.parameters import NodeParameters
 from exo_model import params as model_params
-from exo_common.ros_io import FastSubscriptions, diagnostic_status, guarded_tick, stamp_msg
+from exo_common.ros_io import FastSubscriptions, diagnostic_status
 
 from . import params as control_params
 from .controller import Controller
@@ -62,7 +61,6 @@ class ControllerNode(Node):
         self._to_driver = np.array([self.motors.index(n) for n in names])
         self.rejected_references = 0
         self.gait_state_errors = 0   # /exo/gait_state messages without the fields (contract.GaitState)
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         # on a thread of their own: /exo/recover blocks this node's executor for a while, and the
         # reference must keep coming meanwhile. Every chunk is looked at (a NaN one must fault even
         # if a valid one follows it)
@@ -72,10 +70,8 @@ class ControllerNode(Node):
         self.io.subscribe(Float64MultiArray, contract.GAIT_STATE, self.on_gait_state,
                           QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.io.start()
-        self.cmd_pub = self.create_publisher(JointState, contract.MOTOR_COMMANDS, qos)
-        self.js_pub = self.create_publisher(JointState, contract.JOINT_STATES, qos)
-        self._cmd_msg, self._js_msg = JointState(name=self.motors), JointState(name=self.joints)
-        self._guarded_publish_cycle = guarded_tick(self, self._publish_cycle)
+        # /exo/motor_commands and /exo/joint_states: published by the driver's monitoring relay
+        self.monitor_topics = [(contract.MOTOR_COMMANDS, self.motors), (contract.JOINT_STATES, self.joints)]
         self.diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         self.create_service(SetBool, contract.ENABLE, self.on_enable)
         self.create_service(Trigger, contract.ESTOP, self.on_estop)
@@ -97,23 +93,13 @@ class ControllerNode(Node):
         j = self._to_driver
         return out.position[j], out.torque[j]
 
-    def cycle_extra(self):
-        """(fn, data) for the publisher thread: this cycle's commands and joint states."""
+    def monitor_fill(self, commands, joint_states):
+        """This cycle's commands (motor side) and joint states (joint side, measured) into the
+        monitoring record's blocks of ``monitor_topics`` (exo_common.monitor_relay.Block), stamped
+        with the SYNC time of the motor states they come from."""
         o = self.core.out
-        return self._guarded_publish_cycle, (o.stamp, o.position.tolist(), o.velocity.tolist(), o.torque.tolist(),
-                                     o.q.tolist(), o.qd.tolist(), o.tau.tolist())
-
-    # ------------------------------------------------------------------ the publisher thread
-    def _publish_cycle(self, data):
-        """One message object per topic, filled anew each time (publish serializes it at once)."""
-        t, mpos, mvel, mtau, q, qd, tau = data
-        stamp = stamp_msg(t)
-        cmd, js = self._cmd_msg, self._js_msg
-        cmd.header.stamp, js.header.stamp = stamp, stamp
-        cmd.position, cmd.velocity, cmd.effort = mpos, mvel, mtau
-        js.position, js.velocity, js.effort = q, qd, tau
-        self.cmd_pub.publish(cmd)
-        self.js_pub.publish(js)
+        commands.fill(o.stamp, o.position, o.velocity, o.torque)
+        joint_states.fill(o.stamp, o.q, o.qd, o.tau)
 
     # ------------------------------------------------------------------ ROS inputs
     def on_reference(self, msg: JointTrajectory):

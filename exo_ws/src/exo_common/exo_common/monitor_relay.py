@@ -1,0 +1,181 @@
+"""The per-cycle monitoring topics, published by a process of its own.
+
+A real-time cycle thread (the CAN driver's) fills one record per cycle -- for each topic a stamp
+and the position, velocity and effort of its names -- and ``MonitorRelay.publish`` puts it into a
+shared-memory ring (exo_common.cycle_ring) and wakes the relay through an eventfd: a copy and a
+system call, no lock shared with anything else, no rclpy. The relay process (``main`` below, its
+own rclpy context and DDS participant, node ``<owner>_monitor`` in the owner's namespace) takes the
+records in order and publishes each block as a sensor_msgs/JointState (header stamp = the block's
+stamp, s; the names and units are the owner's: rad, rad/s, N m). So a subscriber that stops, or a
+slow DDS write, holds up the relay only; a relay more than the ring behind loses the oldest
+records and counts them (``dropped``, reported in the owner's /diagnostics).
+
+The relay ends when its owner asks (SIGTERM, after the ring is drained) or when the owner is gone
+(its parent process changed: a killed control process leaves no relay behind).
+"""
+from __future__ import annotations
+
+import json
+import os
+import select
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cycle_ring import CycleRing
+
+PARENT_CHECK_S = 0.2   # the relay looks at its parent this often when no record comes
+
+
+@dataclass
+class Block:
+    """One topic's part of the record: views into it, filled by the cycle thread."""
+    stamp: np.ndarray      # 1 element: s since the epoch (the header stamp)
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+    def fill(self, stamp: float, position, velocity, effort) -> None:
+        self.stamp[0] = stamp
+        self.position[:] = position
+        self.velocity[:] = velocity
+        self.effort[:] = effort
+
+
+def _layout(blocks):
+    """-> [(offset, n)] of each (topic, names) block: stamp at offset, then 3 x n values."""
+    out, at = [], 0
+    for _, names in blocks:
+        out.append((at, len(names)))
+        at += 1 + 3 * len(names)
+    return out, at
+
+
+class MonitorRelay:
+    """The owner's side (no rclpy): ``blocks`` = [(resolved topic name, names)], ``slots`` records
+    of ring. ``start()`` spawns the relay; ``blocks_views`` are the cycle thread's to fill;
+    ``publish()`` hands the record over."""
+
+    def __init__(self, node_name: str, namespace: str, blocks, slots: int, domain_id: int | None = None,
+                 qos_depth: int = 100):
+        """``domain_id``: the owner's ROS domain (its context's ``get_domain_id()``); None = the
+        environment's."""
+        self.spec = {"node": node_name, "namespace": namespace, "qos_depth": int(qos_depth), "domain_id": domain_id,
+                     "blocks": [[topic, list(names)] for topic, names in blocks], "slots": int(slots)}
+        layout, width = _layout(self.spec["blocks"])
+        self.ring = CycleRing(width, slots)
+        self.record = np.zeros(width)
+        r = self.record
+        self.blocks_views = [Block(r[a:a + 1], r[a + 1:a + 1 + n], r[a + 1 + n:a + 1 + 2 * n],
+                                   r[a + 1 + 2 * n:a + 1 + 3 * n]) for a, n in layout]
+        self._efd = os.eventfd(0, os.EFD_NONBLOCK | os.EFD_CLOEXEC)
+        self.proc: subprocess.Popen | None = None
+
+    def start(self, log_path: str | None = None):
+        """Spawn the relay (the same Python, this process's environment: discovery range, RMW)."""
+        out = open(log_path, "ab") if log_path else None
+        cmd = [sys.executable, "-m", "exo_common.monitor_relay", json.dumps(self.spec),
+               str(self.ring.fd), str(self._efd), str(os.getpid())]
+        self.proc = subprocess.Popen(cmd, pass_fds=(self.ring.fd, self._efd), stdout=out, stderr=out,
+                                     start_new_session=False)
+        if out is not None:
+            out.close()
+        return self
+
+    def publish(self) -> None:
+        """In the cycle thread: the record as it is now, to the relay."""
+        self.ring.put(self.record)
+        try:
+            os.eventfd_write(self._efd, 1)
+        except BlockingIOError:   # the counter is full: the relay is awake anyway
+            pass
+
+    @property
+    def dropped(self) -> int:
+        return self.ring.dropped
+
+    @property
+    def behind(self) -> int:
+        """Records written that the relay has not taken yet."""
+        return self.ring.written - self.ring.read
+
+    @property
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def close(self, drain_s: float = 1.0):
+        """Let the relay publish what is in the ring (up to ``drain_s``), then stop it."""
+        if self.proc is not None:
+            end = time.monotonic() + drain_s
+            while self.behind > 0 and self.alive and time.monotonic() < end:
+                time.sleep(0.01)
+            if self.alive:
+                self.proc.send_signal(signal.SIGTERM)
+                try:
+                    self.proc.wait(timeout=3)
+                except subprocess.TimeoutExpired:
+                    self.proc.kill()
+                    self.proc.wait()
+            self.proc = None
+        os.close(self._efd)
+        self.ring.close()
+
+
+# ---------------------------------------------------------------------------------------- the relay
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    # the owner's pid from the owner: one that died before this line ran is noticed as well
+    spec, ring_fd, efd, owner = json.loads(argv[0]), int(argv[1]), int(argv[2]), int(argv[3])
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))   # Ctrl-C of the group: the owner says when
+
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from sensor_msgs.msg import JointState
+
+    from .ros_io import stamp_msg
+
+    layout, width = _layout(spec["blocks"])
+    ring = CycleRing(width, spec["slots"], fd=ring_fd)
+    rclpy.init(args=[], domain_id=spec["domain_id"], signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(spec["node"], namespace=spec["namespace"], start_parameter_services=False,
+                             enable_rosout=False)
+    qos = QoSProfile(depth=spec["qos_depth"], reliability=ReliabilityPolicy.RELIABLE)
+    outs = []
+    for (topic, names), (a, n) in zip(spec["blocks"], layout):
+        outs.append((node.create_publisher(JointState, topic, qos), JointState(name=names), a, n))
+
+    def relay():
+        for rec in ring.take():
+            for pub, msg, a, n in outs:   # one message object per topic, filled anew
+                msg.header.stamp = stamp_msg(float(rec[a]))
+                msg.position = rec[a + 1:a + 1 + n].tolist()
+                msg.velocity = rec[a + 1 + n:a + 1 + 2 * n].tolist()
+                msg.effort = rec[a + 1 + 2 * n:a + 1 + 3 * n].tolist()
+                pub.publish(msg)
+
+    poller = select.poll()
+    poller.register(efd, select.POLLIN)
+    try:
+        while not stop and os.getppid() == owner:
+            if poller.poll(PARENT_CHECK_S * 1000):
+                try:
+                    os.eventfd_read(efd)
+                except BlockingIOError:
+                    pass
+            relay()
+        relay()   # what came since the last wake-up
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,66 @@
+"""cycle_ring.CycleRing: records in order across processes; a reader that falls behind loses the
+oldest and counts each one; a record changed under the reader's copy is never delivered."""
+import os
+
+import numpy as np
+import pytest
+
+from exo_common.cycle_ring import CycleRing
+
+
+def records(n, width, start=0):
+    return [np.arange(width, dtype=float) + 1000 * k for k in range(start, start + n)]
+
+
+def test_in_order_through_the_file_descriptor_in_another_process():
+    w = CycleRing(5, 64)
+    sent = records(40, 5)
+    r_fd, w_fd = os.pipe()
+    pid = os.fork()
+    if pid == 0:   # the reader: another process, the memory through the inherited descriptor
+        os.close(r_fd)
+        try:
+            reader = CycleRing(5, 64, fd=w.fd)
+            got = []
+            while len(got) < 40:
+                got += reader.take()
+            ok = all(np.array_equal(a, b) for a, b in zip(got, sent)) and reader.dropped == 0
+            os.write(w_fd, b"1" if ok else b"0")
+        finally:
+            os._exit(0)
+    os.close(w_fd)
+    for rec in sent:
+        w.put(rec)
+    assert os.read(r_fd, 1) == b"1"
+    os.waitpid(pid, 0)
+    assert w.read == 40 and w.dropped == 0
+
+
+def test_a_reader_behind_loses_the_oldest_and_counts_them():
+    w = CycleRing(3, 10)
+    r = CycleRing(3, 10, fd=w.fd)
+    for rec in records(4, 3):
+        w.put(rec)
+    assert [x[0] for x in r.take()] == [0, 1000, 2000, 3000]
+    for rec in records(25, 3, start=4):
+        w.put(rec)   # the writer never waits: 25 records into 10 slots
+    got = r.take()
+    # the newest slots - 1 = 9 kept (the slot of the oldest may be under the writer's pen)
+    assert [x[0] / 1000 for x in got] == list(range(20, 29))
+    assert w.dropped == 25 - 9 and w.read == 29 and w.written == 29
+
+
+def test_a_record_overwritten_under_the_copy_is_dropped_not_delivered():
+    w = CycleRing(4, 8)
+    r = CycleRing(4, 8, fd=w.fd)
+    for rec in records(3, 4):
+        w.put(rec)
+    w._data[2 % 8][1] = -1.0   # record 2's values change after its CRC (a torn copy looks like this)
+    got = r.take()
+    assert [x[0] for x in got] == [0, 2000] and r.dropped == 1
+
+
+def test_a_reader_of_another_layout_is_refused():
+    w = CycleRing(4, 8)
+    with pytest.raises(ValueError, match="4 wide x 8 slots, not 5 x 8"):
+        CycleRing(5, 8, fd=w.fd)
