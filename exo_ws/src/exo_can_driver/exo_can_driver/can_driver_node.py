@@ -68,6 +68,11 @@ from .ros_shell import bus_config, declare_bus_parameters
 AUTOSTART_TRIES = 3
 
 
+# check_command_stream's period (s). Alone, a controller in another process learns of module faults
+# from /diagnostics, published at once on a new fault: every 50 ms. Composed, the controller sees
+# them in the cycle itself, and each executor wake-up holds the GIL for a while (~24 wake-ups/s
+# were ~9 % of the control process's time at 500 Hz, measured with py-spy --gil): 0.2 s.
+ALONE_CHECK_S, COMPOSED_CHECK_S = 0.05, 0.2
 MONITOR_DEPTH_S = 2.0   # the monitoring ring holds this much of the cycle (a stalled DDS write, a frozen reader)
 
 
@@ -140,7 +145,7 @@ class CanDriverNode(LifecycleNode):
         self.command_ages = collections.deque(maxlen=5000)  # s, measurement -> command at this node
         self._silent_logged = False
         self._faults_published = ()
-        self.create_timer(0.05, self.check_command_stream)
+        self.create_timer(COMPOSED_CHECK_S if composed else ALONE_CHECK_S, self.check_command_stream)
         self.io.start()  # last: its callbacks use everything above
         self._autostart_tries = AUTOSTART_TRIES if self.get_parameter("autostart").value else 0
         if self._autostart_tries:
