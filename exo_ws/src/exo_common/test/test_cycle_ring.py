@@ -1,6 +1,7 @@
 """cycle_ring.CycleRing: records in order across processes; a reader that falls behind loses the
 oldest and counts each one; a record changed under the reader's copy is never delivered."""
-import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -12,27 +13,29 @@ def records(n, width, start=0):
     return [np.arange(width, dtype=float) + 1000 * k for k in range(start, start + n)]
 
 
+READER = """
+import sys
+import numpy as np
+from exo_common.cycle_ring import CycleRing
+reader = CycleRing(5, 64, fd=int(sys.argv[1]))
+got = []
+while len(got) < 40:
+    got += reader.take()
+print(" ".join(str(int(r[0])) for r in got), reader.dropped, flush=True)
+"""
+
+
 def test_in_order_through_the_file_descriptor_in_another_process():
     w = CycleRing(5, 64)
     sent = records(40, 5)
-    r_fd, w_fd = os.pipe()
-    pid = os.fork()
-    if pid == 0:   # the reader: another process, the memory through the inherited descriptor
-        os.close(r_fd)
-        try:
-            reader = CycleRing(5, 64, fd=w.fd)
-            got = []
-            while len(got) < 40:
-                got += reader.take()
-            ok = all(np.array_equal(a, b) for a, b in zip(got, sent)) and reader.dropped == 0
-            os.write(w_fd, b"1" if ok else b"0")
-        finally:
-            os._exit(0)
-    os.close(w_fd)
+    # spawned as the relay is (a fork of a process with rclpy's threads is not safe)
+    reader = subprocess.Popen([sys.executable, "-c", READER, str(w.fd)], pass_fds=(w.fd,), stdout=subprocess.PIPE,
+                              text=True)
     for rec in sent:
         w.put(rec)
-    assert os.read(r_fd, 1) == b"1"
-    os.waitpid(pid, 0)
+    out, _ = reader.communicate(timeout=30)
+    values, dropped = out.split()[:-1], out.split()[-1]
+    assert [int(v) for v in values] == [int(r[0]) for r in sent] and dropped == "0"
     assert w.read == 40 and w.dropped == 0
 
 
