@@ -30,9 +30,12 @@ UML = bool(os.environ.get("UML_GUEST"))
 PROFILE = "guest" if UML else "simulation"
 RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", effective_rate_hz(profile=PROFILE)))
 TRACKING_BOUND_DEG = {"hip": 3.0, "knee": 5.0}
+PROBE_NICE = 5   # the recorder's is 10 (demo.py); the graph's processes run at 0
 
 
 def test_walk_on_vcan(tmp_path):
+    if UML:   # this probe is test equipment: in the one-CPU guest it yields the CPU to the graph
+        os.nice(PROBE_NICE)
     try:
         s = demo.run(strides=3, speed=0.8, out=tmp_path, bus="vcan", rate_hz=RATE_HZ, profile=PROFILE)
     finally:

@@ -74,6 +74,11 @@ AUTOSTART_TRIES = 3
 # were ~9 % of the control process's time at 500 Hz, measured with py-spy --gil): 0.2 s.
 ALONE_CHECK_S, COMPOSED_CHECK_S = 0.05, 0.2
 MONITOR_DEPTH_S = 2.0   # the monitoring ring holds this much of the cycle (a stalled DDS write, a frozen reader)
+# composed, the per-cycle topics are for monitoring and recording (the loop closes in the cycle):
+# the relay takes them every 10 ms (at 500 Hz 100 wake-ups/s instead of 500; the one-CPU UML
+# guest spent ~15 % of its CPU in a relay woken per record at 50 Hz). Alone, an outside controller
+# closes its loop over /exo/motor_states: each record at once.
+MONITOR_BATCH_S = 0.01
 
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -131,7 +136,9 @@ class CanDriverNode(LifecycleNode):
         if not composed:
             self.io.subscribe(JointState, contract.MOTOR_COMMANDS, self.on_command,
                               QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        self.monitor: MonitorRelay | None = None   # started at the first configure (after attach)
+        # the monitoring relay: started here (alone) or by attach() (composed), so that it boots
+        # (a Python process, a DDS participant: seconds in the UML guest) while the modules do
+        self.monitor: MonitorRelay | None = None
         self._monitor_topics = [(contract.MOTOR_STATES, self.names)]   # attach() adds the controller's
         self._monitor_fill = None    # attach(): fills the controller's blocks of each cycle's record
         self.composed = composed
@@ -146,6 +153,8 @@ class CanDriverNode(LifecycleNode):
         self._silent_logged = False
         self._faults_published = ()
         self.create_timer(COMPOSED_CHECK_S if composed else ALONE_CHECK_S, self.check_command_stream)
+        if not composed:
+            self._start_monitor()
         self.io.start()  # last: its callbacks use everything above
         self._autostart_tries = AUTOSTART_TRIES if self.get_parameter("autostart").value else 0
         if self._autostart_tries:
@@ -255,7 +264,7 @@ class CanDriverNode(LifecycleNode):
             # the driver's counters start again from 0; the node's own go on (counted since now)
             self._since, self._tpdo1_lost = diagnostics.Delta(), diagnostics.Lost()
             self._since("rejected", self.rejected)
-            self._start_monitor()
+            self._start_monitor()   # started already, unless composed and never attached
             self._since("dropped", self.monitor.dropped)
             self._faults_published = ()
             self.driver = drv
@@ -408,15 +417,16 @@ class CanDriverNode(LifecycleNode):
         write (driver.CanDriver.update); ``monitor_topics`` [(topic, names)] are published per cycle
         by the monitoring relay (the controller's /exo/motor_commands, /exo/joint_states), filled by
         ``monitor_fill(*blocks)`` (exo_common.monitor_relay.Block, in that order) in the cycle
-        thread after each write. Before the first configure; the node must have been made
+        thread after each write. Once, before the first configure; the node must have been made
         ``composed`` (no /exo/motor_commands subscription)."""
         if not self.composed:
             raise RuntimeError("attach() needs CanDriverNode(composed=True)")
         if self.monitor is not None:
-            raise RuntimeError("attach() after the first configure: the monitoring relay runs already")
+            raise RuntimeError("attach() twice: the monitoring relay runs already")
         self._update = update   # to the driver made at each configure
         self._monitor_topics = [(contract.MOTOR_STATES, self.names), *monitor_topics]
         self._monitor_fill = monitor_fill
+        self._start_monitor()
 
     def _start_monitor(self):
         """The monitoring relay, once (it outlives cleanup and configure, as the topics do)."""
@@ -424,7 +434,8 @@ class CanDriverNode(LifecycleNode):
             topics = [(self.resolve_topic_name(t), names) for t, names in self._monitor_topics]
             self.monitor = MonitorRelay(f"{self.get_name()}_monitor", self.get_namespace(), topics,
                                         slots=int(MONITOR_DEPTH_S / self.cfg.sync_period_s),
-                                        domain_id=self.context.get_domain_id()).start()
+                                        domain_id=self.context.get_domain_id(),
+                                        batch_s=MONITOR_BATCH_S if self.composed else 0.0).start()
 
     def _on_cycle(self, fb, commanded: bool):
         """In the cycle thread: the cycle's states (and the controller's outputs) to the relay."""

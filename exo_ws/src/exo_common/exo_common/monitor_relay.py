@@ -61,10 +61,14 @@ class MonitorRelay:
     ``publish()`` hands the record over."""
 
     def __init__(self, node_name: str, namespace: str, blocks, slots: int, domain_id: int | None = None,
-                 qos_depth: int = 100):
+                 batch_s: float = 0.0, qos_depth: int = 100):
         """``domain_id``: the owner's ROS domain (its context's ``get_domain_id()``); None = the
-        environment's."""
+        environment's. ``batch_s``: after each wake-up the relay waits this long (s) before the
+        next, taking the records of that time at once -- fewer wake-ups and context switches for
+        topics that are monitored and recorded; 0 = each record as soon as it is written (a
+        controller of its own closes its loop over them)."""
         self.spec = {"node": node_name, "namespace": namespace, "qos_depth": int(qos_depth), "domain_id": domain_id,
+                     "batch_s": float(batch_s),
                      "blocks": [[topic, list(names)] for topic, names in blocks], "slots": int(slots)}
         layout, width = _layout(self.spec["blocks"])
         self.ring = CycleRing(width, slots)
@@ -134,6 +138,10 @@ def main(argv=None):
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     signal.signal(signal.SIGINT, lambda *_: stop.append(1))   # Ctrl-C of the group: the owner says when
+    try:   # not the owner's SCHED_FIFO (inherited through the spawn): monitoring yields to the cycle
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError:
+        pass
 
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -171,6 +179,8 @@ def main(argv=None):
                 except BlockingIOError:
                     pass
             relay()
+            if spec["batch_s"] > 0:
+                time.sleep(spec["batch_s"])
         relay()   # what came since the last wake-up
     finally:
         node.destroy_node()
