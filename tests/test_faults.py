@@ -231,13 +231,13 @@ def test_model_node_stopped(walk, fault_record):
 
 
 def test_frozen_processes_do_not_delay_sync(walk, fault_record):
-    """The bus cycle publishes through a queue and an asynchronous DDS writer: the recorder, the
-    model node and exo-monitor stopped for 0.3 s (SIGSTOP), in turn. Judged on the driver's CAN log
-    (tests/can_wire.py, decoded from the log alone): over the freezes as over the seconds before
-    them, no period under 80 % of nominal (a stall is never made up with a burst), and the walk goes
-    on. How many periods a freeze still held up (as long as half a freeze) is recorded, not
-    asserted: 1 in 30 freezes in one clean-clone run, 1 in 150 in benchmarks/control_cycle.py --
-    the known defect of the README, reduced, not closed."""
+    """The bus cycle hands its monitoring to the relay process through shared memory: the
+    recorder, the model node and exo-monitor stopped for 0.3 s (SIGSTOP), in turn. Judged on the
+    driver's CAN log (tests/can_wire.py, decoded from the log alone): over the freezes as over the
+    seconds before them, no period under 80 % of nominal (a stall is never made up with a burst),
+    no period held up by a freeze (none as long as half a freeze), and the walk goes on. (With the
+    publisher thread in the control process: 1 period of ~0.3 s in 30 freezes of a clean-clone
+    run, 1 in 150 in benchmarks/control_cycle.py.)"""
     graph, p, bag = walk
     log = bag.parent / "can.log"
     monitor = subprocess.Popen([str(BIN / "exo-monitor")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -266,10 +266,11 @@ def test_frozen_processes_do_not_delay_sync(walk, fault_record):
     assert during["n"] > 0.5 * (t1 - t0) * RATE_HZ, during
     assert base["under_80"] == 0 and during["under_80"] == 0, (base, during)
     held = sum(1 for a, b in zip(syncs, syncs[1:]) if b - a > 0.5 * FREEZE_S)
+    assert held == 0, (held, during)
     assert p.controller() == "WALKING", controller_message(p)
     fault_record("stale stream", f"recorder, model node and exo-monitor frozen (SIGSTOP {FREEZE_S} s), "
-                 f"{FREEZES} times each", "kill -STOP / -CONT in turn", "SYNC on the CAN log: none under 80 %; "
-                 "walk goes on; periods held up by a freeze counted",
+                 f"{FREEZES} times each", "kill -STOP / -CONT in turn", "SYNC on the CAN log: none under 80 %, "
+                 "none held up by a freeze; walk goes on",
                  held_up_periods=held,
                  sync_max_ms=f"{during['max_ms']:.1f}", over_150_pct=f"{100 * during['over_150_frac']:.2f}",
                  over_150_pct_before=f"{100 * base['over_150_frac']:.2f}", periods=during["n"])

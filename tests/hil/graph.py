@@ -134,6 +134,7 @@ class Graph:
         self.processes.stop()
 
 
+STATES_TIMEOUT_S = 20.0
 ALL = contract.MOTORS
 ZERO = {n: 0.0 for n in ALL}
 
@@ -143,7 +144,9 @@ def boot(g):
     assert r.success, r.message
     r = g.call("enable")
     assert r.success, r.message
-    assert g.wait(lambda: len(g.states) > 10)
+    # the motor states come from the driver's monitoring relay, a participant of its own: its
+    # discovery in the one-CPU guest can take seconds
+    assert g.wait(lambda: len(g.states) > 10, timeout=STATES_TIMEOUT_S), "no motor states after enable"
     # both processes' diagnostics have arrived (the checks below read them directly)
     assert g.wait(lambda: all(g.diag.get(emu(n)) is not None and g.diag.get(drv(n)) is not None for n in ALL)
                   and g.diag.get(BUS) is not None)
