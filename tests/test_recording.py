@@ -20,6 +20,10 @@ from exo_common import contract
 from exo_common.polling import poll_until
 from exo_common.stamps import stamp_s
 
+# exo-monitor --once: how long it listens (s); DDS discovery of the graph's six participants on
+# this loaded 2-core VM took longer than 3 s once (the model node's status missing)
+MONITOR_WINDOW_S = "6"
+
 JOINTS = list(contract.JOINTS)
 from rig import PROFILE, RATE_HZ  # noqa: E402 - the walking graph's profile and rate, one place
 # the graph's topics as the bag names them (fully qualified, in the graph's namespace)
@@ -107,7 +111,7 @@ def assert_plots(bag, msgs, out):
 
 def test_monitor_shows_every_node_and_module(graph):
     env, probe = graph
-    p = subprocess.run([str(BIN / "exo-monitor"), "--once", "3"], env=env, capture_output=True, text=True, timeout=60)
+    p = subprocess.run([str(BIN / "exo-monitor"), "--once", MONITOR_WINDOW_S], env=env, capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
     lines = p.stdout.splitlines()
     row = {ln.split()[0]: ln for ln in lines if ln.strip()}

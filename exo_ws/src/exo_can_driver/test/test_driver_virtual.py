@@ -24,7 +24,8 @@ def enabled(drv, emu):
 def test_boot_to_operation_enabled(rig):
     drv, emu = rig
     enabled(drv, emu)
-    assert all(s.nmt == "OPERATIONAL" for s in drv.state.values())
+    # the driver's NMT state of a module is its heartbeat's (every module_heartbeat_s)
+    assert wait_for(lambda: all(s.nmt == "OPERATIONAL" for s in drv.state.values()))
     assert wait_for(lambda: all(not math.isnan(s.temperature_c) for s in drv.state.values()))
 
 
