@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .cycle_ring import CycleRing
+from .polling import poll_until
 
 PARENT_CHECK_S = 0.2   # the relay looks at its parent this often when no record comes
 
@@ -46,13 +47,20 @@ class Block:
         self.effort[:] = effort
 
 
-def _layout(blocks):
-    """-> [(offset, n)] of each (topic, names) block: stamp at offset, then 3 x n values."""
-    out, at = [], 0
+def _width(blocks) -> int:
+    """Floats in a record of the (topic, names) blocks: per block a stamp, then 3 x len(names)."""
+    return sum(1 + 3 * len(names) for _, names in blocks)
+
+
+def blocks_of(record: np.ndarray, blocks) -> list[Block]:
+    """``record``'s parts (views), one Block per (topic, names) block, in order."""
+    out, a = [], 0
     for _, names in blocks:
-        out.append((at, len(names)))
-        at += 1 + 3 * len(names)
-    return out, at
+        n = len(names)
+        out.append(Block(record[a:a + 1], record[a + 1:a + 1 + n], record[a + 1 + n:a + 1 + 2 * n],
+                         record[a + 1 + 2 * n:a + 1 + 3 * n]))
+        a += 1 + 3 * n
+    return out
 
 
 class MonitorRelay:
@@ -70,24 +78,19 @@ class MonitorRelay:
         self.spec = {"node": node_name, "namespace": namespace, "qos_depth": int(qos_depth), "domain_id": domain_id,
                      "batch_s": float(batch_s),
                      "blocks": [[topic, list(names)] for topic, names in blocks], "slots": int(slots)}
-        layout, width = _layout(self.spec["blocks"])
+        width = _width(self.spec["blocks"])
         self.ring = CycleRing(width, slots)
         self.record = np.zeros(width)
-        r = self.record
-        self.blocks_views = [Block(r[a:a + 1], r[a + 1:a + 1 + n], r[a + 1 + n:a + 1 + 2 * n],
-                                   r[a + 1 + 2 * n:a + 1 + 3 * n]) for a, n in layout]
+        self.blocks_views = blocks_of(self.record, self.spec["blocks"])
         self._efd = os.eventfd(0, os.EFD_NONBLOCK | os.EFD_CLOEXEC)
         self.proc: subprocess.Popen | None = None
 
-    def start(self, log_path: str | None = None):
-        """Spawn the relay (the same Python, this process's environment: discovery range, RMW)."""
-        out = open(log_path, "ab") if log_path else None
+    def start(self):
+        """Spawn the relay (the same Python, this process's environment: discovery range, RMW;
+        its output goes where this process's does)."""
         cmd = [sys.executable, "-m", "exo_common.monitor_relay", json.dumps(self.spec),
                str(self.ring.fd), str(self._efd), str(os.getpid())]
-        self.proc = subprocess.Popen(cmd, pass_fds=(self.ring.fd, self._efd), stdout=out, stderr=out,
-                                     start_new_session=False)
-        if out is not None:
-            out.close()
+        self.proc = subprocess.Popen(cmd, pass_fds=(self.ring.fd, self._efd))
         return self
 
     def publish(self) -> None:
@@ -114,9 +117,7 @@ class MonitorRelay:
     def close(self, drain_s: float = 1.0):
         """Let the relay publish what is in the ring (up to ``drain_s``), then stop it."""
         if self.proc is not None:
-            end = time.monotonic() + drain_s
-            while self.behind > 0 and self.alive and time.monotonic() < end:
-                time.sleep(0.01)
+            poll_until(lambda: self.behind == 0 or not self.alive, drain_s, step_s=0.01)
             if self.alive:
                 self.proc.send_signal(signal.SIGTERM)
                 try:
@@ -150,23 +151,19 @@ def main(argv=None):
 
     from .ros_io import stamp_msg
 
-    layout, width = _layout(spec["blocks"])
-    ring = CycleRing(width, spec["slots"], fd=ring_fd)
+    ring = CycleRing(_width(spec["blocks"]), spec["slots"], fd=ring_fd)
     rclpy.init(args=[], domain_id=spec["domain_id"], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(spec["node"], namespace=spec["namespace"], start_parameter_services=False,
                              enable_rosout=False)
     qos = QoSProfile(depth=spec["qos_depth"], reliability=ReliabilityPolicy.RELIABLE)
-    outs = []
-    for (topic, names), (a, n) in zip(spec["blocks"], layout):
-        outs.append((node.create_publisher(JointState, topic, qos), JointState(name=names), a, n))
+    # one message object per topic, filled anew for each record
+    outs = [(node.create_publisher(JointState, topic, qos), JointState(name=names)) for topic, names in spec["blocks"]]
 
     def relay():
         for rec in ring.take():
-            for pub, msg, a, n in outs:   # one message object per topic, filled anew
-                msg.header.stamp = stamp_msg(float(rec[a]))
-                msg.position = rec[a + 1:a + 1 + n].tolist()
-                msg.velocity = rec[a + 1 + n:a + 1 + 2 * n].tolist()
-                msg.effort = rec[a + 1 + 2 * n:a + 1 + 3 * n].tolist()
+            for (pub, msg), b in zip(outs, blocks_of(rec, spec["blocks"])):
+                msg.header.stamp = stamp_msg(float(b.stamp[0]))
+                msg.position, msg.velocity, msg.effort = b.position.tolist(), b.velocity.tolist(), b.effort.tolist()
                 pub.publish(msg)
 
     poller = select.poll()
