@@ -75,8 +75,13 @@ def _name(pid: int) -> str:
         argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
     except OSError:
         return "?"
-    for a in argv:
-        base = os.path.basename(a.decode(errors="replace"))
+    args = [a.decode(errors="replace") for a in argv]
+    for i, a in enumerate(args):
+        base = os.path.basename(a)
+        if base == "-m" and i + 1 < len(args):   # python -m package.module: the module
+            return args[i + 1].rsplit(".", 1)[-1]
+        if base == "-c" and i + 2 < len(args):   # exo_common.object_host: python -c CODE NAME ...
+            return f"{args[i + 2]} process"
         if base and not base.startswith("python") and base not in ("nice", "-n", "10", "env"):
             return base
     return "?"

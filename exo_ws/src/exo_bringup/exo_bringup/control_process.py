@@ -4,10 +4,17 @@
 
 As ros2_control's controller_manager: one real-time thread (the driver's bus cycle) reads the
 modules' TPDO1s, calls the controller's update and writes the RPDO1s, with no DDS hop between
-measurement and command. ROS stays off that path: the nodes' subscriptions, services, parameters
-and /diagnostics run in this process's executor and threads; the per-cycle topics are published
-by the driver's monitoring relay, a process of its own fed through shared memory (exo_common.
-monitor_relay: not even the GIL is shared with the cycle).
+measurement and command. ROS stays off that path, out of its interpreter: the cycle thread, the
+driver, the controller's core and (emulated) the modules live in the cycle process, a child of
+this one that imports no rclpy (exo_common.object_host); the nodes' subscriptions, services,
+parameters and /diagnostics run here and reach the cycle through proxies; the per-cycle topics
+are published by the driver's monitoring relay, a process of its own fed through shared memory
+(exo_common.monitor_relay). So not even the GIL is shared between the cycle and ROS::
+
+    control_process (rclpy)            cycle process (no rclpy)            relay (rclpy)
+    driver node, controller node  -->  SYNC k | TPDO1 x N -> update ->  --> /exo/motor_states,
+    (references, services, params,     RPDO1 x N | SYNC k+1 ...             /exo/motor_commands,
+     /diagnostics: object_host)        records into the shared ring         /exo/joint_states
 
 The driver node is a managed (lifecycle) node: ``autostart:=true`` (exo-bringup, the demo, the
 launch file) configures and activates it at start, else ``ros2 lifecycle set /can_driver
@@ -28,25 +35,30 @@ import os
 from exo_can_driver.can_driver_node import CanDriverNode
 from exo_control.controller_node import ControllerNode
 from exo_module_sim.in_process import InProcessModules
+from exo_common.object_host import Host
 from exo_common.ros_io import run_nodes
 
 EXECUTOR_ENV = "EXO_EXECUTOR"   # "single" (default) | "events": the executor of this process's ROS side
 
 
-def build():
-    # emulate_modules:=true (the simulated walk without vcan): the emulated modules in this process
+def build(host: Host):
+    # emulate_modules:=true (the simulated walk without vcan): the emulated modules in the cycle process
     driver = CanDriverNode(composed=True, bus_source=InProcessModules())
     # the driver node starts unconfigured (lifecycle): its module names come from its parameters;
     # halt and recover act on the modules of whatever driver the node holds when called
-    controller = ControllerNode(driver.names, driver.halt, driver.recover)
-    driver.attach(controller.update, controller.monitor_topics, controller.monitor_fill)
+    controller = ControllerNode(driver.names, driver.halt, driver.recover, host=host)
+    driver.attach(host, controller.cycle_update, controller.monitor_topics)
     # in this order: the driver's cycle (and with it the controller's update) stops first
     return [driver, controller]
 
 
 def main(args=None):
     os.environ.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS")
-    run_nodes(build, args, executor=os.environ.get(EXECUTOR_ENV, "single"))
+    host = Host("cycle")   # started first: it imports its modules while this process starts rclpy
+    try:
+        run_nodes(lambda: build(host), args, executor=os.environ.get(EXECUTOR_ENV, "single"))
+    finally:
+        host.close()
 
 
 if __name__ == "__main__":

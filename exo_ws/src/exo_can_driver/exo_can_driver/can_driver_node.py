@@ -20,8 +20,11 @@ with the SYNC's time, the instant the modules sampled) and /diagnostics
 record for the monitoring relay, a process of its own (node can_driver_monitor, exo_common.
 monitor_relay: no lock shared with rclpy or DDS, not even the GIL; records the relay lost are counted).
 
-Composed with the controller in one process (exo_bringup.control_process, ``attach``), the
-controller's update runs in the cycle thread and /exo/motor_commands is published for monitoring.
+Composed with the controller in one control process (exo_bringup.control_process, ``attach``),
+the controller's update runs in the cycle thread and /exo/motor_commands is published for
+monitoring; the cycle (cycle.Cycle: the driver, its buses, the log, the relay, the controller's
+core) then lives in the control process's cycle process, which imports no rclpy, and this node
+reaches it through proxies (exo_common.object_host): the cycle shares not even the GIL with ROS.
 Alone (the HIL driver tests, a host-side controller of one's own), it subscribes /exo/motor_commands
 (same names and units).
 Services (std_srvs/Trigger): ~/init, ~/enable, ~/disable, ~/halt, ~/recover; ~/init, ~/enable and
@@ -53,17 +56,15 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from exo_common import contract, diagnostics
+from exo_common.object_host import HostGone
 from exo_common.periodic import spread_ms
-from std_msgs.msg import Header
-
-from exo_common.monitor_relay import MonitorRelay
 from exo_common.ros_io import FastSubscriptions, diagnostic_status, run
 from exo_common.stamps import stamp_s
 
 from . import cia402, lifecycle, realtime
-from .can_log import CanLog
+from .cycle import Cycle
 from .driver import CanDriver, DriverError, check_rate
-from .ros_shell import bus_config, declare_bus_parameters
+from .ros_shell import bus_config, bus_params, declare_bus_parameters
 
 AUTOSTART_TRIES = 3
 
@@ -89,13 +90,12 @@ HALT_FLUSH_SYNCS = 3
 
 class CanDriverNode(LifecycleNode):
     def __init__(self, composed: bool = False, bus_source=None, **node_kw):
-        """``composed``: a controller in this process will ``attach`` (no /exo/motor_commands input).
-        ``bus_source``: test equipment that provides the buses: ``declare(node, cfg)`` here (its
-        parameters), ``open(node, cfg)`` at each configure -> one python-can bus per channel, or
-        None for the driver's own; ``close()`` at release, after the driver's; e.g.
-        exo_module_sim.in_process.InProcessModules; None = the driver opens its interface.
-        The node starts unconfigured: the module names (``names``) come from the parameters, the
-        buses are opened at configure."""
+        """``composed``: a controller in this process will ``attach`` (no /exo/motor_commands input)
+        and the cycle runs in the cycle process it gives. ``bus_source``: test equipment that
+        provides the buses: ``declare(node, cfg)`` here (its parameters), ``source(host)`` -> the
+        Cycle's bus source (cycle.py) or None for the driver's own interface; e.g.
+        exo_module_sim.in_process.InProcessModules. The node starts unconfigured: the module names
+        (``names``) come from the parameters, the buses are opened at configure."""
         super().__init__(contract.CAN_DRIVER, **node_kw)
         self._guard_change_state()
         declare_bus_parameters(self)
@@ -104,26 +104,23 @@ class CanDriverNode(LifecycleNode):
         except ValueError as exc:
             raise SystemExit(f"can_driver: {exc}") from None
         self.stale_s = self.get_parameter("stale_command_s").value
-        try:
-            self.realtime = realtime.Settings.from_parameters(
-                {k.split(".", 1)[1]: self.get_parameter(k).value for k in realtime.PARAMETERS})
+        self._realtime = {k.split(".", 1)[1]: self.get_parameter(k).value for k in realtime.PARAMETERS}
+        try:   # parameter mistakes end the process here, not at each configure
+            realtime.Settings.from_parameters(self._realtime)
+            check_rate(self.cfg)
         except ValueError as exc:
             raise SystemExit(f"can_driver: {exc}") from None
-        self.realtime_report = realtime.apply_to_process(self.realtime)
         self.bus_source = bus_source
         if bus_source is not None:
             bus_source.declare(self, self.cfg)
-        log_path = self.get_parameter("can_log").value
-        try:
-            check_rate(self.cfg)   # a parameter mistake ends the process here, not at each configure
-            # one log for the node's life: a configure after a cleanup appends to it, never truncates
-            self.can_log = CanLog(log_path) if log_path else None
-        except (ValueError, OSError) as exc:
-            raise SystemExit(f"can_driver: {exc}") from None
+        # the cycle's side (cycle.Cycle: real-time set-up, CAN log, monitoring relay, bus source):
+        # made here (alone) or by attach() in the cycle process (composed)
+        self.cycle: Cycle | None = None
+        self.monitor = None   # the cycle's MonitorRelay
+        self.host = None
         self.driver: CanDriver | None = None   # configured: the modules' driver; unconfigured: None
         self._failure = ""          # the last failed transition's reason, "" after a successful one
         self._diagnostics_due = False
-        self._update = None         # attach(): the controller's update, handed to each driver made
         self.names = [m.name for m in self.cfg.modules]
         self.rejected = 0
         self._since = diagnostics.Delta()   # counters since the last diagnostics report
@@ -136,11 +133,6 @@ class CanDriverNode(LifecycleNode):
         if not composed:
             self.io.subscribe(JointState, contract.MOTOR_COMMANDS, self.on_command,
                               QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        # the monitoring relay: started here (alone) or by attach() (composed), so that it boots
-        # (a Python process, a DDS participant: seconds in the UML guest) while the modules do
-        self.monitor: MonitorRelay | None = None
-        self._monitor_topics = [(contract.MOTOR_STATES, self.names)]   # attach() adds the controller's
-        self._monitor_fill = None    # attach(): fills the controller's blocks of each cycle's record
         self.composed = composed
         self.walk_s = walk_s = self.get_parameter("state_change_timeout_s").value   # CiA 402 state walks
         services = {"init": None, "enable": lambda: self.driver.enable(walk_s),
@@ -154,7 +146,7 @@ class CanDriverNode(LifecycleNode):
         self._faults_published = ()
         self.create_timer(COMPOSED_CHECK_S if composed else ALONE_CHECK_S, self.check_command_stream)
         if not composed:
-            self._start_monitor()
+            self._make_cycle([], None, None)
         self.io.start()  # last: its callbacks use everything above
         self._autostart_tries = AUTOSTART_TRIES if self.get_parameter("autostart").value else 0
         if self._autostart_tries:
@@ -252,19 +244,16 @@ class CanDriverNode(LifecycleNode):
         """Boot: open the buses (from the bus source, or the driver's interface), NMT reset, wait
         for every boot-up, configure by SDO, NMT start, SYNC cycle. A failure releases again."""
         def body():
+            if self.cycle is None:
+                return "composed, but no controller attached (attach())"
             try:
-                buses = self.bus_source.open(self, self.cfg) if self.bus_source is not None else None
-                drv = CanDriver(self.cfg, buses=buses, can_log=self.can_log)
+                drv = self.cycle.open()
             except (ValueError, OSError, DriverError) as exc:
                 self._release()
                 return f"cannot open the buses: {exc}"
-            drv.on_cycle = self._on_cycle
-            drv.on_thread_start = lambda: self.realtime_report.update(realtime.apply_to_thread(self.realtime))
-            drv.update = self._update
             # the driver's counters start again from 0; the node's own go on (counted since now)
             self._since, self._tpdo1_lost = diagnostics.Delta(), diagnostics.Lost()
             self._since("rejected", self.rejected)
-            self._start_monitor()   # started already, unless composed and never attached
             self._since("dropped", self.monitor.dropped)
             self._faults_published = ()
             self.driver = drv
@@ -336,11 +325,9 @@ class CanDriverNode(LifecycleNode):
     def _release(self) -> None:
         """Stop the cycle, close the buses, then the bus source's (the modules' own watchdogs stop
         the motors once SYNC and the host heartbeat are gone)."""
-        drv, self.driver = self.driver, None
-        if drv is not None:
-            drv.close(stop_log=False)
-        if self.bus_source is not None:
-            self.bus_source.close()
+        self.driver = None
+        if self.cycle is not None:
+            self.cycle.release()
 
     def halt(self) -> None:
         """Quick stop every module (the composed controller's ESTOP); nothing to stop while released."""
@@ -401,6 +388,9 @@ class CanDriverNode(LifecycleNode):
         if self._diagnostics_due and self.lifecycle_state() in lifecycle.PRIMARY:   # not mid-transition
             self._diagnostics_due = False
             self.publish_diagnostics()
+        if self.host is not None and not self.host.alive:   # the cycle, the modules' driver, is gone
+            raise SystemExit(f"{self.get_name()}: the cycle process ended (exit {self.host.proc.returncode}); "
+                             "the modules' watchdogs have taken the torque off. Start the control process again")
         if self.driver is None:
             return
         if not self.composed and self.commands_silent and not self._silent_logged:
@@ -412,38 +402,37 @@ class CanDriverNode(LifecycleNode):
             if any(faults):
                 self.publish_diagnostics()
 
-    def attach(self, update, monitor_topics, monitor_fill):
-        """Compose with a controller: ``update(feedback)`` runs in the cycle thread between read and
-        write (driver.CanDriver.update); ``monitor_topics`` [(topic, names)] are published per cycle
-        by the monitoring relay (the controller's /exo/motor_commands, /exo/joint_states), filled by
-        ``monitor_fill(*blocks)`` (exo_common.monitor_relay.Block, in that order) in the cycle
-        thread after each write. Once, before the first configure; the node must have been made
-        ``composed`` (no /exo/motor_commands subscription)."""
+    def attach(self, host, controller, monitor_topics):
+        """Compose with a controller, its cycle in the cycle process ``host`` (exo_common.
+        object_host.Host): ``controller`` (a proxy of, e.g., exo_control.cycle_update.CycleUpdate
+        made there) has ``update(feedback)``, run in the cycle thread between read and write
+        (driver.CanDriver.update), and ``monitor_fill(*blocks)``, which fills the blocks of
+        ``monitor_topics`` [(topic, names)] in each cycle's record after the write (the
+        controller's /exo/motor_commands, /exo/joint_states, published by the monitoring relay).
+        Once, before the first configure; the node must have been made ``composed``."""
         if not self.composed:
             raise RuntimeError("attach() needs CanDriverNode(composed=True)")
-        if self.monitor is not None:
-            raise RuntimeError("attach() twice: the monitoring relay runs already")
-        self._update = update   # to the driver made at each configure
-        self._monitor_topics = [(contract.MOTOR_STATES, self.names), *monitor_topics]
-        self._monitor_fill = monitor_fill
-        self._start_monitor()
+        if self.cycle is not None:
+            raise RuntimeError("attach() twice: the cycle runs already")
+        self.host = host
+        self._make_cycle(monitor_topics, controller, host)
 
-    def _start_monitor(self):
-        """The monitoring relay, once (it outlives cleanup and configure, as the topics do)."""
-        if self.monitor is None:
-            topics = [(self.resolve_topic_name(t), names) for t, names in self._monitor_topics]
-            self.monitor = MonitorRelay(f"{self.get_name()}_monitor", self.get_namespace(), topics,
-                                        slots=int(MONITOR_DEPTH_S / self.cfg.sync_period_s),
-                                        domain_id=self.context.get_domain_id(),
-                                        batch_s=MONITOR_BATCH_S if self.composed else 0.0).start()
-
-    def _on_cycle(self, fb, commanded: bool):
-        """In the cycle thread: the cycle's states (and the controller's outputs) to the relay."""
-        blocks = self.monitor.blocks_views
-        blocks[0].fill(fb.t_sync, fb.position, fb.velocity, fb.torque)
-        if self._monitor_fill is not None:
-            self._monitor_fill(*blocks[1:])
-        self.monitor.publish()
+    def _make_cycle(self, monitor_topics, controller, host):
+        """The node's Cycle (cycle.py), here or in ``host``; its monitoring relay boots now (a
+        Python process, a DDS participant: seconds in the UML guest) while the modules do."""
+        topics = [(self.resolve_topic_name(t), names) for t, names in [(contract.MOTOR_STATES, self.names),
+                                                                       *monitor_topics]]
+        monitor = {"node_name": f"{self.get_name()}_monitor", "namespace": self.get_namespace(), "blocks": topics,
+                   "slots": int(MONITOR_DEPTH_S / self.cfg.sync_period_s), "domain_id": self.context.get_domain_id(),
+                   "batch_s": MONITOR_BATCH_S if self.composed else 0.0}
+        source = self.bus_source.source(host) if self.bus_source is not None else None
+        args = (bus_params(self), self._realtime, self.get_parameter("can_log").value, monitor, source, controller)
+        try:
+            # one CAN log for the node's life: a configure after a cleanup appends to it, never truncates
+            self.cycle = Cycle(*args) if host is None else host.new("exo_can_driver.cycle:Cycle", *args)
+        except (ValueError, OSError) as exc:
+            raise SystemExit(f"can_driver: {exc}") from None
+        self.monitor = self.cycle.monitor
 
     def publish_diagnostics(self):
         """One status per module and per bus; levels by exo_common.diagnostics' rules. Module: ERROR
@@ -462,8 +451,9 @@ class CanDriverNode(LifecycleNode):
             return
         now = time.monotonic()
         syncs = self._since("syncs for tpdo1", self.driver.syncs)
+        states = self.driver.state
         for name in self.names:
-            st = self.driver.state[name]
+            st = states[name]
             hb_age = now - st.heartbeat_stamp if st.heartbeat_stamp else math.inf
             missing = self._tpdo1_lost(name, self.driver.syncs - st.tpdo1_frames)
             level, why = diagnostics.worst(
@@ -517,26 +507,26 @@ class CanDriverNode(LifecycleNode):
                     ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
                     ("missed", timing["missed"]),
                     *((k, f"{v:.3f}") for k, v in timing.items() if k.startswith(("wake_", "read_", "update_", "write_"))),
-                    *((f"realtime_{k}", v) for k, v in self.realtime_report.items()),
+                    *((f"realtime_{k}", v) for k, v in self.cycle.realtime_report.items()),
                     ("feedback_late", timing["feedback_late"]), ("update_errors", self.driver.update_errors),
                     ("cycle_errors", self.driver.cycle_errors),
                     ("monitor_dropped", self.monitor.dropped), ("monitor_behind", self.monitor.behind),
                     ("syncs", self.driver.syncs), ("commands_rejected", self.rejected),
                     ("commands_silent", self.commands_silent), ("expired_command_cycles", self.driver.expired_cycles),
-                    ("can_log_frames", self.driver.can_log.frames if self.driver.can_log else 0),
+                    ("can_log_frames", self.cycle.log_frames()),
                     *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(list(ages)).items()))))
         self.diag_pub.publish(arr)
-        if self.can_log is not None:
-            self.can_log.flush()   # a killed driver loses at most one diagnostics period of log
+        self.cycle.flush_log()   # a killed driver loses at most one diagnostics period of log
 
     def destroy_node(self):
         """Release (no disable walk: the modules' watchdogs stop the motors), then the node."""
         self.io.close()
-        self._release()
-        if self.monitor is not None:
-            self.monitor.close()
-        if self.can_log is not None:
-            self.can_log.stop()
+        self.driver = None
+        if self.cycle is not None:
+            try:
+                self.cycle.close()   # release, the relay, the log
+            except HostGone:   # the cycle process ended already (with its watchdog's close)
+                pass
         super().destroy_node()
 
 

@@ -236,18 +236,18 @@ def test_the_trigger_services_drive_the_transitions_or_say_why_not(rig_factory):
     # the simulated walk's bus source: the emulated modules are made at each configure, removed at release
     source = InProcessModules()
     g = rig_factory(bus_source=source, emulate_modules=True)
-    assert not source.emulators
+    assert not source.modules.emulators
     r = g.trigger("recover")
     assert not r.success and "unconfigured" in r.message
     r = g.trigger("init")   # = configure
     assert r.success, r.message
-    assert g.get_state() == "inactive" and len(source.emulators) == 1
+    assert g.get_state() == "inactive" and len(source.modules.emulators) == 1
     r = g.trigger("recover")
     assert not r.success and "inactive" in r.message
     r = g.trigger("enable")   # = activate
     assert r.success, r.message
     assert g.get_state() == "active"
-    assert set(v["state"] for v in source.emulators[0][1].snapshot().values()) == {cia402.ENABLED}
+    assert set(v["state"] for v in source.modules.emulators[0][1].snapshot().values()) == {cia402.ENABLED}
     r = g.trigger("init")
     assert not r.success and "~/disable first" in r.message and g.get_state() == "active"
     r = g.trigger("recover")
@@ -261,13 +261,13 @@ def test_the_trigger_services_drive_the_transitions_or_say_why_not(rig_factory):
     r = g.trigger("disable")   # = deactivate
     assert r.success, r.message
     assert g.get_state() == "inactive"
-    first = source.emulators[0][1]
+    first = source.modules.emulators[0][1]
     r = g.trigger("init")   # inactive: cleanup + configure, the modules booted anew
     assert r.success, r.message
     assert g.get_state() == "inactive"
-    assert len(source.emulators) == 1 and source.emulators[0][1] is not first
+    assert len(source.modules.emulators) == 1 and source.modules.emulators[0][1] is not first
     assert g.change_state(Transition.TRANSITION_CLEANUP)
-    assert not source.emulators and g.node.driver is None
+    assert not source.modules.emulators and g.node.driver is None
 
 
 def test_an_error_in_a_transition_halts_and_releases(rig_factory, monkeypatch):

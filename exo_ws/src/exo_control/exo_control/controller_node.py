@@ -1,8 +1,11 @@
 """ROS 2 shell of the controller: parameters, topics and services wired to controller.Controller.
 
 It runs composed with the CAN driver node in one control process (exo_bringup.control_process):
-the driver's cycle thread calls ``update`` (read -> update -> write, no DDS in between); nothing
-here runs on that thread but ``update`` and ``monitor_fill``, which take no lock and make no rclpy call.
+the driver's cycle thread calls the core's update through ``cycle_update`` (cycle_update.py: read
+-> update -> write, no DDS in between). The core and its CycleUpdate live in the control process's
+cycle process (exo_common.object_host), which imports no rclpy; this node reads and writes the
+core there (``self.core`` is its proxy): a reference chunk, the walking flag, a service's request,
+the figures for /diagnostics.
 
 Topics and services are the graph's contract (exo_common.contract), relative names that resolve in
 the node's namespace (the graph's: /exo). Subscribes /exo/reference (trajectory_msgs/JointTrajectory:
@@ -18,7 +21,6 @@ ranges and knee geometry it enforces (exo_control.params.node_specs).
 """
 from __future__ import annotations
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -33,14 +35,17 @@ from exo_common.ros_io import FastSubscriptions, diagnostic_status
 
 from . import params as control_params
 from .controller import Controller
+from .cycle_update import CycleUpdate
 from .safety import ESTOP, FAULT
 from .trajectory import NonFiniteReference, chunk_from_msg
 
 
 class ControllerNode(Node):
-    def __init__(self, module_names, halt, recover, **node_kw):
+    def __init__(self, module_names, halt, recover, host=None, **node_kw):
         """``module_names``: the CAN driver's modules in its order; ``halt()`` quick-stops them
-        (ESTOP), ``recover()`` fault-resets and re-enables them (the driver node's, same process)."""
+        (ESTOP), ``recover()`` fault-resets and re-enables them (the driver node's, same process).
+        ``host``: the cycle process (exo_common.object_host.Host) that makes and keeps the
+        controller core and its CycleUpdate, next to the driver's cycle; None = in this process."""
         super().__init__(contract.CONTROLLER, **node_kw)
         prm = NodeParameters(self, control_params.node_specs())   # all read at start (read-only)
         nested = prm.nested()
@@ -49,16 +54,18 @@ class ControllerNode(Node):
         mp = {**model_params.load(), **{k: nested[k] for k in control_params.MODEL_KEYS}}
         cp = {k: v for k, v in nested.items() if k not in control_params.MODEL_KEYS}
         self.halt, self.recover = halt, recover
-        self.core = Controller(contract.JOINTS, mp, cp)
+        if host is None:
+            self.core = Controller(contract.JOINTS, mp, cp)
+        else:   # reads, writes and calls of self.core go to the cycle process from here on
+            self.core = host.new("exo_control.controller:Controller", contract.JOINTS, mp, cp)
         self.joints, self.motors = self.core.joints, self.core.motors
         self.reference_hold_s = float(cp["reference_timeout_s"])
-        # the driver's module order -> the controller's (by name, once)
-        names = list(module_names)
-        missing = [m for m in self.motors if m not in names]
-        if missing:
-            raise SystemExit(f"controller: the CAN driver has no modules {missing} (it has {names})")
-        self._from_driver = np.array([names.index(m) for m in self.motors])
-        self._to_driver = np.array([self.motors.index(n) for n in names])
+        try:   # what the driver's cycle thread calls: controller update, monitoring record
+            args = (self.core, list(module_names))
+            self.cycle_update = CycleUpdate(*args) if host is None else host.new(
+                "exo_control.cycle_update:CycleUpdate", *args)
+        except ValueError as exc:
+            raise SystemExit(f"controller: {exc}") from None
         self.rejected_references = 0
         self.gait_state_errors = 0   # /exo/gait_state messages without the fields (contract.GaitState)
         # on a thread of their own: /exo/recover blocks this node's executor for a while, and the
@@ -81,25 +88,6 @@ class ControllerNode(Node):
         self._logged_transitions = 0
         self.create_timer(0.5, self.publish_diagnostics)
         self.get_logger().info(f"controller for {self.joints}, in the CAN driver's cycle")
-
-    # ------------------------------------------------------------------ the cycle thread
-    def update(self, fb):
-        """driver.Feedback -> (positions, torques) in the driver's module order."""
-        i = self._from_driver
-        # the motor states are this cycle's: a module whose feedback stays away is the driver's
-        # fault (feedback_timeout_s), which reaches the update in fb.fault
-        out = self.core.update(fb.t_sync, fb.t_mono, fb.position[i], fb.velocity[i], fb.torque[i],
-                               fb.t_mono, fb.fault)
-        j = self._to_driver
-        return out.position[j], out.torque[j]
-
-    def monitor_fill(self, commands, joint_states):
-        """This cycle's commands (motor side) and joint states (joint side, measured) into the
-        monitoring record's blocks of ``monitor_topics`` (exo_common.monitor_relay.Block), stamped
-        with the SYNC time of the motor states they come from."""
-        o = self.core.out
-        commands.fill(o.stamp, o.position, o.velocity, o.torque)
-        joint_states.fill(o.stamp, o.q, o.qd, o.tau)
 
     # ------------------------------------------------------------------ ROS inputs
     def on_reference(self, msg: JointTrajectory):

@@ -1,0 +1,90 @@
+"""What the bus cycle's process holds for the CAN driver node (rclpy-free).
+
+One ``Cycle`` per driver node, for the node's life: the process's real-time set-up (realtime.py),
+the CAN log, the monitoring relay that publishes the per-cycle topics, the bus source (emulated
+modules, or None: the driver opens its interface) and, composed, the controller whose update runs
+in the cycle thread. At each configure ``open()`` makes the CanDriver on fresh buses; ``release()``
+closes it again.
+
+Alone (the HIL driver tests, a host-side controller of one's own) the node keeps its Cycle in its
+own process. Composed (exo_bringup.control_process) the Cycle and everything in it lives in the
+cycle process (exo_common.object_host), which imports no rclpy, and the node uses it through a
+proxy: the same calls, so the node's code is one.
+
+``controller``: ``update(feedback) -> (positions, torques)`` (driver.CanDriver.update),
+``monitor_fill(*blocks)`` (the record's blocks after the driver's own, in ``monitor.blocks``
+order), e.g. exo_control.cycle_update.CycleUpdate. ``bus_source``: ``open(cfg)`` -> one python-can
+bus per channel, or None for the driver's own; ``close()``.
+"""
+from __future__ import annotations
+
+from exo_common.monitor_relay import MonitorRelay
+
+from . import config, realtime
+from .can_log import CanLog
+from .driver import CanDriver
+
+
+class Cycle:
+    def __init__(self, bus_params: dict, realtime_params: dict, can_log: str, monitor: dict,
+                 bus_source=None, controller=None):
+        """``bus_params``: can_driver.yaml's mapping (config.from_dict); ``realtime_params``: its
+        ``realtime`` entries (realtime.Settings); ``can_log``: path ("" none; one log for the
+        Cycle's life, appended to by each driver); ``monitor``: MonitorRelay's arguments."""
+        self.cfg = config.from_dict(bus_params)
+        self.realtime = realtime.Settings.from_parameters(realtime_params)
+        # what each real-time measure did (the node's /diagnostics): the process's now, the cycle
+        # thread's when it starts
+        self.realtime_report = realtime.apply_to_process(self.realtime)
+        self.can_log = CanLog(can_log) if can_log else None
+        self.monitor = MonitorRelay(**monitor).start()
+        self.bus_source, self.controller = bus_source, controller
+        self.driver: CanDriver | None = None
+
+    def open(self) -> CanDriver:
+        """A driver on fresh buses (not initialised: its ``init()`` boots the modules)."""
+        self.release()
+        buses = self.bus_source.open(self.cfg) if self.bus_source is not None else None
+        try:
+            drv = CanDriver(self.cfg, buses=buses, can_log=self.can_log)
+        except BaseException:
+            if self.bus_source is not None:
+                self.bus_source.close()
+            raise
+        drv.on_cycle = self._on_cycle
+        drv.on_thread_start = lambda: self.realtime_report.update(realtime.apply_to_thread(self.realtime))
+        if self.controller is not None:
+            drv.update = self.controller.update
+        self.driver = drv
+        return drv
+
+    def _on_cycle(self, fb, commanded: bool):
+        """In the cycle thread: the cycle's states (and the controller's outputs) to the relay."""
+        blocks = self.monitor.blocks_views
+        blocks[0].fill(fb.t_sync, fb.position, fb.velocity, fb.torque)
+        if self.controller is not None:
+            self.controller.monitor_fill(*blocks[1:])
+        self.monitor.publish()
+
+    def release(self) -> None:
+        """Stop the cycle, close the buses, then the bus source's (the modules' own watchdogs stop
+        the motors once SYNC and the host heartbeat are gone). Harmless when nothing is open."""
+        drv, self.driver = self.driver, None
+        if drv is not None:
+            drv.close(stop_log=False)
+            if self.bus_source is not None:
+                self.bus_source.close()
+
+    def flush_log(self) -> None:
+        if self.can_log is not None:
+            self.can_log.flush()
+
+    def log_frames(self) -> int:
+        return self.can_log.frames if self.can_log is not None else 0
+
+    def close(self) -> None:
+        """Release, the relay (after it published what the ring holds), the log."""
+        self.release()
+        self.monitor.close()
+        if self.can_log is not None:
+            self.can_log.stop()
