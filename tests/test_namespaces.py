@@ -41,7 +41,7 @@ def graphs(tmp_path_factory):
     probes = {}
     try:
         for ns in NAMESPACES:
-            extra = {"model_node": ["-p", "model_node.step_s:=0.01", "-p", f"model_node.start_walking:={str(ns == WALKING).lower()}"]}
+            extra = {"model_node": ["-p", f"model_node.start_walking:={str(ns == WALKING).lower()}"]}
             running.append(Graph(node_commands("virtual", 0.8, extra, rate_hz=RATE_HZ, namespace=ns), env, logs / ns))
             probes[ns] = Collector(name="ns_probe", namespace=ns)
         for ns, c in probes.items():

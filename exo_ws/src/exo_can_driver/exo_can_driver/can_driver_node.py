@@ -106,10 +106,14 @@ class CanDriverNode(LifecycleNode):
         self.stale_s = self.get_parameter("stale_command_s").value
         self._realtime = {k.split(".", 1)[1]: self.get_parameter(k).value for k in realtime.PARAMETERS}
         try:   # parameter mistakes end the process here, not at each configure
-            realtime.Settings.from_parameters(self._realtime)
+            settings = realtime.Settings.from_parameters(self._realtime)
             check_rate(self.cfg)
         except ValueError as exc:
             raise SystemExit(f"can_driver: {exc}") from None
+        # composed, this process's ROS side at ``process_priority`` too: the controller's reference
+        # chunks must reach the cycle process through a loaded machine (the model node and the
+        # recorder at normal priority). Alone, the Cycle sets up the process (cycle.py)
+        self.ros_realtime = realtime.apply_to_process(settings) if composed else {}
         self.bus_source = bus_source
         if bus_source is not None:
             bus_source.declare(self, self.cfg)
@@ -508,6 +512,7 @@ class CanDriverNode(LifecycleNode):
                     ("missed", timing["missed"]),
                     *((k, f"{v:.3f}") for k, v in timing.items() if k.startswith(("wake_", "read_", "update_", "write_"))),
                     *((f"realtime_{k}", v) for k, v in self.cycle.realtime_report.items()),
+                    *((f"realtime_ros_side_{k}", v) for k, v in self.ros_realtime.items()),
                     ("feedback_late", timing["feedback_late"]), ("update_errors", self.driver.update_errors),
                     ("cycle_errors", self.driver.cycle_errors),
                     ("monitor_dropped", self.monitor.dropped), ("monitor_behind", self.monitor.behind),

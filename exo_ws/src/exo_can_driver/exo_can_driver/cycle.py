@@ -83,8 +83,11 @@ class Cycle:
         return self.can_log.frames if self.can_log is not None else 0
 
     def close(self) -> None:
-        """Release, the relay (after it published what the ring holds), the log."""
+        """Release, the relay (after it published what the ring holds), the log; once."""
+        if self.monitor is None:
+            return
         self.release()
         self.monitor.close()
+        self.monitor = None
         if self.can_log is not None:
             self.can_log.stop()

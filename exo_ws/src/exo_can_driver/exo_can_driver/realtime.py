@@ -26,6 +26,7 @@ import ctypes
 import gc
 import os
 import sys
+import threading
 from dataclasses import dataclass
 
 from exo_common.periodic import FIFO_PRIORITIES, set_fifo
@@ -64,12 +65,18 @@ class Settings:
 
 
 def apply_to_process(s: Settings) -> dict:
-    """``process_priority`` on the calling thread (the threads it starts later inherit it) and
-    ``mlockall``, at start-up: locking every page takes a while (over a second in the UML guest),
-    which the bus cycle, once running, cannot spare (the modules' RPDO watchdogs tripped)."""
+    """``process_priority`` on every thread the process has now (the threads they start later
+    inherit it; the cycle thread raises its own to ``priority``) and ``mlockall``, at start-up:
+    locking every page takes a while (over a second in the UML guest), which the bus cycle, once
+    running, cannot spare (the modules' RPDO watchdogs tripped)."""
     out = {"process_priority": "off", "mlockall": "off"}
     if s.process_priority:
         out["process_priority"] = set_fifo(s.process_priority)
+        for tid in _other_threads():
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(s.process_priority))
+            except OSError:   # a thread that ended meanwhile; a refusal showed on the calling thread
+                pass
     if s.mlockall:
         libc = ctypes.CDLL(None, use_errno=True)
         if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) == 0:
@@ -77,6 +84,12 @@ def apply_to_process(s: Settings) -> dict:
         else:
             out["mlockall"] = f"refused: {os.strerror(ctypes.get_errno())}"
     return out
+
+
+def _other_threads() -> list[int]:
+    """The process's threads (Linux task ids) but the calling one."""
+    me = threading.get_native_id()
+    return [int(t) for t in os.listdir("/proc/self/task") if int(t) != me]
 
 
 def apply_to_thread(s: Settings) -> dict:

@@ -67,5 +67,4 @@ profiles:
       kd_Nms_per_rad: [4.0, 1.5, 4.0, 1.5]
     exo_model:
       model_node:
-        step_s: 0.01          # the walk integrated in 10 ms steps (its points come every 10 ms anyway): 5 x less CPU
         loop_priority: 0

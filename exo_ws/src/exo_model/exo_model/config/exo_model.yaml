@@ -71,7 +71,9 @@
       publish_rate_hz: 50.0        # /exo/reference and /exo/gait_state; at most 50 Hz (refused above)
       horizon_s: 0.1               # a chunk covers this far ahead; >= 2 publish periods (refused below)
       point_period_s: 0.01         # time between a chunk's points; a whole multiple of step_s
-      step_s: 0.002                # the walk's integration step (runs ahead of wall time by the horizon)
+      step_s: 0.01                 # the walk's integration step (runs ahead of wall time by the horizon); each
+                                   # step is a whole inverse dynamics: one per point (0.002 cost the model node
+                                   # 5 x the CPU, and 5 x the time to catch up after a stall of its process)
       assist_ratio: 1.0            # 0..1 scaling of the feed-forward torque; settable at run time
       ramp_time_s: 2.0             # standing <-> walking blend (quintic, C2)
       start_walking: false         # start walking at launch (else call ~/start)
