@@ -203,7 +203,7 @@ def test_can_driver_parameters(control):
     assert not ok and "unknown fault 'boom'" in why
     # unconfigured (no autostart): the emulated modules power up at configure
     ok, why = pc.set("inject", "left_hip_motor:overtemperature")
-    assert not ok and "no emulated modules in this process" in why
+    assert not ok and "no emulated modules running" in why
     configure = ParameterClient(client, ex, "can_driver")._call(
         ChangeState, "change_state", ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)))
     assert configure.success

@@ -48,5 +48,5 @@ class InProcessModules:
         """``inject`` (validated already): the fault now; ValueError (the reason) refuses it."""
         if name == "inject" and value:
             if self.modules is None:
-                raise ValueError("no emulated modules in this process")
+                raise ValueError("no emulated modules running (emulate_modules is false)")
             self.modules.inject(*parse_inject(value))
