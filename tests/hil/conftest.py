@@ -6,12 +6,17 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))  # the tests' helper module (importlib import mode)
-from graph import Graph, vcan_available  # noqa: E402
+from graph import GUEST_SYSCALL_US, RATE_HZ, UML, Graph, vcan_available  # noqa: E402
 
 _domains = itertools.count(int(os.environ.get("EXO_HIL_DOMAIN_BASE", "40")))
 
 
 HERE = Path(__file__).parent
+
+
+def pytest_report_header(config):
+    where = (f"UML guest, a system call {GUEST_SYSCALL_US:.0f} us" if UML else "native vcan")
+    return f"HIL: {where}; driver + emulator pair at {RATE_HZ:g} Hz"
 
 
 def pytest_collection_modifyitems(items):

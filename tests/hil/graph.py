@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from pathlib import Path
 
 import rclpy
@@ -34,10 +35,27 @@ UML = bool(os.environ.get("UML_GUEST"))
 PAIR = profile.load("simulation")
 HB_TIMEOUT_S = PAIR.parameters("module_emulator")["heartbeat_timeout_s"]
 GUEST_REALTIME = profile.load("guest").parameters("can_driver_node", only=realtime.PARAMETERS) if UML else {}
+
+
+def syscall_us(n: int = 20000) -> float:
+    """What one system call costs here (us, a getppid loop). In the UML guest each is a ptrace round
+    trip through the host, whose context switches differ by machine: 6 us where the guest's rates
+    below were set, 26 us on a host with 4.7 us context switches (2026-12-20), where the pair
+    alone saturated the guest's CPU at 100 Hz and sent 52 % of its SYNCs."""
+    t = time.perf_counter()
+    for _ in range(n):
+        os.getppid()
+    return (time.perf_counter() - t) / n * 1e6
+
+
+GUEST_SYSCALL_US = syscall_us() if UML else 0.0
+SLOW_GUEST = GUEST_SYSCALL_US > 12.0   # a guest this slow gets the rates of the slow host
 # The pair's own rate: in the guest three Python processes (two and this test) cannot hold 500 Hz
-# (measured: ~310 Hz with the CPU saturated), so 250 Hz there (the whole graph's guest profile runs
-# 50 Hz); natively the parameter file's.
-RATE_HZ = 1.0 / float(os.environ.get("EXO_HIL_SYNC_PERIOD") or (0.004 if UML else can_config.load().sync_period_s))
+# (measured: ~310 Hz with the CPU saturated), so 250 Hz there -- 50 Hz in a slow guest (above) --
+# (the whole graph's guest profile runs 50 Hz); natively the parameter file's.
+GUEST_PAIR_PERIOD_S = 0.02 if SLOW_GUEST else 0.004
+RATE_HZ = 1.0 / float(os.environ.get("EXO_HIL_SYNC_PERIOD") or
+                      (GUEST_PAIR_PERIOD_S if UML else can_config.load().sync_period_s))
 # Over the profile, for this test rig: the test itself is the driver's commander (a Python loop
 # publishing every 10 ms, on the guest's one busy CPU), so a command's age is this process's
 # latency, not one bus cycle: 0.5 s; and a CiA 402 state walk in the busy one-CPU guest took over

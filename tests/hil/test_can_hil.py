@@ -5,7 +5,7 @@ import math
 import time
 
 import pytest
-from graph import ALL, BUS, ZERO, boot, drv, drv_state, emu, message
+from graph import ALL, BUS, RATE_HZ, ZERO, boot, drv, drv_state, emu, message
 
 
 
@@ -15,7 +15,9 @@ def test_boot_to_operation_enabled(graph_factory):
     assert g.wait(lambda: all(drv_state(g, n) == "OPERATION ENABLED" for n in ALL))
     assert g.wait(lambda: all(message(g, emu(n)) == "OPERATION ENABLED" for n in ALL))
     assert all(g.diag_value(drv(n), "nmt") == "OPERATIONAL" for n in ALL)
-    assert float(g.diag_value(BUS, "frames_per_s")) > 500
+    # SYNC, a TPDO1 and an RPDO1 per module each cycle (and the slower TPDO2s, heartbeats): at least
+    # 80 % of what the cycle puts on the bus, seen by the driver's meter
+    assert float(g.diag_value(BUS, "frames_per_s")) > 0.8 * RATE_HZ * (1 + 2 * len(ALL))
 
 
 def test_closed_loop_torque_commands_move_the_plant(graph_factory):

@@ -24,11 +24,15 @@ import yaml
 from exo_bringup import demo
 from exo_bringup.bringup import effective_rate_hz
 
+import graph
+
 UML = bool(os.environ.get("UML_GUEST"))
 # the graph profile (exo_common.profile): in the guest its 50 Hz, longer watchdogs, the driver at
 # normal priority and the gains for 50 Hz; natively the demo's
 PROFILE = "guest" if UML else "simulation"
-RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ", effective_rate_hz(profile=PROFILE)))
+# a slow guest (graph.SLOW_GUEST: its system calls 4 x dearer) runs the walk at half the profile's rate
+RATE_HZ = float(os.environ.get("EXO_HIL_WALK_HZ") or
+                effective_rate_hz(profile=PROFILE) / (2.0 if graph.SLOW_GUEST else 1.0))
 TRACKING_BOUND_DEG = {"hip": 3.0, "knee": 5.0}
 PROBE_NICE = 5   # the recorder's is 10 (demo.py); the graph's processes run at 0
 

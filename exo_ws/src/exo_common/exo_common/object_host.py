@@ -141,11 +141,23 @@ class Host:
             conn.send(req)
             ok, value = pickle.loads(conn.recv_bytes())
         except (EOFError, OSError) as exc:
-            self._local.conn = None
+            self._drop(conn)
             raise HostGone(f"{self.name} process gone ({type(exc).__name__})") from None
+        except BaseException:
+            # interrupted between request and answer (Ctrl-C's KeyboardInterrupt in the main thread):
+            # the answer may still come, so this connection is out of step; the next call opens another
+            self._drop(conn)
+            raise
         if not ok:
             raise value
         return Proxy(self, value.oid) if isinstance(value, _Ref) else value
+
+    def _drop(self, conn) -> None:
+        self._local.conn = None
+        try:
+            conn.close()
+        except OSError:
+            pass
 
     def new(self, factory: str, *args, **kwargs) -> Proxy:
         """``factory`` ("package.module:name") called in the host with the arguments -> its proxy."""
@@ -261,7 +273,7 @@ class _Server:
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
-    _name, address, owner = argv[0], argv[1], int(argv[2])   # the name: for ps and the benchmarks
+    address, owner = argv[1], int(argv[2])   # argv[0], the host's name, is for ps and the benchmarks
     key = bytes.fromhex(sys.stdin.readline().strip())
     server = _Server(owner)
     signal.signal(signal.SIGTERM, lambda *_: server.closing.set())

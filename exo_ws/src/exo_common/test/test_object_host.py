@@ -66,6 +66,29 @@ def test_a_slow_call_of_one_thread_holds_up_no_other_threads_calls(host):
     assert waited == [True]
 
 
+def test_a_call_interrupted_before_its_answer_leaves_the_next_call_in_step(host):
+    """Ctrl-C raises KeyboardInterrupt in the main thread wherever it is, also between a request
+    and its answer; the answer still comes and must not be taken as the next call's."""
+    import signal
+    ev = host.new("threading:Event")
+    ns = host.new("types:SimpleNamespace", x=1)
+
+    class Interrupted(Exception):
+        pass
+
+    def interrupt(*_):
+        raise Interrupted()
+    old = signal.signal(signal.SIGALRM, interrupt)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.2)
+        with pytest.raises(Interrupted):
+            ev.wait(1.0)   # answered False after 1 s, long after the interruption
+    finally:
+        signal.signal(signal.SIGALRM, old)
+    time.sleep(1.2)
+    assert ns.x == 1
+
+
 def test_the_host_closes_its_objects_and_ends_with_its_owner_gone(tmp_path):
     h = Host("test")
     f = h.new("builtins:open", str(tmp_path / "x.txt"), "w")

@@ -54,6 +54,8 @@ profiles:
       module_timeout_s: 1.2
       heartbeat_timeout_s: 1.0
       command_timeout_s: 1.0
+      # a CiA 402 state walk took over the driver's 1 s in the busy guest (the HIL pair's, measured in CI)
+      state_change_timeout_s: 3.0
       # the emulated modules share the one CPU with the driver: a SCHED_FIFO driver starved them
       # (measured: CiA 402 walks timed out, the closed loop of test_can_hil oscillated), so the
       # driver runs at normal priority here
@@ -67,4 +69,7 @@ profiles:
       kd_Nms_per_rad: [4.0, 1.5, 4.0, 1.5]
     exo_model:
       model_node:
+        # 10 chunks/s (4 per 0.4 s horizon) instead of 50: the model, the controller's reception
+        # and the recorder do a fifth of the work on the guest's one CPU
+        publish_rate_hz: 10.0
         loop_priority: 0
