@@ -28,12 +28,10 @@ from exo_common.ros_io import ServiceError, call_service
 
 UML = bool(os.environ.get("UML_GUEST"))
 # The pair (driver and emulator, no controller, no model) is not the whole graph, so not the whole
-# graph's guest profile: natively and in the guest it keeps the simulation profile's watchdogs,
-# whose 0.4 s host-heartbeat / RPDO timeout test_faults_hil measures the modules' reaction against
-# (HB_TIMEOUT_S); in the guest it takes the guest profile's scheduling (realtime.*: the driver at
+# graph's guest profile: natively and in the guest it keeps the simulation profile's watchdogs
+# (a slow guest: the guest's, PAIR below), whose host-heartbeat / RPDO timeout test_faults_hil
+# measures the modules' reaction against (HB_TIMEOUT_S); in the guest it takes the guest profile's scheduling (realtime.*: the driver at
 # normal priority, the emulated modules share its one CPU).
-PAIR = profile.load("simulation")
-HB_TIMEOUT_S = PAIR.parameters("module_emulator")["heartbeat_timeout_s"]
 GUEST_REALTIME = profile.load("guest").parameters("can_driver_node", only=realtime.PARAMETERS) if UML else {}
 
 
@@ -51,9 +49,14 @@ def syscall_us(n: int = 20000) -> float:
 GUEST_SYSCALL_US = syscall_us() if UML else 0.0
 SLOW_GUEST = GUEST_SYSCALL_US > 12.0   # a guest this slow gets the rates of the slow host
 # The pair's own rate: in the guest three Python processes (two and this test) cannot hold 500 Hz
-# (measured: ~310 Hz with the CPU saturated), so 250 Hz there -- 50 Hz in a slow guest (above) --
-# (the whole graph's guest profile runs 50 Hz); natively the parameter file's.
-GUEST_PAIR_PERIOD_S = 0.02 if SLOW_GUEST else 0.004
+# (measured: ~310 Hz with the CPU saturated), so 250 Hz there (the whole graph's guest profile runs
+# 50 Hz); natively the parameter file's. A slow guest (above): 25 Hz (measured there: at 100 Hz the
+# pair sent 52 % of its SYNCs, at 50 Hz the cycle stalled past the modules' 0.4 s RPDO watchdog).
+GUEST_PAIR_PERIOD_S = 0.04 if SLOW_GUEST else 0.004
+# and its watchdogs: a slow guest stalled the pair past the 0.4 s RPDO watchdog at 25 Hz too (right
+# after the enable, all four modules): there the pair takes the whole graph's guest watchdogs (1-1.2 s)
+PAIR = profile.load("guest" if SLOW_GUEST else "simulation")
+HB_TIMEOUT_S = PAIR.parameters("module_emulator")["heartbeat_timeout_s"]
 RATE_HZ = 1.0 / float(os.environ.get("EXO_HIL_SYNC_PERIOD") or
                       (GUEST_PAIR_PERIOD_S if UML else can_config.load().sync_period_s))
 # Over the profile, for this test rig: the test itself is the driver's commander (a Python loop

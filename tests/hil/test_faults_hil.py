@@ -85,7 +85,8 @@ def test_driver_stopped_stops_every_motor(graph_factory, fault_record, sig):
         assert g.wait(lambda: all(message(g, emu(n)) == "FAULT" for n in ALL), 3.0), \
             {n: message(g, emu(n)) for n in ALL}
         emcy = {}
-        while (f := wire.recv(0.2)) is not None:
+        end = time.monotonic() + 3.0   # every module's EMCY, however the busy guest spaces them
+        while len(emcy) < len(ids) and (f := wire.recv(max(0.0, end - time.monotonic()))) is not None:
             # frames queued between the socket's bind and its filter (python-can sets it after) pass too
             if f.arbitration_id - 0x080 in ids and f.timestamp >= t0:
                 emcy.setdefault(ids[f.arbitration_id - 0x080], (f.timestamp - t0, int.from_bytes(f.data[:2], "little")))

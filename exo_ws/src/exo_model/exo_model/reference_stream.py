@@ -3,8 +3,8 @@
 ``ReferenceStream.chunk(now)`` returns the points from the last point-grid time at or before ``now``
 to the first one at or after ``now + horizon_s``, every ``point_period_s`` -- each with its
 absolute time (s since the epoch, the clock of ``now``) -- and the walk's sample at ``now`` (for the
-gait state). The walk is integrated in its own fixed step ``step_s`` (the walk's integration step,
-0.002 s), mapped to wall time by ``origin_s``: walk step m is at ``origin_s + m * step_s`` and
+gait state). The walk is integrated in its own fixed step ``step_s`` (the model node's file: 0.01 s,
+one per point), mapped to wall time by ``origin_s``: walk step m is at ``origin_s + m * step_s`` and
 point k at ``origin_s + k * point_period_s`` (``point_period_s`` a whole number of steps). The
 first call sets ``origin_s = now - point_period_s``, so its first point (k = 1) is at ``now``.
 
