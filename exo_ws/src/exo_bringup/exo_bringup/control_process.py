@@ -35,7 +35,7 @@ import os
 from exo_can_driver.can_driver_node import CanDriverNode
 from exo_control.controller_node import ControllerNode
 from exo_module_sim.in_process import InProcessModules
-from exo_common.object_host import Host
+from exo_common.object_host import Host, HostGone
 from exo_common.ros_io import run_nodes
 
 EXECUTOR_ENV = "EXO_EXECUTOR"   # "single" (default) | "events": the executor of this process's ROS side
@@ -57,6 +57,9 @@ def main(args=None):
     host = Host("cycle")   # started first: it imports its modules while this process starts rclpy
     try:
         run_nodes(lambda: build(host), args, executor=os.environ.get(EXECUTOR_ENV, "single"))
+    except HostGone as exc:   # a call found the cycle gone before the driver node's check did
+        raise SystemExit(f"control_process: {exc}; the modules' watchdogs have taken the torque off. "
+                         "Start the control process again") from None
     finally:
         host.close()
 
