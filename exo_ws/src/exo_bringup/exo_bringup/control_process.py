@@ -57,7 +57,7 @@ def main(args=None):
     host = Host("cycle")   # started first: it imports its modules while this process starts rclpy
     try:
         run_nodes(lambda: build(host), args, executor=os.environ.get(EXECUTOR_ENV, "single"))
-    except HostGone as exc:   # a call found the cycle gone before the driver node's check did
+    except HostGone as exc:   # the cycle gone: found by a call to it, or by the driver node's check
         raise SystemExit(f"control_process: {exc}; the modules' watchdogs have taken the torque off. "
                          "Start the control process again") from None
     finally:

@@ -64,7 +64,7 @@ from exo_common.stamps import stamp_s
 from . import cia402, lifecycle, realtime
 from .cycle import Cycle
 from .driver import CanDriver, DriverError, check_rate
-from .ros_shell import bus_config, bus_params, declare_bus_parameters
+from .ros_shell import bus_config, declare_bus_parameters
 
 AUTOSTART_TRIES = 3
 
@@ -104,16 +104,16 @@ class CanDriverNode(LifecycleNode):
         except ValueError as exc:
             raise SystemExit(f"can_driver: {exc}") from None
         self.stale_s = self.get_parameter("stale_command_s").value
-        self._realtime = {k.split(".", 1)[1]: self.get_parameter(k).value for k in realtime.PARAMETERS}
         try:   # parameter mistakes end the process here, not at each configure
-            settings = realtime.Settings.from_parameters(self._realtime)
+            self.realtime = realtime.Settings.from_parameters(
+                {k.split(".", 1)[1]: self.get_parameter(k).value for k in realtime.PARAMETERS})
             check_rate(self.cfg)
         except ValueError as exc:
             raise SystemExit(f"can_driver: {exc}") from None
         # composed, this process's ROS side at ``process_priority`` too: the controller's reference
         # chunks must reach the cycle process through a loaded machine (the model node and the
         # recorder at normal priority). Alone, the Cycle sets up the process (cycle.py)
-        self.ros_realtime = realtime.apply_to_process(settings) if composed else {}
+        self.ros_realtime = realtime.apply_to_process(self.realtime) if composed else {}
         self.bus_source = bus_source
         if bus_source is not None:
             bus_source.declare(self, self.cfg)
@@ -392,9 +392,8 @@ class CanDriverNode(LifecycleNode):
         if self._diagnostics_due and self.lifecycle_state() in lifecycle.PRIMARY:   # not mid-transition
             self._diagnostics_due = False
             self.publish_diagnostics()
-        if self.host is not None and not self.host.alive:   # the cycle, the modules' driver, is gone
-            raise SystemExit(f"{self.get_name()}: the cycle process ended (exit {self.host.proc.returncode}); "
-                             "the modules' watchdogs have taken the torque off. Start the control process again")
+        if self.host is not None:   # the cycle, the modules' driver, gone: HostGone ends the process
+            self.host.check()       # (also while unconfigured, when nothing else calls it)
         if self.driver is None:
             return
         if not self.composed and self.commands_silent and not self._silent_logged:
@@ -430,7 +429,7 @@ class CanDriverNode(LifecycleNode):
                    "slots": int(MONITOR_DEPTH_S / self.cfg.sync_period_s), "domain_id": self.context.get_domain_id(),
                    "batch_s": MONITOR_BATCH_S if self.composed else 0.0}
         source = self.bus_source.source(host) if self.bus_source is not None else None
-        args = (bus_params(self), self._realtime, self.get_parameter("can_log").value, monitor, source, controller)
+        args = (self.cfg, self.realtime, self.get_parameter("can_log").value, monitor, source, controller)
         try:
             # one CAN log for the node's life: a configure after a cleanup appends to it, never truncates
             self.cycle = Cycle(*args) if host is None else host.new("exo_can_driver.cycle:Cycle", *args)

@@ -20,19 +20,20 @@ from __future__ import annotations
 
 from exo_common.monitor_relay import MonitorRelay
 
-from . import config, realtime
+from . import realtime
 from .can_log import CanLog
+from .config import BusConfig
 from .driver import CanDriver
 
 
 class Cycle:
-    def __init__(self, bus_params: dict, realtime_params: dict, can_log: str, monitor: dict,
+    def __init__(self, cfg: BusConfig, settings: realtime.Settings, can_log: str, monitor: dict,
                  bus_source=None, controller=None):
-        """``bus_params``: can_driver.yaml's mapping (config.from_dict); ``realtime_params``: its
-        ``realtime`` entries (realtime.Settings); ``can_log``: path ("" none; one log for the
-        Cycle's life, appended to by each driver); ``monitor``: MonitorRelay's arguments."""
-        self.cfg = config.from_dict(bus_params)
-        self.realtime = realtime.Settings.from_parameters(realtime_params)
+        """``cfg``, ``settings``: the node's, as its parameters gave them (validated there);
+        ``can_log``: path ("" none; one log for the Cycle's life, appended to by each driver);
+        ``monitor``: MonitorRelay's arguments."""
+        self.cfg = cfg
+        self.realtime = settings
         # what each real-time measure did (the node's /diagnostics): the process's now, the cycle
         # thread's when it starts
         self.realtime_report = realtime.apply_to_process(self.realtime)

@@ -20,16 +20,11 @@ def declare_bus_parameters(node, extra=()) -> NodeParameters:
     return NodeParameters(node, [*bus_specs(), *extra])
 
 
-def bus_params(node) -> dict:
-    """``node``'s parameters of config/can_driver.yaml as the file's nested mapping (plain values)."""
-    names = config.flatten(config.raw()).keys()
-    flat = {n: node.get_parameter(n).value for n in names}
-    return config.unflatten({n: list(v) if is_list(v) else v for n, v in flat.items()})
-
-
 def bus_config(node) -> config.BusConfig:
     """The BusConfig of ``node``'s parameters; SystemExit (one line) where they do not fit together."""
+    names = config.flatten(config.raw()).keys()
+    flat = {n: node.get_parameter(n).value for n in names}
     try:
-        return config.from_dict(bus_params(node))
+        return config.from_dict(config.unflatten({n: list(v) if is_list(v) else v for n, v in flat.items()}))
     except ValueError as exc:
         raise SystemExit(f"{node.get_name()}: {exc}") from None

@@ -115,14 +115,18 @@ class Host:
     def alive(self) -> bool:
         return self.proc.poll() is None
 
+    def check(self) -> None:
+        """HostGone (with the exit status) if the host process has ended."""
+        if not self.alive:
+            raise HostGone(f"{self.name} process ended (exit {self.proc.returncode})")
+
     def _connection(self):
         conn = getattr(self._local, "conn", None)
         if conn is None:
             box = []
 
             def connect():
-                if not self.alive:
-                    raise HostGone(f"{self.name} process ended (exit {self.proc.returncode})")
+                self.check()
                 try:
                     box.append(Client("\0" + self._address, family="AF_UNIX", authkey=self._key))
                     return True
