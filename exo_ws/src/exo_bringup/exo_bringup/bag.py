@@ -49,11 +49,19 @@ def _check_topics(topics) -> None:
         raise ValueError(f"topics must be ROS topic names (e.g. reference or /diagnostics), got {bad}")
 
 
+def check_bag_name(name: str) -> None:
+    """A bag's directory name (the recorder's ``next_bag``): letters, digits, '_', '-', '.', not
+    first a '.', at most 100; "" = a timestamped name. ValueError with the rule otherwise."""
+    if name and (len(name) > 100 or name.startswith(".") or not all(c.isalnum() or c in "_-." for c in name)):
+        raise ValueError(f"a bag name is 1-100 letters, digits, '_', '-' or '.' (not first a '.'), got {name!r}")
+
+
 #: what the keys of the recorder's parameter file (config/recorder.yaml) allow: the recorder node's
 #: parameter descriptors and checks (exo_common.param_spec)
 RECORDER_RULES = {"discovery_period_s": POSITIVE, "diagnostics_period_s": POSITIVE, "flush_period_s": POSITIVE,
                   "max_bag_size": Rule(low=0, note="0 = no split"),
-                  "max_bag_duration_s": Rule(low=0.0, note="0 = no split"), "topics": Rule(check=_check_topics)}
+                  "max_bag_duration_s": Rule(low=0.0, note="0 = no split"), "topics": Rule(check=_check_topics),
+                  "optional_topics": Rule(check=_check_topics), "next_bag": Rule(check=check_bag_name, settable=True)}
 
 
 def qos(reliability: str = "reliable", durability: str = "volatile", history: str = "keep_last",

@@ -125,7 +125,10 @@ def test_recorder_parameters_described_and_checked():
     from exo_bringup.bag import RECORDER_RULES
     specs = {s.name: s for s in specs_from_file(package_config("exo_bringup", "recorder.yaml"), RECORDER_RULES)}
     for s in specs.values():
-        assert s.description and s.read_only and s.refusal(s.default) is None, s.name
+        assert s.description and s.read_only == (s.name != "next_bag") and s.refusal(s.default) is None, s.name
+    assert specs["next_bag"].refusal("walk_3.left-knee") is None
+    for bad in ("../up", "a/b", ".hidden", "x" * 101):
+        assert "letters, digits" in specs["next_bag"].refusal(bad), bad
     assert specs["topics"].refusal(["/exo/reference", "joint_states"]) is None   # absolute or relative
     for bad in ("~/private", "a//b", "with space", ""):
         assert specs["topics"].refusal(["reference", bad]).startswith("topics must be ROS topic names"), bad

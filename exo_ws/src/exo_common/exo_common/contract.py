@@ -38,6 +38,10 @@ MOTOR_COMMANDS = "motor_commands"  # sensor_msgs/JointState: motor side, the con
 MOTOR_STATES = "motor_states"      # sensor_msgs/JointState: motor side, measured (the driver)
 JOINT_STATES = "joint_states"      # sensor_msgs/JointState: joint side, measured (the controller)
 DIAGNOSTICS = "/diagnostics"       # diagnostic_msgs/DiagnosticArray: absolute, system-wide
+# diagnostic_msgs/DiagnosticArray, one status (OPERATOR_EVENT_STATUS) per action a person took on
+# the operator panel: header.stamp when; values who, action, value, accepted, http_status, reason.
+# Only while a panel runs: the recorder takes it when it appears (its optional_topics)
+OPERATOR_EVENTS = "operator_events"
 
 TOPICS = (REFERENCE, GAIT_STATE, MOTOR_COMMANDS, MOTOR_STATES, JOINT_STATES, DIAGNOSTICS)
 
@@ -47,6 +51,7 @@ CONTROLLER = "controller"
 CAN_DRIVER = "can_driver"
 MODULE_EMULATOR = "module_emulator"
 RECORDER = "recorder"
+PANEL = "exo_panel"
 
 ENABLE = "enable"     # std_srvs/SetBool, the controller's
 ESTOP = "estop"       # std_srvs/Trigger, the controller's
@@ -141,6 +146,7 @@ DRIVER_LIFECYCLE_STATUS = DRIVER_PREFIX + "lifecycle"   # the driver node's life
 CONTROLLER_STATUS = "exo_control: controller"
 MODEL_STATUS = "exo_model: model_node"
 RECORDER_STATUS = "exo_bringup: recorder"
+OPERATOR_EVENT_STATUS = "exo_panel: operator event"
 
 
 def driver_status(module: str) -> str:
