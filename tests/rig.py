@@ -110,9 +110,11 @@ def zero_torque_after(p: Probe, t: float, timeout: float = 3.0, tol: float = 2.0
 
 
 @contextlib.contextmanager
-def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=None, can_log=None):
+def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=None, can_log=None,
+                  panel: dict | None = None):
     """The graph walking at RATE_HZ (after the ramp-in) and its probe; stopped on exit (logs printed).
-    ``record_to``: a recorder's bag directory; ``can_log``: the driver's candump log file."""
+    ``record_to``: a recorder's bag directory; ``can_log``: the driver's candump log file;
+    ``panel``: the operator panel's parameters (exo_panel: port, token_file ...)."""
     env = ros_env(domain=domain)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     cmds = node_commands("virtual", 0.8, extra, profile=PROFILE.name, rate_hz=RATE_HZ)
@@ -121,6 +123,8 @@ def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=Non
     if record_to is not None:
         cmds["recorder"] = [str(BIN / "recorder"), *ros_args(), "-p", f"output:={record_to}",
                             "-p", "flush_period_s:=0.2"]
+    if panel is not None:
+        cmds["exo_panel"] = [str(BIN / "exo_panel"), *ros_args(), *(a for k, v in panel.items() for a in ("-p", f"{k}:={v}"))]
     graph = Graph(cmds, env, log_dir)
     rclpy.init()
     p = Probe()

@@ -13,6 +13,7 @@
   <exec_depend>exo_model</exec_depend>
   <exec_depend>exo_control</exec_depend>
   <exec_depend>exo_can_driver</exec_depend>
+  <exec_depend>exo_panel</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>

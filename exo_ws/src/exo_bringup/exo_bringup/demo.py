@@ -1,6 +1,7 @@
 """The main job: a simulated walk on the full node graph with emulated modules.
 
     exo-demo [--strides N] [--speed V] [--out DIR] [--profile NAME] [--rate HZ] [--buses 1|2] [--no-record]
+             [--panel [--panel-port P]] [--hold]
 
 Starts the graph (bringup.py: model, controller, CAN driver, emulated modules; vcan0 where the
 kernel has it, else python-can's virtual bus with the emulator in the driver's process), waits
@@ -11,6 +12,9 @@ format); the figures and CSV tables (DIR/*.png, DIR/csv/) are made from the bag 
 as a user would from any recorded walk. The emulated plant is the exo on a test stand
 (legs in the air), so the feed-forward is the model's "suspended" load.
 Tracking figures are taken after the ramp-in (blend = 1) until the stop request.
+``--panel`` adds the operator panel (exo_panel) on 127.0.0.1:P and prints its URL and token file;
+``--hold`` keeps the graph standing after the strides (controller enabled, model ramped out) until
+Ctrl-C, so that a person can use the panel; the summary is of the strides.
 """
 from __future__ import annotations
 
@@ -24,10 +28,12 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
+from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import SetBool, Trigger
 
 from exo_common import contract
 from exo_common import profile as graph_profile
+from exo_panel import access
 
 from . import bag_plot
 from .bringup import BIN, Graph, effective_rate_hz, have_vcan, node_commands, ros_args, ros_env
@@ -80,7 +86,8 @@ def recording(out: Path) -> dict:
         rec["bag_messages"] = sum(c["written"] for c in rec["topics"].values())
         rec["errors"] += [f"{t}: received {c['received']}, written {c['written']}"
                           for t, c in rec["topics"].items() if c["received"] != c["written"]]
-        rec["errors"] += [f"{t}: not recorded (no publisher seen)" for t, c in rec["topics"].items() if not c["received"]]
+        rec["errors"] += [f"{t}: not recorded (no publisher seen)" for t, c in rec["topics"].items()
+                          if not c["received"] and not c.get("optional")]
     log = out / "can.log"
     rec["can_frames"] = sum(1 for _ in open(log)) if log.exists() else 0
     if not rec["can_frames"]:
@@ -103,9 +110,22 @@ def _record_to(out: Path, commands: dict, namespace: str = contract.NAMESPACE) -
                             "-p", f"output:={out / 'bag'}"]
 
 
-def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float, float]:
-    """start_walking, walk ``strides`` strides after the ramp-in, ramp out, disable. Returns the
-    wall-clock span (s since the epoch) of the strides."""
+def _hold(graph: Graph) -> None:
+    """Until Ctrl-C (or a process of the graph ends): the graph stands, the panel can be used."""
+    print("exo-demo: holding: the graph stands and the panel stays up; Ctrl-C ends the demo", flush=True)
+    try:
+        while not graph.dead():
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        print("exo-demo: Ctrl-C: ending", flush=True)
+    dead = graph.dead()
+    if dead:
+        raise RuntimeError(f"while holding, a process of the graph ended: {', '.join(dead)}")
+
+
+def _walk(c: Collector, graph: Graph, strides: int, record: bool, hold: bool = False) -> tuple[float, float]:
+    """start_walking, walk ``strides`` strides after the ramp-in, ramp out, (``hold``: stand until
+    Ctrl-C,) disable. Returns the wall-clock span (s since the epoch) of the strides."""
     t0 = start_walking(c, graph, record)
     t_from = time.time()
     last = 0
@@ -119,22 +139,28 @@ def _walk(c: Collector, graph: Graph, strides: int, record: bool) -> tuple[float
     t_to = time.time()
     c.call(Trigger, contract.private(contract.MODEL_NODE, "stop"), Trigger.Request())
     wait(lambda: c.gait and not c.gait_state.walking, 30, "the ramp-out", graph)
+    if hold:
+        _hold(graph)
     c.call(SetBool, contract.ENABLE, SetBool.Request(data=False))
     time.sleep(0.6)  # one more diagnostics period of the controller (loop timing)
     return t_from, t_to
 
 
 def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: float | None = None,
-        extra: dict | None = None, record: bool = True, buses: int = 1, profile: str = "simulation") -> dict:
+        extra: dict | None = None, record: bool = True, buses: int = 1, profile: str = "simulation",
+        panel_port: int | None = None, hold: bool = False) -> dict:
     """The walk with the graph profile ``profile`` (exo_common.profile); ``rate_hz`` overrides its
     bus cycle's rate, ``buses`` 2 puts each leg on its own bus, ``extra`` adds arguments per process
-    (bringup.node_commands); ``record``: bag, CAN log, figures."""
+    (bringup.node_commands); ``record``: bag, CAN log, figures; ``panel_port``: the operator panel
+    on 127.0.0.1 at that port; ``hold``: stand after the strides until Ctrl-C."""
     bus = bus or ("vcan" if have_vcan() else "virtual")
     out.mkdir(parents=True, exist_ok=True)
     commands = node_commands(bus, speed, dict(extra or {}), profile=profile, rate_hz=rate_hz, buses=buses)
     rate = effective_rate_hz(rate_hz, profile)
     if record:
         _record_to(out, commands)
+    if panel_port is not None:
+        commands["exo_panel"] = [str(BIN / "exo_panel"), *ros_args(), "-p", f"port:={int(panel_port)}"]
     env = ros_env()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     print(f"exo-demo: simulated walk, {strides} strides at {speed} m/s, {rate:.0f} Hz on "
@@ -142,10 +168,15 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
           + ("SocketCAN vcan, emulator as its own process" if bus == "vcan"
              else "python-can virtual bus (no vcan on this kernel), emulator in the control process"))
     graph = Graph(commands, env, out / "logs")
-    rclpy.init()
+    if panel_port is not None:
+        print(f"exo-demo: operator panel on http://127.0.0.1:{int(panel_port)}/ (its token: "
+              f"{access.default_token_file()}, made at its first start)", flush=True)
+    # Ctrl-C is the demo's to handle (a KeyboardInterrupt here, then the graph stopped in order);
+    # rclpy's own handler would shut the probe's context down under it first
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     c = Collector(contract.JOINTS)
     try:
-        t_from, t_to = _walk(c, graph, strides, record)
+        t_from, t_to = _walk(c, graph, strides, record, hold)
         c.stop_recording()
         summary = summarize(c, t_from, t_to, strides, bus)
     finally:
@@ -201,12 +232,16 @@ def main(argv=None) -> int:
     ap.add_argument("--buses", type=int, choices=(1, 2), default=1,
                     help="CAN buses: 2 = one per leg (two channels), needed for 1 kHz")
     ap.add_argument("--no-record", action="store_true", help="no bag, CAN log or figures")
+    ap.add_argument("--panel", action="store_true", help="serve the operator panel during the walk")
+    ap.add_argument("--panel-port", type=int, default=8080, help="the panel's TCP port on 127.0.0.1 (default 8080)")
+    ap.add_argument("--hold", action="store_true", help="after the strides keep the graph standing until Ctrl-C")
     args = ap.parse_args(argv)
     if args.strides < 1:
         ap.error("--strides must be at least 1")
     try:
         s = run(args.strides, args.speed, args.out, args.bus, args.rate, record=not args.no_record,
-                buses=args.buses, profile=args.profile)
+                buses=args.buses, profile=args.profile, panel_port=args.panel_port if args.panel else None,
+                hold=args.hold)
     except RuntimeError as exc:
         print(f"exo-demo: {exc}", file=sys.stderr)
         return 1

@@ -151,11 +151,13 @@ def wait(pred, timeout, what, graph):
 
 
 def recording_every_topic(c: Collector) -> bool:
-    """The recorder's /diagnostics say every topic it records has received messages."""
+    """The recorder's /diagnostics say every topic it records (but the optional ones) has received messages."""
     st = c.diag.get(contract.RECORDER_STATUS)
     if st is None:
         return False
-    counts = [int(kv.value) for kv in st.values if kv.key.endswith(" received")]
+    values = {kv.key: kv.value for kv in st.values}
+    optional = values.get("optional_topics", "").split()   # may stay silent (operator_events)
+    counts = [int(v) for k, v in values.items() if k.endswith(" received") and k[: -len(" received")] not in optional]
     return bool(counts) and all(n > 0 for n in counts)
 
 

@@ -51,11 +51,13 @@ def _msg_class(type_name: str):
 class _Recording:
     """One bag and what it was sent: received per topic (the subscriptions' thread counts)."""
 
-    def __init__(self, bag: BagWriter):
+    def __init__(self, bag: BagWriter, optional=()):
         self.bag, self.received, self.started = bag, {}, time.monotonic()
+        self.optional = set(optional)   # topics that may stay silent (an operator who did nothing)
 
     def report(self) -> dict:
-        return {t: {"received": self.received.get(t, 0), "written": self.bag.written.get(t, 0)}
+        return {t: {"received": self.received.get(t, 0), "written": self.bag.written.get(t, 0),
+                    **({"optional": True} if t in self.optional else {})}
                 for t in sorted(set(self.received) | set(self.bag.written))}
 
 
@@ -99,7 +101,7 @@ class RecorderNode(Node):
     # ------------------------------------------------------------------ bags
     def _open(self, path: Path) -> _Recording:
         """A new bag at ``path`` with every topic subscribed so far; from now it gets the messages."""
-        rec = _Recording(BagWriter(path, **self.split))
+        rec = _Recording(BagWriter(path, **self.split), set(self.wanted) - set(self.required))
         for topic, (type_name, offered) in self.known.items():
             rec.bag.add_topic(topic, type_name, offered)
         self.rec = self.last = rec
@@ -234,7 +236,8 @@ class RecorderNode(Node):
             (diagnostics.WARN, f"{waiting} messages waiting to be written") if waiting > QUEUE_WARN else (diagnostics.OK, ""))
         values = [("recording", "true" if rec else "false"), ("bag", last.bag.path if last else ""),
                   ("duration_s", f"{time.monotonic() - rec.started:.1f}" if rec else ""),
-                  ("files", len(last.bag.files) + (1 if rec else 0) if last else 0), ("queued", waiting)]
+                  ("files", len(last.bag.files) + (1 if rec else 0) if last else 0), ("queued", waiting),
+                  ("optional_topics", " ".join(t for t in self.wanted if t not in self.required))]
         if last is not None:
             for t in self.wanted:
                 if t in self.required or t in self.known:

@@ -70,7 +70,7 @@ class Actions:
 @dataclass(frozen=True)
 class Event:
     """One operator action, as published on operator_events."""
-    stamp: float        # s since the epoch
+    stamp: float        # s since the epoch, when the request arrived
     who: str            # the operator's name as the page gives it, and the peer address
     action: str
     value: str          # the request's value ("" none)
@@ -146,7 +146,8 @@ def make_app(view: PanelView, actions: Actions, token: str, *, reads_need_token:
 
     @web.middleware
     async def report(request, handler):
-        """Every POST (after its answer) as an operator event."""
+        """Every POST (after its answer) as an operator event, stamped when it arrived."""
+        arrived = time.time()
         response = await handler(request)
         if request.method == "POST":
             reason = ""
@@ -157,7 +158,7 @@ def make_app(view: PanelView, actions: Actions, token: str, *, reads_need_token:
             except ValueError:
                 pass
             kind = request.match_info.get("kind", request.path)
-            on_event(Event(time.time(), who(request), kind, request.get(VALUE, ""), response.status == 200,
+            on_event(Event(arrived, who(request), kind, request.get(VALUE, ""), response.status == 200,
                            response.status, reason))
         return response
 

@@ -10,7 +10,8 @@ thread. The API's actions are the graph's services, called from that loop withou
 
     enable / disable     the controller's ``enable`` (SetBool)
     estop                the controller's ``estop``; if the controller does not answer, the CAN
-                         driver's ``can_driver/halt`` (quick stop of every module)
+                         driver's ``can_driver/halt`` (quick stop of every module); then
+                         ``model_node/stop``, so that a reset and enable stand, not walk on
     reset / recover      the controller's ``reset`` / ``recover``
     start / stop         ``model_node/start`` / ``model_node/stop`` (at a stride boundary); start
                          only while the controller is STANDING or WALKING (409 otherwise)
@@ -115,10 +116,15 @@ class GraphActions(Actions):
             return r.message
         if name == "estop":
             try:
-                return await self._trigger("estop", "E-STOP")
+                msg = await self._trigger("estop", "E-STOP")
             except Unavailable as exc:   # the controller is gone: the driver quick-stops the modules itself
                 msg = await self._trigger("halt", "E-STOP (the controller did not answer)")
-                return f"{exc}; the CAN driver quick-stopped the modules: {msg}"
+                msg = f"{exc}; the CAN driver quick-stopped the modules: {msg}"
+            try:   # and the gait ends, so that a reset and enable stand instead of walking on
+                await self._trigger("stop", "stop walking after E-STOP")
+            except (Refused, Unavailable) as exc:
+                msg += f"; the model's walk was not stopped: {exc}"
+            return msg
         if name == "start":
             state = self.node.view.status()["controller_state"]
             if state not in WALK_STATES:
@@ -172,12 +178,6 @@ class PanelNode(Node):
         except (access.AccessError, FileNotFoundError) as exc:
             raise SystemExit(f"exo_panel: {exc}") from None
         self.view = PanelView(stale_after_s=v["status_stale_s"])
-        self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self.on_diagnostics, 50)
-        self.create_subscription(Float64MultiArray, contract.GAIT_STATE, self.on_gait, 10)
-        self.io = FastSubscriptions("exo_panel_io", context=self.context, namespace=self.get_namespace())
-        self.io.subscribe(JointState, contract.JOINT_STATES, self.on_joint_states, QoSProfile(depth=1))
-        self.io.subscribe(JointTrajectory, contract.REFERENCE, self.on_reference, QoSProfile(depth=5))
-        self.io.start()
         self.events = self.create_publisher(DiagnosticArray, contract.OPERATOR_EVENTS, 50)
         self.actions = GraphActions(self)
         app = make_app(self.view, self.actions, token, reads_need_token=not access.is_loopback(host),
@@ -191,6 +191,13 @@ class PanelNode(Node):
         except OSError as exc:
             raise SystemExit(f"exo_panel: cannot serve on {host}:{port}: {exc.strerror} "
                              "(another panel running? give -p port:=...)") from None
+        # the port is ours: now the threads (a failed start above leaves none behind)
+        self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self.on_diagnostics, 50)
+        self.create_subscription(Float64MultiArray, contract.GAIT_STATE, self.on_gait, 10)
+        self.io = FastSubscriptions("exo_panel_io", context=self.context, namespace=self.get_namespace())
+        self.io.subscribe(JointState, contract.JOINT_STATES, self.on_joint_states, QoSProfile(depth=1))
+        self.io.subscribe(JointTrajectory, contract.REFERENCE, self.on_reference, QoSProfile(depth=5))
+        self.io.start()
         self._http = threading.Thread(target=self._loop.run_forever, name="panel-http", daemon=True)
         self._http.start()
         shown = f"[{host}]" if ":" in host else host

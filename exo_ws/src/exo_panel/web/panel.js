@@ -33,7 +33,11 @@ function say(text, ok) {
   m.className = "message " + (ok ? "ok" : "refused");
 }
 
+let lastEvent = null;   // the click being handled: its time is the input's, before any queueing in the page
 async function post(path, body) {
+  // when the person clicked and when this handler ran, s since the epoch (the tests read it)
+  window.lastAction = { path: path, t_handler: Date.now() / 1000,
+                        t_click: lastEvent ? (performance.timeOrigin + lastEvent.timeStamp) / 1000 : null };
   let r;
   try {
     r = await fetch("/api/" + path, { method: "POST", headers: headers(), body: JSON.stringify(body || {}) });
@@ -56,7 +60,7 @@ const clicks = {
   "btn-rec-start": () => post("record", { on: true, name: $("rec-name").value.trim() }),
   "btn-rec-stop": () => post("record", { on: false, name: "" }),
 };
-for (const [id, fn] of Object.entries(clicks)) $(id).addEventListener("click", fn);
+for (const [id, fn] of Object.entries(clicks)) $(id).addEventListener("click", (ev) => { lastEvent = ev; fn(); });
 
 function fmt(x, digits, unit) { return x === null || x === undefined ? "-" : x.toFixed(digits) + (unit || ""); }
 
@@ -64,24 +68,23 @@ function showStatus(s) {
   const st = $("state");
   st.textContent = s.controller_state;
   st.className = "state " + s.controller_state;
-  $("reason").textContent = s.faults.length ? s.faults.join("; ") : (s.controller_reason || "");
+  // a reason is news only when the controller is not where it should be
+  const bad = ["FAULT", "ESTOP", "UNKNOWN"].includes(s.controller_state);
+  $("reason").textContent = s.faults.length ? s.faults.join("; ") : (bad ? s.controller_reason : "");
   const g = s.gait;
   $("gait").textContent = g ? `gait: ${g.walking ? "walking" : "standing"}, ${fmt(g.speed, 2, " m/s")}, ` +
     `assist ${fmt(g.assist, 2)}, phase ${fmt(g.phase, 2)}, strides ${g.strides}` : "gait: no model";
   const r = s.recording;
   $("recording").textContent = r.on ? `recording ${r.bag.split("/").pop()} ${fmt(r.duration_s, 0, " s")}, ` +
     `${r.messages} messages` : "not recording" + (r.message ? ` (${r.message})` : "");
-  $("modules").innerHTML = "";
-  for (const m of s.modules) {
-    const tr = document.createElement("tr");
-    if (m.fault) tr.className = "fault";
-    for (const v of [m.name, m.cia402, fmt(m.temperature_C, 1, " °C"), fmt(m.torque_Nm, 1, " N m"), m.fault]) {
-      const td = document.createElement("td");
-      td.textContent = v;
-      tr.appendChild(td);
-    }
-    $("modules").appendChild(tr);
-  }
+  const body = $("modules");
+  while (body.rows.length > s.modules.length) body.deleteRow(-1);
+  s.modules.forEach((m, i) => {   // cells updated in place: no flicker, rows stay the same elements
+    const tr = body.rows[i] || body.insertRow();
+    tr.className = m.fault ? "fault" : "";
+    const cells = [m.name, m.cia402, fmt(m.temperature_C, 1, " °C"), fmt(m.torque_Nm, 1, " N m"), m.fault];
+    cells.forEach((v, k) => { (tr.cells[k] || tr.insertCell()).textContent = v; });
+  });
   $("buses").textContent = s.buses.map((b) => `bus ${b.channel}: load ${fmt(b.load === null ? null : 100 * b.load, 1, " %")}`).join("   ");
 }
 
