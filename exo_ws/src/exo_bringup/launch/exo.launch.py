@@ -6,6 +6,9 @@
                                                           # recorder on (default; bag "" = rosbag2_<date>)
     ros2 launch exo_bringup exo.launch.py emulate:=true profile:=simulation
                                                           # a graph profile's timeouts and rate
+    ros2 launch exo_bringup exo.launch.py panel_host:=0.0.0.0
+                                                          # the operator panel for a tablet on the
+                                                          # exo's network (default: this computer only)
 
 Each node reads its package's parameter file (installed to share/<pkg>/config); the arguments
 below choose the bus and the graph profile (exo_common.profile: realtime, the default, = those
@@ -66,7 +69,13 @@ def generate_launch_description():
         DeclareLaunchArgument("record", default_value="true", description="record the walk (recorder node)"),
         DeclareLaunchArgument("bag", default_value="", description="bag directory; '' = rosbag2_<date> here"),
         DeclareLaunchArgument("can_log", default_value="", description="CAN log of the driver (.log / .asc); '' = none"),
+        DeclareLaunchArgument("panel", default_value="true", description="the operator panel (exo_panel, port 8080)"),
+        DeclareLaunchArgument("panel_host", default_value="127.0.0.1",
+                              description="address the panel serves on; 0.0.0.0 = the exo's network (token for all)"),
         OpaqueFunction(function=profiled_nodes),
+        Node(package="exo_panel", executable="exo_panel", name=contract.PANEL, namespace=contract.NAMESPACE,
+             parameters=[params("exo_panel", "exo_panel.yaml"), {"host": LaunchConfiguration("panel_host")}],
+             condition=IfCondition(LaunchConfiguration("panel"))),
         Node(package="exo_bringup", executable="recorder", name=contract.RECORDER, namespace=contract.NAMESPACE,
              parameters=[params("exo_bringup", "recorder.yaml"), {"output": LaunchConfiguration("bag")}],
              condition=IfCondition(LaunchConfiguration("record"))),
