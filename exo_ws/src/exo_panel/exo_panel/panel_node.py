@@ -58,6 +58,7 @@ CONFIG = Path(__file__).parent / "config" / "exo_panel.yaml"
 RULES = {"port": Rule(low=1, high=65535), "live_rate_hz": Rule(low=20.0, high=100.0, note="the plots need >= 20 Hz"),
          "status_stale_s": POSITIVE, "service_timeout_s": POSITIVE}
 WALK_STATES = ("STANDING", "WALKING")
+REFERENCE_EVERY_S = 0.1   # s between two reference chunks taken for the plots
 SPEED, ASSIST = "gait.speed_m_s", "model_node.assist_ratio"   # the model node's (exo_model.node_parameters)
 
 
@@ -192,11 +193,14 @@ class PanelNode(Node):
             raise SystemExit(f"exo_panel: cannot serve on {host}:{port}: {exc.strerror} "
                              "(another panel running? give -p port:=...)") from None
         # the port is ours: now the threads (a failed start above leaves none behind)
-        self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self.on_diagnostics, 50)
-        self.create_subscription(Float64MultiArray, contract.GAIT_STATE, self.on_gait, 10)
+        # every subscription on one wait-set thread: rclpy's executor (the service answers only)
+        # took ~30 % of the panel's CPU waking for each gait state and status
         self.io = FastSubscriptions("exo_panel_io", context=self.context, namespace=self.get_namespace())
+        self.io.subscribe(DiagnosticArray, contract.DIAGNOSTICS, self.on_diagnostics, QoSProfile(depth=50))
+        self.io.subscribe(Float64MultiArray, contract.GAIT_STATE, self.on_gait, QoSProfile(depth=1))
         self.io.subscribe(JointState, contract.JOINT_STATES, self.on_joint_states, QoSProfile(depth=1))
         self.io.subscribe(JointTrajectory, contract.REFERENCE, self.on_reference, QoSProfile(depth=5))
+        self._reference_at = 0.0
         self.io.start()
         self._http = threading.Thread(target=self._loop.run_forever, name="panel-http", daemon=True)
         self._http.start()
@@ -229,6 +233,12 @@ class PanelNode(Node):
                                   [eff[i] if len(eff) == len(pos) else math.nan for i in cols])
 
     def on_reference(self, msg: JointTrajectory):
+        # a chunk covers the horizon (0.4 s) ahead: converting one in REFERENCE_EVERY_S is enough to
+        # plot the reference at every live frame (the conversion was ~20 % of the panel's CPU at 50 Hz)
+        now = time.monotonic()
+        if now - self._reference_at < REFERENCE_EVERY_S:
+            return
+        self._reference_at = now
         try:
             self.view.on_reference(chunk_from_msg(msg, self.view.joints, 0.0, time.time()))
         except ValueError as exc:
