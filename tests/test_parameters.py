@@ -249,11 +249,14 @@ def test_recorder_parameters(ros, tmp_path):
     proc, log = start([str(BIN / "recorder"), "--ros-args", "-p", f"output:={tmp_path / 'bag'}"], tmp_path, "recorder")
     try:
         pc = ParameterClient(client, ex, "recorder")
-        d = check_descriptors(pc, ["output", "topics", "flush_period_s", "max_bag_size"])
-        assert all(x.read_only for x in d.values())
+        d = check_descriptors(pc, ["output", "topics", "flush_period_s", "max_bag_size", "next_bag"])
+        assert [n for n, x in d.items() if not x.read_only] == ["next_bag"]   # the name ~/start gives a bag
         assert d["flush_period_s"].floating_point_range[0].from_value == 0.0
         ok, why = pc.set("flush_period_s", 0.2)
         assert not ok and "read-only" in why
+        assert pc.set("next_bag", "walk_042") == (True, "")
+        ok, why = pc.set("next_bag", "../elsewhere")
+        assert not ok and "letters, digits" in why
     finally:
         stop(proc, log)
 
