@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from exo_bringup.bringup import BIN, Graph, effective_rate_hz, node_commands, ros_args, ros_env
+from exo_bringup.demo import TRACKING_BOUND_DEG
 from exo_bringup.graph_probe import Collector, reference_points, start_walking
 from exo_common import contract, profile
 from exo_common.polling import poll_until
@@ -27,7 +28,7 @@ MOTORS = list(contract.MOTORS)
 PROFILE = profile.load("simulation")   # the graph's timeouts and rate on this VM, as the demo's
 # The parameter files' 500 Hz where the machine has the cores for it, else 250 Hz (the profile's)
 RATE_HZ = float(os.environ.get("EXO_TEST_RATE_HZ", effective_rate_hz(profile=PROFILE.name)))
-TRACKING_RMS_DEG = 8.0   # documented bound of the walk after the ramp-in (README): host stalls of this VM included
+TRACKING_RMS_DEG = TRACKING_BOUND_DEG   # the demo's bound of the walk after the ramp-in (README)
 
 
 class Probe(Collector):

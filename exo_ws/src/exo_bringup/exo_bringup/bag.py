@@ -265,6 +265,22 @@ def unclosed(bag: Path | str) -> list[Path]:
     return sorted(open_splits) + [f for f in storage_files(bag) if f.name not in listed]
 
 
+def closed_bag_problem(bag: Path | str) -> str | None:
+    """None when ``bag`` is a closed bag; else one line saying what it is instead and what to do."""
+    bag = Path(bag)
+    if not bag.exists():
+        return f"{bag}: no such directory (give the bag's directory: the recorder's output)"
+    if not bag.is_dir():
+        return f"{bag} is a file, not a bag: give the directory that holds its metadata.yaml"
+    left = unclosed(bag)
+    if not (bag / "metadata.yaml").exists() and not storage_files(bag) and not left:
+        return f"{bag} holds no bag (no metadata.yaml, no {bag.name}_<i>.mcap storage files)"
+    if not (bag / "metadata.yaml").exists() or left:
+        return (f"{bag} is not closed (no metadata.yaml, or a split still open): if its recorder was killed, "
+                f"run `exo-bag recover {bag}` first")
+    return None
+
+
 def recover(bag: Path | str) -> dict:
     """Make a bag whose recorder was killed readable: each unclosed split (BAG/BAG_i/BAG_i.mcap) is
     rewritten with what can be read of it into BAG/BAG_i.mcap, then metadata.yaml is rebuilt from

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ruamel.yaml import YAML
 
-from .bag import recover, unclosed
+from .bag import closed_bag_problem, recover, unclosed
 
 
 def info_text(info: dict) -> str:
@@ -43,8 +43,9 @@ def main(argv=None) -> int:
             print(info_text(report["info"]))
         else:
             meta = args.bag / "metadata.yaml"
+            problem = closed_bag_problem(args.bag)
             if not meta.exists():
-                raise FileNotFoundError(f"{meta} missing: if the recorder was killed, run `exo-bag recover {args.bag}`")
+                raise FileNotFoundError(problem)
             print(info_text(YAML(typ="safe").load(meta.read_text())["rosbag2_bagfile_information"]))
             for left in unclosed(args.bag):
                 print(f"{left.name}{'/ (open split)' if left.is_dir() else ''} not in metadata.yaml: recording, "

@@ -30,7 +30,7 @@ from rosbags.highlevel import AnyReader
 from exo_common import contract, diagnostics
 from exo_common.stamps import stamp_s
 
-from .bag import unclosed
+from .bag import closed_bag_problem
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -287,9 +287,9 @@ def main(argv=None) -> int:
                     help=f"the recorded graph's ROS namespace (default {contract.NAMESPACE})")
     args = ap.parse_args(argv)
     out = args.out or args.bag.resolve().parent / "plots"
-    if not (args.bag / "metadata.yaml").exists() or unclosed(args.bag):
-        print(f"exo-plot: {args.bag} is not closed (no metadata.yaml, or a split still open): if its recorder "
-              f"was killed, run `exo-bag recover {args.bag}` first", file=sys.stderr)
+    problem = closed_bag_problem(args.bag)
+    if problem:
+        print(f"exo-plot: {problem}", file=sys.stderr)
         return 1
     try:
         r = plot_bag(args.bag, out, namespace=args.namespace)

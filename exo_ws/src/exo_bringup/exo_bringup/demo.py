@@ -11,7 +11,9 @@ the walk as a rosbag2 bag in DIR/bag/ and the driver logs the CAN bus to DIR/can
 format); the figures and CSV tables (DIR/*.png, DIR/csv/) are made from the bag by exo-plot's code,
 as a user would from any recorded walk. The emulated plant is the exo on a test stand
 (legs in the air), so the feed-forward is the model's "suspended" load.
-Tracking figures are taken after the ramp-in (blend = 1) until the stop request.
+Tracking figures are taken after the ramp-in (blend = 1) until the stop request. The exit status
+says whether the walk met its bounds (``verdict``): 1 on a fault, a joint's tracking RMS at or
+beyond TRACKING_BOUND_DEG or a recording gap, the reason on the last line.
 ``--panel`` adds the operator panel (exo_panel) on 127.0.0.1:P and prints its URL and token file;
 ``--hold`` keeps the graph standing after the strides (controller enabled, model ramped out) until
 Ctrl-C, so that a person can use the panel; the summary is of the strides.
@@ -38,6 +40,25 @@ from exo_panel import access
 from . import bag_plot
 from .bringup import BIN, Graph, effective_rate_hz, have_vcan, node_commands, ros_args, ros_env
 from .graph_probe import Collector, start_walking, wait
+
+
+TRACKING_BOUND_DEG = 8.0   # RMS per joint after the ramp-in, this VM's stalls included (README: tests of the graph)
+
+
+def verdict(s: dict) -> list[str]:
+    """Why the walk of summary ``s`` missed its bounds (empty: it met them): a fault (a status that
+    went to ERROR), a joint's tracking RMS at or beyond TRACKING_BOUND_DEG, a recording gap."""
+    why = []
+    if s["faults"]:
+        why.append(f"{len(s['faults'])} fault{'s' if len(s['faults']) > 1 else ''}, the first {s['faults'][0]}")
+    over = {j: v for j, v in s["tracking_rms_deg"].items() if not v < TRACKING_BOUND_DEG}
+    if over:
+        why.append("tracking RMS beyond " + f"{TRACKING_BOUND_DEG:g} deg: "
+                   + ", ".join(f"{j} {v:.1f} deg" for j, v in over.items()))
+    rec = s.get("recording")
+    if rec and rec["errors"]:
+        why.append("recording: " + "; ".join(rec["errors"]))
+    return why
 
 
 def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) -> dict:
@@ -191,6 +212,8 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
         if (out / "bag" / "metadata.yaml").exists():
             made = bag_plot.plot_bag(out / "bag", out, span=(t_from, t_to))
             summary["figures"] = [f.name for f in made["figures"]]
+    why = verdict(summary)
+    summary["verdict"] = {"ok": not why, "reasons": why}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
 
@@ -248,7 +271,11 @@ def main(argv=None) -> int:
     print(format_table(s))
     print(f"exo-demo: wrote {args.out}/summary.json" + (f", {', '.join(s['figures'])} and csv/ (from the bag)"
                                                          if s["figures"] else ""))
-    return 1 if s.get("recording", {}).get("errors") else 0
+    why = s["verdict"]["reasons"]
+    print(f"exo-demo: FAILED: {'; '.join(why)}" if why else
+          f"exo-demo: the walk met its bounds (no fault, tracking RMS < {TRACKING_BOUND_DEG:g} deg on every joint"
+          + (", nothing lost in the recording)" if s.get("recording") else ")"))
+    return 1 if why else 0
 
 
 if __name__ == "__main__":

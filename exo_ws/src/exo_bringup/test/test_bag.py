@@ -10,7 +10,7 @@ from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from exo_bringup.bag import BagWriter, qos, recover, unclosed
+from exo_bringup.bag import BagWriter, closed_bag_problem, qos, recover, unclosed
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 Float64 = TS.types["std_msgs/msg/Float64"]
@@ -133,3 +133,19 @@ def test_recorder_parameters_described_and_checked():
     for bad in ("~/private", "a//b", "with space", ""):
         assert specs["topics"].refusal(["reference", bad]).startswith("topics must be ROS topic names"), bad
     assert specs["flush_period_s"].refusal(0.0) == "must be > 0 s"
+
+
+def test_the_bag_tools_say_what_is_there_instead_of_a_bag(tmp_path, capsys):
+    from exo_bringup import bag_cli, bag_plot
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "file.mcap").write_bytes(b"x")
+    w = BagWriter(tmp_path / "open", flush_period_s=0.1)   # never closed: a killed recorder's bag
+    w.add_topic("/t", "std_msgs/msg/String")
+    cases = {tmp_path / "nonexistent": "no such directory", tmp_path / "empty": "holds no bag",
+             tmp_path / "file.mcap": "is a file, not a bag", tmp_path / "open": "exo-bag recover"}
+    for path, says in cases.items():
+        for tool, argv in ((bag_plot.main, [str(path)]), (bag_cli.main, ["info", str(path)])):
+            assert tool(argv) == 1
+            err = capsys.readouterr().err.strip().splitlines()
+            assert len(err) == 1 and says in err[0] and "Traceback" not in err[0], (path, err)
+    assert closed_bag_problem(tmp_path / "open").startswith(f"{tmp_path / 'open'} is not closed")

@@ -46,6 +46,7 @@ from exo_common.periodic import spread_ms
 
 from . import cia402, emcy
 from .bus_load import CyclicTraffic
+from .bus_open import BusOpenError, open_bus
 from .config import BusConfig, ModuleConfig
 from .can_log import CanLog
 from .network import GuardedNetwork, PdoCodec, worth_reporting
@@ -145,8 +146,14 @@ class CanDriver:
         self.traffic = check_rate(config)
         self._own_buses = buses is None
         if buses is None:
-            buses = [can.Bus(interface=config.interface, channel=ch, bitrate=config.bitrate,
-                             receive_own_messages=False) for ch in config.channels]
+            buses = []
+            try:
+                for ch in config.channels:
+                    buses.append(open_bus(config.interface, ch, config.bitrate, receive_own_messages=False))
+            except BusOpenError as exc:
+                for bus in buses:
+                    bus.shutdown()
+                raise DriverError(str(exc)) from None
         self._lock = threading.RLock()
         self.buses: list[_Bus] = []
         self.state: dict[str, ModuleState] = {}

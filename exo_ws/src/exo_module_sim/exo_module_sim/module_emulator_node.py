@@ -10,7 +10,6 @@ Publishes /diagnostics (the emulated modules' own view: state, output torque, an
 """
 from __future__ import annotations
 
-import can
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
@@ -18,6 +17,7 @@ from exo_common import contract, diagnostics
 from exo_common.ros_io import diagnostic_status, run
 
 from exo_can_driver import cia402
+from exo_can_driver.bus_open import BusOpenError, open_bus
 from exo_can_driver.ros_shell import bus_config, declare_bus_parameters
 
 from .emulator import ModuleEmulator
@@ -40,7 +40,10 @@ class ModuleEmulatorNode(Node):
         if unknown:
             raise SystemExit(f"module_emulator: parameter emulate:={names} refused: {unknown} are not modules "
                              f"of the parameter file ({', '.join(known)})")
-        self.bus = can.Bus(interface=self.cfg.interface, channel=self.cfg.channels[b], bitrate=self.cfg.bitrate)
+        try:
+            self.bus = open_bus(self.cfg.interface, self.cfg.channels[b], self.cfg.bitrate)
+        except BusOpenError as exc:
+            raise SystemExit(f"module_emulator: {exc}") from None
         self.emu = ModuleEmulator(self.bus, self.cfg, names, faults, seed=self.get_parameter("seed").value,
                                   bus_index=b)
         self.diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
