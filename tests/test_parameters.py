@@ -281,8 +281,15 @@ def test_recorder_parameters(ros, tmp_path):
      "recorder: parameter flush_period_s:=-1.0 refused: must be > 0 s"),
     ([*EMULATOR, "-p", "faults:=[left_knee_motor:melt:1.0]"],   # not YAML: rcl refuses the command line
      "module_emulator: failed to initialize rcl: Couldn't parse parameter override rule"),
+    # a name no node of the process has: rclpy would ignore it and the node run with its default
+    ([str(BIN / "model_node"), "--ros-args", "-p", "speed_m_s:=5.0"],
+     "model_node: no parameter speed_m_s (did you mean gait.speed_m_s?) in model_node"),
+    ([*CONTROL, "-p", "feedback_timout_s:=0.5"],
+     "control_process: no parameter feedback_timout_s (did you mean feedback_timeout_s?) in can_driver, controller"),
+    ([str(BIN / "recorder"), "--ros-args", "-p", "outptu:=somewhere"],
+     "recorder: no parameter outptu (did you mean output?) in recorder"),
 ], ids=["model-range", "model-choice", "model-type", "driver-positive", "driver-realtime", "controller-list",
-        "emulator-fault", "recorder", "not-yaml"])
+        "emulator-fault", "recorder", "not-yaml", "model-unknown", "composed-unknown", "recorder-unknown"])
 def test_bad_start_value_one_line_no_traceback(argv, line, tmp_path):
     r = subprocess.run(argv, env=ENV, capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert r.returncode != 0, r.stderr

@@ -34,7 +34,7 @@ from std_srvs.srv import Trigger
 from exo_common import contract, diagnostics
 from exo_common.param_spec import specs_from_file
 from exo_common.parameters import NodeParameters
-from exo_common.ros_io import FastSubscriptions, diagnostic_status, run
+from exo_common.ros_io import FastSubscriptions, check_overrides, diagnostic_status, run
 
 from .bag import RECORDER_RULES, BagWriter, qos
 
@@ -65,6 +65,7 @@ class RecorderNode(Node):
     def __init__(self):
         super().__init__(contract.RECORDER)
         prm = NodeParameters(self, specs_from_file(CONFIG, RECORDER_RULES))
+        check_overrides([self])   # a mistyped -p refused before a bag is made (alone in its process)
         v = prm.values
         self.required = [self.resolve_topic_name(t) for t in v["topics"]]
         self.wanted = self.required + [self.resolve_topic_name(t) for t in v["optional_topics"]

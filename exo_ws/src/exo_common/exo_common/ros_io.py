@@ -10,6 +10,7 @@ rosout), taken by a plain wait-set loop on their own thread.
 """
 from __future__ import annotations
 
+import difflib
 import os
 import sys
 import threading
@@ -83,6 +84,23 @@ def run(node_cls, args=None):
     return nodes[0] if nodes else None
 
 
+def check_overrides(nodes) -> None:
+    """SystemExit with one line when a -p / --params-file value names a parameter no node of this
+    process has (a typo, or the nested name given short: speed_m_s for gait.speed_m_s): rclpy
+    would ignore it, and the node run with its default. The closest declared names are suggested."""
+    declared = {n for node in nodes for n in node._parameters}
+    given = {n for node in nodes for n in node._parameter_overrides}
+    unknown = sorted(n for n in given - declared if not n.startswith("qos_overrides."))
+    if unknown:
+        hints = []
+        for n in unknown:
+            near = [d for d in declared if d.endswith("." + n)] or difflib.get_close_matches(n, declared, 1, 0.6)
+            hints.append(f"{n}" + (f" (did you mean {' or '.join(sorted(near))}?)" if near else ""))
+        names = ", ".join(node.get_name() for node in nodes)
+        raise SystemExit(f"{os.path.basename(sys.argv[0])}: no parameter {'; '.join(hints)} in {names}: "
+                         "`ros2 param list` on a running node shows its parameters")
+
+
 def run_nodes(build, args=None, executor: str = "single"):
     """rclpy.init, ``build()`` -> the nodes of this process (composed in one executor: "single" =
     rclpy's SingleThreadedExecutor, "events" = rclpy.experimental.EventsExecutor), spin, clean
@@ -97,6 +115,7 @@ def run_nodes(build, args=None, executor: str = "single"):
     nodes = []
     try:
         nodes = list(build())
+        check_overrides(nodes)
         if executor == "events":
             from rclpy.experimental import EventsExecutor
             ex = EventsExecutor()
