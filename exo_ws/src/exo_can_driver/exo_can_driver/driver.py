@@ -58,6 +58,11 @@ log = logging.getLogger(__name__)
 logging.getLogger("canopen.profiles.p402").setLevel(logging.ERROR)
 MODES = cia402.MODES
 READ_SLICE_S = 2e-4   # the read step waits for frames in slices of this (s)
+# what the boot's SDO steps read and write, named in their errors (CiA 301 / 402, exo_module.eds)
+SDO_OBJECTS = {0x1018: "identity", 0x608F: "position encoder resolution", 0x6091: "gear ratio",
+               0x6076: "motor rated torque", 0x6072: "max torque", 0x6060: "modes of operation",
+               0x1006: "communication cycle period", 0x1017: "producer heartbeat time",
+               0x1016: "consumer heartbeat time", 0x2001: "command timeout"}
 
 
 class DriverError(RuntimeError):
@@ -229,10 +234,7 @@ class CanDriver:
                 raise DriverError(f"{m.name} (node {m.node_id}): no boot-up within {boot_timeout} s after NMT "
                                   "reset; check power, wiring/termination and the node id")
         for entry, m, node in self._nodes():
-            try:
-                self._configure(m, node)
-            except (canopen.SdoAbortedError, canopen.SdoCommunicationError) as exc:
-                raise DriverError(f"{m.name} (node {m.node_id}): SDO configuration failed: {exc}") from None
+            self._configure(m, node)
         for entry, m, node in self._nodes():
             node.nmt.state = "OPERATIONAL"
             self.state[m.name].fault = ""
@@ -248,21 +250,53 @@ class CanDriver:
         if missing:
             raise DriverError(f"no TPDO from {missing} after NMT start; check the PDO configuration")
 
-    def _configure(self, m: ModuleConfig, node: BaseNode402) -> None:
+    def _configure(self, m: ModuleConfig, node: BaseNode402, after: str = "") -> None:
+        """Configure one module by SDO (its identity checked first); DriverError naming the module,
+        the object and, for an abort, the CiA 301 abort code in words."""
+        step = ["configuration"]
+        try:
+            self._configure_steps(m, node, step)
+        except canopen.SdoAbortedError as exc:
+            words = str(exc).split(", ", 1)[-1]
+            raise DriverError(f"{m.name} (node {m.node_id}): the module refused the SDO {step[0]} {after}"
+                              f"(abort code 0x{exc.code:08X}: {words}); is it the module exo_module.eds "
+                              "describes, with its firmware?") from None
+        except canopen.SdoCommunicationError as exc:
+            raise DriverError(f"{m.name} (node {m.node_id}): no SDO answer to the {step[0]} {after}({exc}); "
+                              "check the wiring and that nothing else uses node id "
+                              f"{m.node_id}") from None
+
+    def _configure_steps(self, m: ModuleConfig, node: BaseNode402, step: list) -> None:
         sdo = node.sdo
-        inc = sdo[0x608F][1].raw / max(1, sdo[0x608F][2].raw)
-        ratio = sdo[0x6091][1].raw / max(1, sdo[0x6091][2].raw)
+
+        def read(index, sub=None):
+            step[0] = f"read of 0x{index:04X}" + (f" sub {sub}" if sub is not None else "") + f" ({SDO_OBJECTS[index]})"
+            return (sdo[index] if sub is None else sdo[index][sub]).raw
+
+        def write(index, value, sub=None):
+            step[0] = f"write of 0x{index:04X}" + (f" sub {sub}" if sub is not None else "") + f" ({SDO_OBJECTS[index]}) := {value}"
+            (sdo[index] if sub is None else sdo[index][sub]).raw = value
+
+        od = node.object_dictionary
+        for sub, what in ((1, "vendor id"), (2, "product code")):
+            want, got = od[0x1018][sub].default, read(0x1018, sub)
+            if want is not None and got != want:
+                raise DriverError(f"{m.name} (node {m.node_id}): identity 0x1018 {what} is 0x{got:08X}, exo_module.eds "
+                                  f"says 0x{want:08X}: another device on node id {m.node_id}, or the wrong EDS")
+        inc = read(0x608F, 1) / max(1, read(0x608F, 2))
+        ratio = read(0x6091, 1) / max(1, read(0x6091, 2))
         if inc != m.scaling.encoder_increments or ratio != m.scaling.gear_ratio:
             raise DriverError(f"{m.name}: module reports {inc:g} increments/rev and gear {ratio:g}:1, the "
                               f"parameter file says {m.scaling.encoder_increments} and "
                               f"{m.scaling.gear_ratio:g}:1; fix modules.encoder_increments/gear_ratio")
-        sdo[0x6076].raw = int(round(m.scaling.rated_torque_Nm * 1000))
-        sdo[0x6072].raw = int(round(1000 * m.max_torque_Nm / m.scaling.rated_torque_Nm))
-        sdo[0x6060].raw = MODES[self.cfg.mode]
-        sdo[0x1006].raw = int(round(self.cfg.sync_period_s * 1e6))
-        sdo[0x1017].raw = int(round(self.cfg.module_heartbeat_s * 1000))
-        sdo[0x1016][1].raw = (self.cfg.host_node_id << 16) | int(round(self.cfg.heartbeat_timeout_s * 1000))
-        sdo[0x2001].raw = int(round(self.cfg.command_timeout_s * 1000))
+        write(0x6076, int(round(m.scaling.rated_torque_Nm * 1000)))
+        write(0x6072, int(round(1000 * m.max_torque_Nm / m.scaling.rated_torque_Nm)))
+        write(0x6060, MODES[self.cfg.mode])
+        write(0x1006, int(round(self.cfg.sync_period_s * 1e6)))
+        write(0x1017, int(round(self.cfg.module_heartbeat_s * 1000)))
+        write(0x1016, (self.cfg.host_node_id << 16) | int(round(self.cfg.heartbeat_timeout_s * 1000)), sub=1)
+        write(0x2001, int(round(self.cfg.command_timeout_s * 1000)))
+        step[0] = "PDO mapping (0x1400-0x1A01)"
         node.tpdo.read(from_od=True)
         node.rpdo.read(from_od=True)
         for pdo_map, objs, ttype in ((node.rpdo[1], (0x6040, 0x6071, 0x607A), 1),
@@ -275,6 +309,7 @@ class CanDriver:
             pdo_map.enabled = True
         node.rpdo.save()
         node.tpdo.save()
+        step[0] = "CiA 402 set-up"
         node.setup_402_state_machine(read_pdos=False)
         # the host sends the RPDOs and never takes them, but canopen subscribes every map to its
         # COB-ID (save() and setup_402_state_machine() both do): a foreign frame with an RPDO's COB-ID
@@ -618,10 +653,7 @@ class CanDriver:
                                              for n in faulted) or "nothing to recover")
         for name in sorted(self._rebooted):
             m, node = self.cfg.module(name), self._node(name)
-            try:
-                self._configure(m, node)
-            except (canopen.SdoAbortedError, canopen.SdoCommunicationError) as exc:
-                raise DriverError(f"{name} (node {m.node_id}): SDO configuration after its reboot failed: {exc}") from None
+            self._configure(m, node, after="after its reboot ")
             self.state[name].stamp = 0.0
             node.nmt.state = "OPERATIONAL"
             # the statusword cached from before the reboot still says OPERATION ENABLED: the CiA 402

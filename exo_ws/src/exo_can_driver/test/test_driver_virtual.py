@@ -3,9 +3,10 @@ import math
 import time
 
 import can
+import canopen
 import pytest
 
-from exo_can_driver import cia402
+from exo_can_driver import cia402, driver
 from exo_common.polling import poll_until
 from exo_module_sim.emulator import Fault
 
@@ -176,3 +177,32 @@ def test_feedback_processed_late_is_stale(rig):
     drv._check_timeouts(time.monotonic())
     assert "driver lags" in drv.state["left_knee_motor"].fault
     assert not drv.state["left_hip_motor"].fault
+
+
+def test_an_sdo_abort_names_the_module_the_object_and_the_code_in_words(rig):
+    drv, emu = rig
+    write = emu._on_write
+
+    def refuse_command_timeout(mod, index, subindex, od, data):
+        if index == 0x2001 and mod.cfg.name == "right_knee_motor":
+            raise canopen.SdoAbortedError(0x06090030)
+        return write(mod, index=index, subindex=subindex, od=od, data=data)
+
+    emu._on_write = refuse_command_timeout
+    with pytest.raises(driver.DriverError) as exc:
+        drv.init()
+    text = str(exc.value)
+    assert text.startswith("right_knee_motor (node 4): the module refused the SDO write of 0x2001 (command timeout)")
+    assert "abort code 0x06090030: Value range of parameter exceeded" in text
+    assert all(s.cia402 != "OPERATION ENABLED" for s in drv.state.values())   # nothing enabled
+
+
+def test_a_module_of_another_identity_is_refused_before_anything_is_configured(rig):
+    drv, emu = rig
+    read = emu._on_read
+    emu._on_read = lambda mod, index, subindex, od: (0x4711 if (index, subindex) == (0x1018, 2)
+                                                      and mod.cfg.name == "left_hip_motor"
+                                                      else read(mod, index=index, subindex=subindex, od=od))
+    with pytest.raises(driver.DriverError, match=r"left_hip_motor \(node 1\): identity 0x1018 product code is "
+                                                 r"0x00004711, exo_module.eds says 0x00004558"):
+        drv.init()
