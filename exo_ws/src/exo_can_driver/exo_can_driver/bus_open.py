@@ -7,12 +7,17 @@ not supported by protocol"); on the exo computer the person setting up needs the
 - the kernel has no SocketCAN (EAFNOSUPPORT): load the modules, or use the virtual interface;
 - no such interface (ENODEV): the adapter, ``ip link``, or the vcan to create for a test bus;
 - the interface is down (its IFF_UP flag in /sys/class/net): the ``ip link set ... up`` to run,
-  with the configured bitrate for a real CAN interface.
+  with the configured bitrate for a real CAN interface;
+- a real CAN interface set to another bitrate than the parameter file's (``ip -details -json link
+  show``, iproute2): the commands that set it. A vcan has no bitrate.
 """
 from __future__ import annotations
 
 import errno
+import json
+import shutil
 import socket
+import subprocess
 from pathlib import Path
 
 import can
@@ -64,10 +69,41 @@ def interface_down(channel: str, sys_net: Path = Path("/sys/class/net")) -> bool
         return False
 
 
+def link_bitrate(ip_json: str) -> int | None:
+    """The bitrate (bit/s) in ``ip -details -json link show`` output; None when it has none (vcan)."""
+    try:
+        links = json.loads(ip_json)
+        return int(links[0]["linkinfo"]["info_data"]["bittiming"]["bitrate"])
+    except (ValueError, LookupError, TypeError):
+        return None
+
+
+def interface_bitrate(channel: str) -> int | None:
+    """The kernel's bitrate of CAN interface ``channel`` (None: no iproute2, no such link, a vcan)."""
+    ip = shutil.which("ip")
+    if ip is None:
+        return None
+    try:
+        out = subprocess.run([ip, "-details", "-json", "link", "show", "dev", channel], capture_output=True,
+                             text=True, timeout=5)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return link_bitrate(out.stdout) if out.returncode == 0 else None
+
+
+def check_bitrate(channel: str, bitrate: int, actual: int | None) -> None:
+    if actual is not None and actual != bitrate:
+        raise BusOpenError(f"{channel} runs at {actual} bit/s, the parameter file says {bitrate}: "
+                           f"sudo ip link set {channel} down && sudo ip link set {channel} up type can bitrate "
+                           f"{bitrate} (or set bitrate in can_driver.yaml to what the modules use)")
+
+
 def open_bus(interface: str, channel: str, bitrate: int, **kw) -> can.BusABC:
     """``can.Bus`` for ``channel``; BusOpenError with what to do for the known failures."""
     if interface == "socketcan" and interface_down(channel):
         raise BusOpenError(f"{channel} is down: {_up_command(channel, bitrate)}")
+    if interface == "socketcan":
+        check_bitrate(channel, bitrate, interface_bitrate(channel))
     try:
         return can.Bus(interface=interface, channel=channel, bitrate=bitrate, **kw)
     except (OSError, can.CanError) as exc:

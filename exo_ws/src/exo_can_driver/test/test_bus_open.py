@@ -38,3 +38,18 @@ def test_the_driver_on_a_bus_that_is_not_there_says_what_to_do():
     want = ("this kernel has no SocketCAN" if not bus_open.kernel_has_socketcan()
             else "exonone0: no such CAN interface")
     assert want in str(exc.value) and "Errno" not in str(exc.value)
+
+
+IP_CAN0 = ('[{"ifname":"can0","flags":["NOARP","UP","LOWER_UP"],"linkinfo":{"info_kind":"can","info_data":'
+           '{"state":"ERROR-ACTIVE","bittiming":{"bitrate":500000,"sample_point":"0.875"}}}}]')
+IP_VCAN0 = '[{"ifname":"vcan0","flags":["NOARP","UP","LOWER_UP"],"linkinfo":{"info_kind":"vcan"}}]'
+
+
+def test_a_bitrate_other_than_the_files_is_refused_with_the_commands():
+    assert bus_open.link_bitrate(IP_CAN0) == 500000
+    assert bus_open.link_bitrate(IP_VCAN0) is None and bus_open.link_bitrate("") is None
+    with pytest.raises(bus_open.BusOpenError, match=r"can0 runs at 500000 bit/s, the parameter file says 1000000: "
+                                                    r"sudo ip link set can0 down && sudo ip link set can0 up type can "
+                                                    r"bitrate 1000000"):
+        bus_open.check_bitrate("can0", 1000000, bus_open.link_bitrate(IP_CAN0))
+    bus_open.check_bitrate("vcan0", 1000000, bus_open.link_bitrate(IP_VCAN0))   # a vcan has no bitrate
