@@ -288,8 +288,11 @@ def test_recorder_parameters(ros, tmp_path):
      "control_process: no parameter feedback_timout_s (did you mean feedback_timeout_s?) in can_driver, controller"),
     ([str(BIN / "recorder"), "--ros-args", "-p", "outptu:=somewhere"],
      "recorder: no parameter outptu (did you mean output?) in recorder"),
+    ([str(BIN / "recorder"), "--ros-args", "-p", "output:=/proc/exo/bag"],   # not writable, even for root
+     "recorder: cannot create the bag directory /proc/exo/bag: No such file or directory: give an output on a "
+     "writable disk"),
 ], ids=["model-range", "model-choice", "model-type", "driver-positive", "driver-realtime", "controller-list",
-        "emulator-fault", "recorder", "not-yaml", "model-unknown", "composed-unknown", "recorder-unknown"])
+        "emulator-fault", "recorder", "not-yaml", "model-unknown", "composed-unknown", "recorder-unknown", "recorder-output"])
 def test_bad_start_value_one_line_no_traceback(argv, line, tmp_path):
     r = subprocess.run(argv, env=ENV, capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert r.returncode != 0, r.stderr

@@ -88,11 +88,16 @@ class BagWriter:
         if self.path.exists():
             raise FileExistsError(f"{self.path} exists: rosbag2 writes into a new directory; choose another "
                                   "output or remove it")
-        self.path.mkdir(parents=True)
+        try:
+            self.path.mkdir(parents=True)
+        except OSError as exc:
+            raise OSError(f"cannot create the bag directory {self.path}: {exc.strerror}: give an output "
+                                     "on a writable disk") from None
         self.max_bytes, self.max_ns = int(max_bytes), int(max_duration_s * 1e9)
         self.flush_period_s = flush_period_s
         self._topics: dict[str, tuple[str, list[Qos]]] = {}
         self.written: dict[str, int] = {}
+        self.flushed: dict[str, int] = {}   # of ``written``, how many reached the disk (the last flush's)
         self.files: list[Path] = []   # closed storage files
         self._infos: list[dict] = []  # their rosbag2 metadata
         self._lock = threading.Lock()
@@ -163,10 +168,12 @@ class BagWriter:
         storage.bio.flush()
         os.fsync(storage.bio.fileno())
         self._last_flush = time.monotonic()
+        self.flushed = dict(self.written)
 
     def close(self) -> None:
         with self._lock:
             self._close_split()
+            self.flushed = dict(self.written)
 
 
 def _move_up(split_dir: Path) -> Path:

@@ -55,8 +55,11 @@ class _Recording:
         self.bag, self.received, self.started = bag, {}, time.monotonic()
         self.optional = set(optional)   # topics that may stay silent (an operator who did nothing)
 
-    def report(self) -> dict:
-        return {t: {"received": self.received.get(t, 0), "written": self.bag.written.get(t, 0),
+    def report(self, failed: bool = False) -> dict:
+        """Per topic received and written; after a write error ``failed``: written = what reached
+        the disk (the last successful flush), the rest counts as lost."""
+        written = self.bag.flushed if failed else self.bag.written
+        return {t: {"received": self.received.get(t, 0), "written": written.get(t, 0),
                     **({"optional": True} if t in self.optional else {})}
                 for t in sorted(set(self.received) | set(self.bag.written))}
 
@@ -126,6 +129,7 @@ class RecorderNode(Node):
         except (ValueError, OSError) as exc:
             response.success, response.message = False, str(exc)
             return response
+        self.write_error = ""   # a new bag: the last one's storage failure is in its report
         self.get_logger().info(f"recording to {rec.bag.path}")
         response.success, response.message = True, f"recording to {rec.bag.path}"
         return response
@@ -145,10 +149,22 @@ class RecorderNode(Node):
         return response
 
     def _finish(self, rec: _Recording) -> dict:
-        """Close the bag, write its report (exo_recording.json), print it; sets ``lost`` on a gap."""
-        rec.bag.close()
-        report = rec.report()
-        (rec.bag.path / "exo_recording.json").write_text(json.dumps(report, indent=2))
+        """Close the bag, write its report (exo_recording.json), print it; sets ``lost`` on a gap.
+        After a write error (a full disk, the folder gone) the report says what reached the disk
+        and is printed even if the bag cannot be closed (``exo-bag recover`` reads what is there)."""
+        if not self.write_error:
+            try:
+                rec.bag.close()
+            except Exception as exc:  # noqa: BLE001 - the disk: say so, report what reached it
+                self._failed(exc)
+        report = rec.report(failed=bool(self.write_error))
+        try:
+            (rec.bag.path / "exo_recording.json").write_text(json.dumps(report, indent=2))
+        except OSError as exc:
+            print(f"recorder: {rec.bag.path / 'exo_recording.json'} not written: {exc}", file=sys.stderr)
+        if self.write_error:
+            print(f"recorder: writing failed ({self.write_error}); `exo-bag recover {rec.bag.path}` makes the "
+                  "part on the disk readable", file=sys.stderr)
         lost = {t: c for t, c in report.items() if c["received"] != c["written"]}
         for t, c in report.items():
             print(f"recorder: {t:24s} received {c['received']:7d}  written {c['written']:7d}", file=sys.stderr)
@@ -205,10 +221,7 @@ class RecorderNode(Node):
                 return
             if item[0] == "close":
                 _, rec, closed = item
-                try:
-                    self._finish(rec)
-                except Exception as exc:  # noqa: BLE001
-                    self._failed(exc)
+                self._finish(rec)
                 closed.set()
                 continue
             rec, topic, t_ns, data = item
@@ -229,6 +242,11 @@ class RecorderNode(Node):
         bag, its duration, per topic received/written (of the newest bag)."""
         waiting = self._queue.qsize()
         rec, last = self.rec, self.last
+        if rec is not None and not self.write_error and not rec.bag.path.is_dir():
+            # the files stay writable while open (unlinked), so nothing else would notice
+            rec.bag.flushed = {}
+            self._failed(FileNotFoundError(f"{rec.bag.path} was removed while recording: nothing of this bag "
+                                           "is left"))
         missing = [t for t in self.required if t not in self.known]
         level, why = diagnostics.worst(
             (diagnostics.ERROR, f"writing failed: {self.write_error}") if self.write_error else (diagnostics.OK, ""),
