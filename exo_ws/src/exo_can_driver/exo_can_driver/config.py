@@ -13,9 +13,10 @@ from pathlib import Path
 
 from exo_common import contract
 from exo_common.param_file import flatten, load as _load, unflatten  # noqa: F401 - the suite's reader
-from exo_common.param_spec import NON_NEGATIVE, POSITIVE, Rule
+from exo_common.param_spec import NON_NEGATIVE, POSITIVE, Rule, Spec, fmt_value
 from exo_common.periodic import FIFO_PRIORITIES
 
+from .bus_load import CyclicTraffic
 from .cia402 import MODES
 from .realtime import GC_MODES
 from .units import Scaling
@@ -100,14 +101,66 @@ def load(path: str | Path | None = None, **overrides) -> BusConfig:
     """BusConfig from the parameter file; keyword overrides replace top-level entries."""
     p = raw(path)
     p.update({k: v for k, v in overrides.items() if v is not None})
-    return from_dict(p)
+    return from_dict(p, Path(path or config_path()).name)
 
 
-def from_dict(p: dict) -> BusConfig:
-    """BusConfig from a ``ros__parameters`` mapping (the file's, or a node's parameters)."""
+def _refuse(where: str, key: str, value, why: str):
+    raise ValueError(f"{where}: {key}:={fmt_value(value)} refused: {why}")
+
+
+def _check_keys(p: dict, where: str) -> None:
+    """Every key with a rule (RULES), as the nodes' descriptors check them, for the library's load too."""
+    flat = flatten(p)
+    for key, rule in RULES.items():
+        if key in flat:
+            why = Spec(key, flat[key], "", rule).refusal(flat[key])
+            if why:
+                _refuse(where, key, flat[key], why)
+
+
+def _check_node_ids(p: dict, channels, where: str) -> None:
+    """One node id per module on each bus, and not the host's (CiA 301: an id is one node's)."""
+    m = p["modules"]
+    host = int(p["host_node_id"])
+    for b, ch in enumerate(channels):
+        ids = [int(n) for n, bus in zip(m["node_ids"], m["bus"]) if int(bus) == b]
+        twice = sorted({n for n in ids if ids.count(n) > 1})
+        if twice:
+            _refuse(where, "modules.node_ids", list(m["node_ids"]),
+                    f"node id {', '.join(map(str, twice))} twice on bus {ch}: each module on a bus needs its own id "
+                    f"({NODE_IDS[0]}-{NODE_IDS[1]})")
+        if host in ids:
+            _refuse(where, "host_node_id", host, f"module {names_on(m, host, b)} on bus {ch} has that id too")
+
+
+def names_on(m: dict, node_id: int, bus: int) -> str:
+    return ", ".join(n for n, i, b in zip(m["names"], m["node_ids"], m["bus"]) if int(i) == node_id and int(b) == bus)
+
+
+def check_rate(config: "BusConfig") -> list[CyclicTraffic]:
+    """The cyclic traffic of each bus; raises ValueError if a bus would be over its bitrate."""
+    out = []
+    for b, ch in enumerate(config.channels):
+        n = sum(1 for m in config.modules if m.bus == b)
+        tr = CyclicTraffic(1.0 / config.sync_period_s, n, config.tpdo2_divider,
+                           config.host_heartbeat_s, config.module_heartbeat_s)
+        if tr.load(config.bitrate) > 1.0:
+            raise ValueError(
+                f"bus {ch}: {n} modules at {tr.rate_hz:.0f} Hz need {tr.frames_per_second():.0f} frames/s = "
+                f"{100 * tr.load(config.bitrate):.0f} % of {config.bitrate / 1e6:g} Mbit/s (worst-case "
+                "stuffing); lower the rate (sync_period_s) or put the legs on separate buses (channels, modules.bus)")
+        out.append(tr)
+    return out
+
+
+def from_dict(p: dict, where: str = "can_driver parameters") -> BusConfig:
+    """BusConfig from a ``ros__parameters`` mapping (the file's, or a node's parameters); ValueError
+    with one line (``where``, the key, the value, what is allowed) for what its keys' rules refuse,
+    list lengths, bus indices, node ids used twice and a rate the bus cannot carry."""
+    _check_keys(p, where)
     m = p["modules"]
     names = list(m["names"])
-    contract.check_modules(names, "can_driver parameters modules.names")
+    contract.check_modules(names, f"{where} modules.names")
     lengths = {k: len(v) for k, v in m.items() if isinstance(v, list)}
     if any(n != len(names) for n in lengths.values()):
         raise ValueError(f"modules.* lists must all have {len(names)} entries, got {lengths}")
@@ -121,9 +174,15 @@ def from_dict(p: dict) -> BusConfig:
     beyond = [b for b in m["bus"] if not 0 <= int(b) < len(channels)]
     if beyond:
         raise ValueError(f"modules.bus entries must index channels (0..{len(channels) - 1}), got {list(m['bus'])}")
+    _check_node_ids(p, channels, where)
     eds = Path(p["eds_file"]) if Path(p["eds_file"]).is_absolute() else config_path(p["eds_file"])
-    return BusConfig(p["interface"], tuple(channels), int(p["bitrate"]), int(p["host_node_id"]),
+    cfg = BusConfig(p["interface"], tuple(channels), int(p["bitrate"]), int(p["host_node_id"]),
                      float(p["sync_period_s"]), float(p["host_heartbeat_s"]), float(p["module_heartbeat_s"]),
                      float(p["heartbeat_timeout_s"]), float(p["module_timeout_s"]), float(p["feedback_timeout_s"]),
                      float(p["command_timeout_s"]), int(p["tpdo2_divider"]), str(p["mode"]).upper(),
                      eds, tuple(mods), float(p.get("feedback_window", 0.5)))
+    try:
+        check_rate(cfg)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    return cfg

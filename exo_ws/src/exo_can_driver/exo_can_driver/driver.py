@@ -45,9 +45,8 @@ from canopen.profiles.p402 import BaseNode402
 from exo_common.periodic import spread_ms
 
 from . import cia402, emcy
-from .bus_load import CyclicTraffic
 from .bus_open import BusOpenError, open_bus
-from .config import BusConfig, ModuleConfig
+from .config import BusConfig, ModuleConfig, check_rate  # noqa: F401 - check_rate: the nodes' import
 from .can_log import CanLog
 from .network import GuardedNetwork, PdoCodec, worth_reporting
 from .sync_cycle import SyncSchedule
@@ -124,22 +123,6 @@ class _Bus:
     modules: list = field(default_factory=list)   # (ModuleConfig, BaseNode402)
     heartbeat_task: object = None
     direct_read: bool = False   # the cycle thread may take frames itself (a queue-based bus: _read)
-
-
-def check_rate(config: BusConfig) -> list[CyclicTraffic]:
-    """The cyclic traffic of each bus; raises ValueError if a bus would be over its bitrate."""
-    out = []
-    for b, ch in enumerate(config.channels):
-        n = sum(1 for m in config.modules if m.bus == b)
-        tr = CyclicTraffic(1.0 / config.sync_period_s, n, config.tpdo2_divider,
-                           config.host_heartbeat_s, config.module_heartbeat_s)
-        if tr.load(config.bitrate) > 1.0:
-            raise ValueError(
-                f"bus {ch}: {n} modules at {tr.rate_hz:.0f} Hz need {tr.frames_per_second():.0f} frames/s = "
-                f"{100 * tr.load(config.bitrate):.0f} % of {config.bitrate / 1e6:g} Mbit/s (worst-case "
-                "stuffing); lower the rate (sync_period_s) or put the legs on separate buses (channels, modules.bus)")
-        out.append(tr)
-    return out
 
 
 class CanDriver:

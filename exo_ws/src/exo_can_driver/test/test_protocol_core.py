@@ -27,12 +27,12 @@ def test_budget_500hz_one_bus_and_1khz_two_buses():
 
 
 def test_driver_refuses_a_rate_the_bus_cannot_carry():
-    with pytest.raises(ValueError, match="separate buses"):
-        check_rate(config.load(sync_period_s=0.001))
-    two = config.load(sync_period_s=0.001, channels=["can0", "can1"])
-    two = two.__class__(**{**two.__dict__, "modules": tuple(
-        m.__class__(**{**m.__dict__, "bus": 0 if m.leg == "left" else 1}) for m in two.modules)})
-    assert all(t.load(1e6) < 0.7 for t in check_rate(two))
+    with pytest.raises(ValueError, match="separate buses"):   # refused when the file is read
+        config.load(sync_period_s=0.001)
+    p = config.raw()
+    p.update(sync_period_s=0.001, channels=["can0", "can1"])
+    p["modules"] = {**p["modules"], "bus": [0 if n.startswith("left") else 1 for n in p["modules"]["names"]]}
+    assert all(t.load(1e6) < 0.7 for t in check_rate(config.from_dict(p)))
 
 
 def test_scaling_round_trips_and_rejects_bad_values():
