@@ -4,7 +4,8 @@
 canopen dispatches received frames to subscribers inside python-can's Notifier thread; an exception
 there (a PDO shorter than its mapping cannot be decoded) would stop the thread and with it all
 reception. ``notify`` therefore checks registered frame lengths first (a wrong length is counted
-and reported through ``on_malformed``, never decoded) and contains any other callback error.
+and reported through ``on_malformed``, never decoded) and contains any other callback error; frames
+that are not CANopen's (extended ids, RTR) are counted and dropped before canopen sees them.
 """
 from __future__ import annotations
 
@@ -24,10 +25,40 @@ from .can_errors import ErrorFrames
 log = logging.getLogger(__name__)
 
 
+class _CanopenFrames(canopen.network.MessageListener):
+    """canopen's dispatch for CANopen's own frames only: 11-bit data frames. canopen passes a frame
+    on by its number alone, so an extended (29-bit) frame 0x00000181 of another device on the bus
+    was taken as node 1's TPDO1, and 0x00000201 drove module 1 as its RPDO1 (found by fuzzing,
+    exo_can_driver/test/test_fuzz_frames.py). Extended and remote (RTR) frames are counted in
+    ``network.foreign_frames`` and go no further; error frames are ErrorFrames' (canopen drops them)."""
+
+    def on_message_received(self, msg):
+        if not msg.is_error_frame and (msg.is_extended_id or msg.is_remote_frame):
+            self.network.foreign_frames += 1
+            return
+        super().on_message_received(msg)
+
+
+def cia301_length(can_id: int) -> int | None:
+    """The data length CiA 301 fixes for a COB-ID's service (None: not fixed here): NMT 2, SDO 8,
+    heartbeat 1. A frame of another length is malformed: canopen's handlers unpack without looking
+    (an empty NMT or heartbeat frame raised in both the driver and the modules: found by fuzzing)."""
+    if can_id == 0x000:
+        return 2
+    function, node = can_id & 0x780, can_id & 0x7F
+    if node and function in (0x580, 0x600):
+        return 8
+    if node and function == 0x700:
+        return 1
+    return None
+
+
 class GuardedNetwork(canopen.Network):
     def __init__(self, bus, bitrate: float, on_malformed=None, frame_log=None, channel: str = "",
                  on_bus_off=None):
         super().__init__(bus)
+        self.listeners[0] = _CanopenFrames(self)     # canopen's MessageListener, for 11-bit data frames
+        self.foreign_frames = 0
         self.meter = BusLoadMeter(bitrate)
         self.listeners.append(self.meter)
         self.errors = ErrorFrames(on_bus_off)       # the controller's error frames (canopen ignores them)
@@ -44,6 +75,12 @@ class GuardedNetwork(canopen.Network):
         self.on_malformed = on_malformed            # callback(can_id, data)
         self.malformed_frames = 0
         self.callback_errors = 0
+
+    def subscribe(self, can_id: int, callback) -> None:
+        want = cia301_length(can_id)
+        if want is not None:
+            self.expected_length.setdefault(can_id, want)
+        super().subscribe(can_id, callback)
 
     def check(self) -> None:
         """canopen raises the receive thread's last exception on every later send (it assumes the

@@ -1,0 +1,74 @@
+"""Fuzzed CAN frames into the cycling driver and the emulated modules (Hypothesis, bounded):
+random standard and extended ids with 0-8 bytes, the suite's own COB-IDs (SYNC, EMCY, the PDOs,
+SDO, heartbeat, NMT) with random payloads, remote (RTR) and error frames, sent by a third node on
+the virtual bus while the driver cycles. Properties, for every batch: no receive path raised (the
+networks' callback errors, the cycle's errors), the cycle keeps sending SYNC, every frame of a
+known COB-ID and the wrong length is counted malformed, every extended or RTR frame is counted
+foreign by both sides and reaches neither's CANopen stack (an extended 0x00000201 drove module 1
+as its RPDO1 before). ``EXO_FUZZ_EXAMPLES`` sets the number of batches (default 60; the long run:
+``EXO_FUZZ_EXAMPLES=2000 ./scripts/test -k fuzz``)."""
+import os
+import time
+
+import can
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+EXAMPLES = int(os.environ.get("EXO_FUZZ_EXAMPLES", "60"))
+NODES = (1, 2, 3, 4, 100)   # the modules' and the host's
+SUITE_IDS = [0x000, 0x080] + [base + n for base in (0x080, 0x180, 0x200, 0x280, 0x300, 0x580, 0x600, 0x700)
+                               for n in NODES]
+
+payload = st.binary(min_size=0, max_size=8)
+frames = st.lists(st.one_of(
+    st.tuples(st.just("std"), st.integers(0, 0x7FF), payload),
+    st.tuples(st.just("suite"), st.sampled_from(SUITE_IDS), payload),
+    st.tuples(st.just("ext"), st.one_of(st.integers(0, 0x1FFFFFFF), st.sampled_from(SUITE_IDS)), payload),
+    st.tuples(st.just("rtr"), st.sampled_from(SUITE_IDS), st.just(b"")),
+    st.tuples(st.just("err"), st.integers(0, 0x1FFFFFFF), st.binary(min_size=8, max_size=8)),
+), min_size=1, max_size=30)
+
+
+def message(kind, ident, data) -> can.Message:
+    if kind == "err":
+        return can.Message(arbitration_id=ident, is_extended_id=True, is_error_frame=True, data=data)
+    if kind == "rtr":
+        return can.Message(arbitration_id=ident, is_extended_id=False, is_remote_frame=True, dlc=8)
+    return can.Message(arbitration_id=ident, is_extended_id=kind == "ext", data=data)
+
+
+def test_fuzzed_frames_are_counted_and_never_break_a_receive_path(rig):
+    drv, emu = rig
+    drv.init()
+    drv.enable()
+    net = drv.buses[0].network
+    injector = can.Bus(interface="virtual", channel=drv.cfg.channels[0])
+    sent = {"batches": 0, "frames": 0}
+
+    @settings(max_examples=EXAMPLES, deadline=None, database=None,
+              suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+    @given(frames)
+    def batch(fs):
+        before = (net.malformed_frames, net.foreign_frames, emu.network.foreign_frames, drv.syncs,
+                  net.callback_errors, emu.network.callback_errors, drv.cycle_errors, drv.update_errors)
+        for kind, ident, data in fs:
+            injector.send(message(kind, ident, data))
+        time.sleep(0.05)   # ~25 SYNC periods at the file's 500 Hz
+        want_malformed = sum(1 for kind, ident, data in fs if kind in ("std", "suite")
+                             and ident in net.expected_length and len(data) != net.expected_length[ident])
+        want_foreign = sum(1 for kind, _, _ in fs if kind in ("ext", "rtr"))
+        assert (net.callback_errors, emu.network.callback_errors) == before[4:6], "a receive path raised"
+        assert (drv.cycle_errors, drv.update_errors) == before[6:8], "the cycle raised"
+        assert net.malformed_frames - before[0] == want_malformed
+        assert net.foreign_frames - before[1] == want_foreign
+        assert emu.network.foreign_frames - before[2] == want_foreign
+        assert drv.syncs - before[3] >= 3, "the cycle stopped sending SYNC"
+        sent["batches"] += 1
+        sent["frames"] += len(fs)
+
+    try:
+        batch()
+    finally:
+        injector.shutdown()
+    print(f"fuzz: {sent['batches']} batches, {sent['frames']} frames into the driver and the modules")
+    assert drv._thread is not None and drv._thread.is_alive()
