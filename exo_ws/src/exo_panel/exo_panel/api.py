@@ -12,7 +12,7 @@
 Answers: 200 {"ok": true, "message": ...}; 400 a body that is not the JSON asked for; 401 without
 the right bearer token; 403 a POST or WebSocket from another origin; 409 an action the graph
 refused (its reason, e.g. start while FAULT); 422 a value outside its range (the reason); 503 the
-graph did not answer (which part, in the reason). Every POST, whatever its answer, is reported to
+graph did not answer (which part, in the reason); 500 a failure of the panel itself. Every POST, whatever its answer, is reported to
 ``on_event`` (the node publishes it on operator_events, so it lands in the bag): who (the
 ``X-Operator`` header the page sends, and the peer's address), what, the value, accepted or not
 and why.
@@ -142,6 +142,9 @@ def make_app(view: PanelView, actions: Actions, token: str, *, reads_need_token:
             return refuse(422, str(exc))
         except Unavailable as exc:
             return refuse(503, str(exc))
+        except Exception as exc:  # noqa: BLE001 - a bug of the panel: answered, logged, an event all the same
+            log.exception("POST %s failed", request.path)
+            return refuse(500, f"the panel failed: {type(exc).__name__}: {exc} (its log has the details)")
         return web.json_response({"ok": True, "message": message})
 
     @web.middleware

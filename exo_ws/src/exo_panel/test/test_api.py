@@ -39,6 +39,8 @@ class FakeGraph(Actions):
 
     async def record(self, on, name):
         self.calls.append(("record", on, name))
+        if name == "crash":
+            raise KeyError("a bug")
         return "recording"
 
 
@@ -170,3 +172,11 @@ def test_origin_and_loopback_rules():
     assert not access.same_origin("null", "127.0.0.1:8080")
     assert access.is_loopback("127.0.0.1") and access.is_loopback("::1") and access.is_loopback("localhost")
     assert not access.is_loopback("0.0.0.0") and not access.is_loopback("192.168.1.20")
+
+
+def test_a_failure_of_the_panel_is_answered_and_reported():
+    async def t(client, graph, events, view):
+        r = await client.post("/api/record", headers=AUTH, json={"on": True, "name": "crash"})
+        assert r.status == 500 and "KeyError" in (await r.json())["reason"]
+        assert events[-1].status == 500 and not events[-1].accepted
+    serve(t)

@@ -103,7 +103,7 @@ const plots = [];
 function makePlots() {
   const width = Math.max(300, ($("plots").clientWidth - 30) / 2);
   for (let j = 0; j < JOINTS.length; j++) {
-    for (const [kind, unit, names] of [["angle", "deg", ["reference", "measured"]], ["torque", "N m", ["feed-forward", "module"]]]) {
+    for (const [kind, unit, names] of [["angle", "deg", ["reference", "measured"]], ["torque", "N m", ["feed-forward", "measured (modules, at the joint)"]]]) {
       const div = document.createElement("div");
       div.className = "plot";
       div.dataset.joint = JOINTS[j];
