@@ -53,15 +53,13 @@ def worker(buses: int) -> None:
     tag = os.getpid()
     channels = [f"cost-{tag}-{b}" for b in range(buses)]
     over = dict(profile.load("simulation").overrides["can_driver"])
-    # the modules' command and host-heartbeat watchdogs off: between its turns a rig is silent
-    # while the other one runs (the period only sets the plant's step)
-    over.update(command_timeout_s=0.0, heartbeat_timeout_s=0.0)
-    cfg = config.load(interface="virtual", channels=channels, **over)
-    if buses == 2:
-        m = dict(config.raw()["modules"])
-        m["bus"] = [0, 0, 1, 1]
-        cfg = config.from_dict({**config.raw(), **over, "interface": "virtual", "channels": channels,
-                                "modules": m})
+    # the modules' command and host-heartbeat watchdogs at a minute (0 = off is refused by the
+    # file's rules): between its turns a rig is silent while the other one runs
+    over.update(command_timeout_s=60.0, heartbeat_timeout_s=60.0)
+    p = {**config.raw(), **over, "interface": "virtual", "channels": channels}
+    if buses == 2:   # one leg per bus
+        p["modules"] = {**p["modules"], "bus": [0 if n.startswith("left") else 1 for n in p["modules"]["names"]]}
+    cfg = config.from_dict(p)
     source = EmulatedModules()
     drv = driver.CanDriver(cfg, buses=source.open(cfg))
     joints = list(contract.JOINTS)
