@@ -4,7 +4,6 @@ chromium): the page loads and its plots move, its controls change the graph (che
 and another origin are refused, every action is on operator_events. Saves docs/panel.png."""
 import http.server
 import os
-import socket
 import threading
 import time
 from pathlib import Path
@@ -15,7 +14,7 @@ from rosbags.highlevel import AnyReader
 from selenium.webdriver.common.by import By
 from selenium.webdriver.support.ui import WebDriverWait
 
-from browser import chromium
+from browser import chromium, free_port
 from exo_common import contract
 from rig import stamp_s, walking_graph, wait
 
@@ -23,12 +22,6 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 ESTOP_ZERO_TORQUE_S = 0.1   # the issue's bound: E-STOP clicked -> zero torque in the modules' reports
 HELD_S = 0.3    # zero torque is zero when it stays so this long
 ZERO_NM = 2.0   # the emulated torque sensors' noise is 0.36 N m RMS (rig.zero_torque_after); walking needs 5-40
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")

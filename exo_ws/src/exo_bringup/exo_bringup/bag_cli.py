@@ -43,9 +43,8 @@ def main(argv=None) -> int:
             print(info_text(report["info"]))
         else:
             meta = args.bag / "metadata.yaml"
-            problem = closed_bag_problem(args.bag)
             if not meta.exists():
-                raise FileNotFoundError(problem)
+                raise FileNotFoundError(closed_bag_problem(args.bag))
             print(info_text(YAML(typ="safe").load(meta.read_text())["rosbag2_bagfile_information"]))
             for left in unclosed(args.bag):
                 print(f"{left.name}{'/ (open split)' if left.is_dir() else ''} not in metadata.yaml: recording, "

@@ -48,6 +48,11 @@ def _msg_class(type_name: str):
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
+def _timestamped() -> str:
+    """A bag's name when none is given, as ``ros2 bag record`` names it."""
+    return time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+
+
 class _Recording:
     """One bag and what it was sent: received per topic (the subscriptions' thread counts)."""
 
@@ -76,8 +81,6 @@ class RecorderNode(Node):
         self.output = v["output"]
         self.split = dict(max_bytes=v["max_bag_size"], max_duration_s=v["max_bag_duration_s"],
                           flush_period_s=v["flush_period_s"])
-        self.next_bag = v["next_bag"]
-        prm.on_change(self._on_parameter)
         self.known: dict[str, tuple[str, list]] = {}   # subscribed topic -> (type, QoS offered)
         self.rec: _Recording | None = None             # the bag being filled (None: stopped)
         self.last: _Recording | None = None            # the newest bag, open or closed
@@ -87,7 +90,7 @@ class RecorderNode(Node):
         self._started = time.monotonic()
         if v["record_at_start"]:
             try:
-                self._open(Path(self.output or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")))
+                self._open(Path(self.output or _timestamped()))
             except (ValueError, OSError) as exc:   # e.g. the output directory exists
                 raise SystemExit(f"recorder: {exc}") from None
         self.diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
@@ -111,10 +114,6 @@ class RecorderNode(Node):
         self.rec = self.last = rec
         return rec
 
-    def _on_parameter(self, name, value):
-        if name == "next_bag":
-            self.next_bag = value
-
     def _bag_dir(self) -> Path:
         """Where named bags go: beside ``output`` (its parent), else here."""
         return Path(self.output).parent if self.output else Path(".")
@@ -123,7 +122,7 @@ class RecorderNode(Node):
         if self.rec is not None:
             response.success, response.message = False, f"already recording to {self.rec.bag.path}: stop first"
             return response
-        path = self._bag_dir() / (self.next_bag or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
+        path = self._bag_dir() / (self.get_parameter("next_bag").value or _timestamped())
         try:
             rec = self._open(path)
         except (ValueError, OSError) as exc:

@@ -5,7 +5,7 @@ model node accepts each profile's reference stream."""
 import pytest
 
 from exo_can_driver import config as can_config
-from exo_can_driver.driver import check_rate
+from exo_can_driver.config import check_rate
 from exo_common import profile
 from exo_control import params as control_params
 from exo_model import params as model_params
@@ -72,6 +72,6 @@ def test_the_model_node_accepts_each_profiles_stream(name):
 @pytest.mark.parametrize("name", profile.names())
 @pytest.mark.parametrize("cpus", [1, 64])
 def test_the_driver_accepts_each_profiles_rate(name, cpus):
-    """The driver refuses a rate its bus cannot carry (driver.check_rate, the parameter file's one bus)."""
+    """The driver refuses a rate its bus cannot carry (config.check_rate, the parameter file's one bus)."""
     rate = profile.load(name).rate_hz(cpus=cpus)
     check_rate(can_config.load(**({"sync_period_s": 1.0 / rate} if rate else {})))

@@ -100,9 +100,9 @@ def check_bitrate(channel: str, bitrate: int, actual: int | None) -> None:
 
 def open_bus(interface: str, channel: str, bitrate: int, **kw) -> can.BusABC:
     """``can.Bus`` for ``channel``; BusOpenError with what to do for the known failures."""
-    if interface == "socketcan" and interface_down(channel):
-        raise BusOpenError(f"{channel} is down: {_up_command(channel, bitrate)}")
     if interface == "socketcan":
+        if interface_down(channel):
+            raise BusOpenError(f"{channel} is down: {_up_command(channel, bitrate)}")
         check_bitrate(channel, bitrate, interface_bitrate(channel))
     try:
         return can.Bus(interface=interface, channel=channel, bitrate=bitrate, **kw)

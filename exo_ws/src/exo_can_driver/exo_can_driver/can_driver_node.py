@@ -63,7 +63,7 @@ from exo_common.stamps import stamp_s
 
 from . import cia402, lifecycle, realtime
 from .cycle import Cycle
-from .driver import CanDriver, DriverError, check_rate
+from .driver import CanDriver, DriverError
 from .ros_shell import bus_config, declare_bus_parameters
 
 AUTOSTART_TRIES = 3
@@ -104,10 +104,9 @@ class CanDriverNode(LifecycleNode):
         except ValueError as exc:
             raise SystemExit(f"can_driver: {exc}") from None
         self.stale_s = self.get_parameter("stale_command_s").value
-        try:   # parameter mistakes end the process here, not at each configure
+        try:   # parameter mistakes end the process here, not at each configure (the rate: bus_config)
             self.realtime = realtime.Settings.from_parameters(
                 {k.split(".", 1)[1]: self.get_parameter(k).value for k in realtime.PARAMETERS})
-            check_rate(self.cfg)
         except ValueError as exc:
             raise SystemExit(f"can_driver: {exc}") from None
         # composed, this process's ROS side at ``process_priority`` too: the controller's reference

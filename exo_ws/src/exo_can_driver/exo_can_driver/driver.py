@@ -46,7 +46,7 @@ from exo_common.periodic import spread_ms
 
 from . import cia402, emcy
 from .bus_open import BusOpenError, open_bus
-from .config import BusConfig, ModuleConfig, check_rate  # noqa: F401 - check_rate: the nodes' import
+from .config import BusConfig, ModuleConfig, check_rate
 from .can_log import CanLog
 from .network import GuardedNetwork, PdoCodec, worth_reporting
 from .sync_cycle import SyncSchedule
@@ -252,13 +252,17 @@ class CanDriver:
     def _configure_steps(self, m: ModuleConfig, node: BaseNode402, step: list) -> None:
         sdo = node.sdo
 
+        def at(verb, index, sub, value=""):
+            """The SDO variable, named in ``step`` for the error if the access fails."""
+            step[0] = (f"{verb} of 0x{index:04X}" + (f" sub {sub}" if sub is not None else "")
+                       + f" ({SDO_OBJECTS[index]})" + (f" := {value}" if verb == "write" else ""))
+            return sdo[index] if sub is None else sdo[index][sub]
+
         def read(index, sub=None):
-            step[0] = f"read of 0x{index:04X}" + (f" sub {sub}" if sub is not None else "") + f" ({SDO_OBJECTS[index]})"
-            return (sdo[index] if sub is None else sdo[index][sub]).raw
+            return at("read", index, sub).raw
 
         def write(index, value, sub=None):
-            step[0] = f"write of 0x{index:04X}" + (f" sub {sub}" if sub is not None else "") + f" ({SDO_OBJECTS[index]}) := {value}"
-            (sdo[index] if sub is None else sdo[index][sub]).raw = value
+            at("write", index, sub, value).raw = value
 
         od = node.object_dictionary
         for sub, what in ((1, "vendor id"), (2, "product code")):

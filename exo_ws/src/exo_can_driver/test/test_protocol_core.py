@@ -6,7 +6,7 @@ import pytest
 
 from exo_can_driver import cia402, config
 from exo_can_driver.bus_load import CyclicTraffic, frame_bits
-from exo_can_driver.driver import check_rate
+from exo_can_driver.config import check_rate
 from exo_can_driver.units import Scaling
 
 

@@ -47,6 +47,7 @@ from exo_common import contract, diagnostics
 from exo_common.param_spec import POSITIVE, Rule, specs_from_file
 from exo_common.parameters import NodeParameters
 from exo_common.ros_io import FastSubscriptions, diagnostic_status, run, stamp_msg
+from exo_control.safety import ESTOP, FAULT, STANDING, WALKING
 from exo_control.trajectory import chunk_from_msg
 
 from . import access
@@ -57,7 +58,7 @@ from .view import PanelView
 CONFIG = Path(__file__).parent / "config" / "exo_panel.yaml"
 RULES = {"port": Rule(low=1, high=65535), "live_rate_hz": Rule(low=20.0, high=100.0, note="the plots need >= 20 Hz"),
          "status_stale_s": POSITIVE, "service_timeout_s": POSITIVE}
-WALK_STATES = ("STANDING", "WALKING")
+WALK_STATES = (STANDING, WALKING)
 REFERENCE_EVERY_S = 0.1   # s between two reference chunks taken for the plots
 SPEED, ASSIST = "gait.speed_m_s", "model_node.assist_ratio"   # the model node's (exo_model.node_parameters)
 
@@ -130,7 +131,7 @@ class GraphActions(Actions):
             state = self.node.view.status()["controller_state"]
             if state not in WALK_STATES:
                 raise Refused(f"the controller is {state}: walking starts from STANDING (enable first"
-                              + ("; reset first" if state in ("FAULT", "ESTOP") else "") + ")")
+                              + ("; reset first" if state in (FAULT, ESTOP) else "") + ")")
         return await self._trigger(name, name)
 
     async def _range(self, name: str) -> tuple[float, float]:

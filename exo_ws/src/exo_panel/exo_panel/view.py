@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 from exo_common import contract
 from exo_common.diagnostics import ERROR, NAMES
+from exo_control.safety import ESTOP, FAULT
 
 STATUS_FIELDS = ("controller_state", "controller_reason", "gait", "modules", "buses", "faults", "recording",
                  "age_s")
@@ -117,7 +118,7 @@ class PanelView:
                                   "level": "STALE" if s is None else NAMES.get(s.level, "?")})
                     if s is not None and s.level == ERROR:
                         faults.append(f"bus {contract.bus_of_status(name)}: {s.message}")
-            if state in ("FAULT", "ESTOP") and reason and reason not in faults:
+            if state in (FAULT, ESTOP) and reason and reason not in faults:
                 faults.insert(0, reason)
             g = self._gait if self._gait is not None and now - self._gait_received <= self.stale_after_s else None
             gait = None if g is None else {"phase": g.phase, "speed": g.speed_m_s, "assist": g.assist_ratio,
