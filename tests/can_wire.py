@@ -70,13 +70,15 @@ def parse_line(text: str, line: int = 0) -> Frame | None:
     return Frame(t, channel, can_id & 0x1FFFFFFF, data, remote, extended, error, rx, line)
 
 
-def read_log(path) -> list[Frame]:
-    """Every frame of a candump -l file, in file order."""
+def read_log(path, keep=None) -> list[Frame]:
+    """Every frame of a candump -l file, in file order; ``keep(frame) -> bool`` (None: all) holds
+    only those a long log's analysis needs in memory."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no CAN log at {path}")
     with open(path) as f:
-        return [fr for i, text in enumerate(f, 1) if (fr := parse_line(text, i)) is not None]
+        return [fr for i, text in enumerate(f, 1)
+                if (fr := parse_line(text, i)) is not None and (keep is None or keep(fr))]
 
 
 def classify(can_id: int) -> tuple[str, int]:

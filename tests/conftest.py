@@ -12,14 +12,17 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))   # tests/rig.py (importlib import mode)
 FAULT_LOG = Path(os.environ.get("EXO_FAULT_LOG", ROOT / ".venv" / "test-results" / "faults.jsonl"))
-# the records of the last long soak (run by hand, 30 min): kept in the repository, rows of docs/faults.md
+# the records of the last long soaks (run by hand: 60 min natively, 10 min in the UML guest, with
+# --soak-minutes): kept in the repository, rows of docs/faults.md
 LONG_SOAK_LOG = ROOT / "docs" / "long-soak.jsonl"
-LONG_SOAK_MIN = 30.0
+LONG_SOAK_MIN = 60.0
+GUEST_SOAK_MIN = 10.0
 
 
 def pytest_addoption(parser):
     parser.addoption("--soak-minutes", type=float, default=2.0,
-                     help="duration of tests/test_soak.py (default 2; the long soak: 30)")
+                     help="duration of tests/test_soak.py (default 2; the long soak: 60) and of "
+                     "tests/hil/test_soak_hil.py (run only when given; the guest's long soak: 10)")
 
 
 @pytest.hookimpl(hookwrapper=True)
@@ -46,5 +49,9 @@ def fault_record(request):
     FAULT_LOG.parent.mkdir(parents=True, exist_ok=True)
     with open(FAULT_LOG, "a") as fh:
         fh.writelines(lines)
-    if request.node.name == "test_soak" and request.config.getoption("--soak-minutes") >= LONG_SOAK_MIN:
-        LONG_SOAK_LOG.write_text("".join(lines))
+    long = {"test_soak": LONG_SOAK_MIN, "test_guest_soak": GUEST_SOAK_MIN}.get(request.node.name)
+    if long is not None and request.config.getoption("--soak-minutes") >= long:
+        # one record per long soak (native, guest): this one replaced, the other kept
+        kept = [ln for ln in (LONG_SOAK_LOG.read_text().splitlines(keepends=True) if LONG_SOAK_LOG.exists() else [])
+                if json.loads(ln)["test"] != request.node.nodeid]
+        LONG_SOAK_LOG.write_text("".join(kept + lines))
