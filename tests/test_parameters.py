@@ -265,20 +265,20 @@ def test_recorder_parameters(ros, tmp_path):
 
 @pytest.mark.parametrize("argv,line", [
     ([str(BIN / "model_node"), "--ros-args", "-p", "gait.speed_m_s:=5.0"],
-     "model_node: parameter gait.speed_m_s:=5.0 refused: must be within [0.49, 1.4] m/s"),
+     "model_node: parameter gait.speed_m_s:=5.0 (from -p) refused: must be within [0.49, 1.4] m/s"),
     ([str(BIN / "model_node"), "--ros-args", "-p", "model_node.load:=moon"],
-     "model_node: parameter model_node.load:='moon' refused: must be one of suspended, ground, ground_paper"),
+     "model_node: parameter model_node.load:='moon' (from -p) refused: must be one of suspended, ground, ground_paper"),
     ([str(BIN / "model_node"), "--ros-args", "-p", "gait.speed_m_s:=1"],
-     "model_node: parameter gait.speed_m_s:=1 refused: must be a double"),
-    ([*CONTROL, "-p", "sync_period_s:=0.0"], "can_driver: parameter sync_period_s:=0.0 refused: must be > 0 s"),
-    ([*CONTROL, "-p", "realtime.priority:=200"], "can_driver: parameter realtime.priority:=200 refused: must be "
+     "model_node: parameter gait.speed_m_s:=1 (from -p) refused: must be a double"),
+    ([*CONTROL, "-p", "sync_period_s:=0.0"], "can_driver: parameter sync_period_s:=0.0 (from -p) refused: must be > 0 s"),
+    ([*CONTROL, "-p", "realtime.priority:=200"], "can_driver: parameter realtime.priority:=200 (from -p) refused: must be "
                                                  "within [0, 99]"),
     ([*CONTROL, "-p", "kp_Nm_per_rad:=[100.0, 60.0, -1.0, 60.0]"],
-     "controller: parameter kp_Nm_per_rad:=[100.0, 60.0, -1.0, 60.0] refused: entry 2 (-1.0) must be >= 0 N m/rad"),
+     "controller: parameter kp_Nm_per_rad:=[100.0, 60.0, -1.0, 60.0] (from -p) refused: entry 2 (-1.0) must be >= 0 N m/rad"),
     ([*EMULATOR, "-p", "faults:=['left_knee_motor:melt:1.0']"],
-     "module_emulator: parameter faults:=['left_knee_motor:melt:1.0'] refused: fault 'left_knee_motor:melt:1.0'"),
+     "module_emulator: parameter faults:=['left_knee_motor:melt:1.0'] (from -p) refused: fault 'left_knee_motor:melt:1.0'"),
     ([str(BIN / "recorder"), "--ros-args", "-p", "flush_period_s:=-1.0"],
-     "recorder: parameter flush_period_s:=-1.0 refused: must be > 0 s"),
+     "recorder: parameter flush_period_s:=-1.0 (from -p) refused: must be > 0 s"),
     ([*EMULATOR, "-p", "faults:=[left_knee_motor:melt:1.0]"],   # not YAML: rcl refuses the command line
      "module_emulator: failed to initialize rcl: Couldn't parse parameter override rule"),
     # a name no node of the process has: rclpy would ignore it and the node run with its default
@@ -301,3 +301,45 @@ def test_bad_start_value_one_line_no_traceback(argv, line, tmp_path):
     # process's driver; [ERROR] of rcl on a command line it cannot parse)
     mine = [ln for ln in r.stderr.splitlines() if not ln.startswith(("[INFO]", "[ERROR]"))]
     assert len(mine) == 1 and mine[0].startswith(line), r.stderr
+
+
+# ---------------------------------------------------------------------------------------------- bad files, bus untouched
+
+def _file(tmp_path, name: str, params: dict) -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
+    return path
+
+
+def _eds_6044_as_int32(tmp_path) -> Path:
+    """The package's EDS with 0x6044 an INTEGER32: TPDO1 then needs 80 bits."""
+    from exo_can_driver import config
+    text = config.config_path("exo_module.eds").read_text()
+    head = text.index("[6044]")
+    at = text.index("DataType=0x0003", head)
+    path = tmp_path / "vendor.eds"
+    path.write_text(text[:at] + "DataType=0x0004" + text[at + len("DataType=0x0003"):])
+    return path
+
+
+@pytest.mark.parametrize("case", ["exo_control.yaml", "exo_model.yaml", "eds"])
+def test_a_bad_file_is_refused_before_the_bus(case, tmp_path):
+    """The control process with autostart: a bad parameter file or EDS ends it with one line naming
+    file, key and value, and not one frame went on the bus (the driver's CAN log never opened)."""
+    if case == "exo_control.yaml":
+        args = ["--params-file", str(_file(tmp_path, case, {"kp_Nm_per_rad": [100.0, -5.0, 100.0, 100.0]}))]
+        line = (f"controller: parameter kp_Nm_per_rad:=[100.0, -5.0, 100.0, 100.0] (from --params-file "
+                f"{tmp_path}/exo_control.yaml) refused: entry 1 (-5.0) must be >= 0 N m/rad")
+    elif case == "exo_model.yaml":
+        args = ["--params-file", str(_file(tmp_path, case, {"knee_linkage": {"l_AF_m": 0.01}}))]
+        line = "controller: knee_linkage (l_AB_m=0.2, l_BC_m=0.035, l_CD_m=0.015, l_DE_m=-0.025, l_AF_m=0.01, "
+    else:
+        args = ["-p", f"eds_file:={_eds_6044_as_int32(tmp_path)}"]
+        line = "can_driver: vendor.eds: TPDO1 maps 0x6041 (16) + 0x6064 (32) + 0x6044 (32) = 80 bits, refused"
+    log = tmp_path / "can.log"
+    r = subprocess.run([*CONTROL, "-p", "autostart:=true", "-p", f"can_log:={log}", *args], env=ENV,
+                       capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
+    mine = [ln for ln in r.stderr.splitlines() if not ln.startswith(("[INFO]", "[ERROR]"))]
+    assert len(mine) == 1 and mine[0].startswith(line), r.stderr
+    assert not log.exists() or not log.read_text().strip(), log.read_text()

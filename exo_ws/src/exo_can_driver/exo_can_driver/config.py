@@ -7,6 +7,7 @@ it lists (``modules.names``: the index of the per-module lists) must be the grap
 ``from_dict`` checks what spans keys (list lengths, bus indices)."""
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -66,6 +67,13 @@ class BusConfig:
 
 
 NODE_IDS = (1, 127)   # CANopen node ids (0 = broadcast)
+
+#: the PDOs the driver maps on every module (CiA 301 0x1600 RPDO1, 0x1A00 TPDO1, 0x1A01 TPDO2): the
+#: objects, in frame order, whose types the EDS gives; units and scaling in units.py
+PDO_MAPS = {"RPDO1": (0x6040, 0x6071, 0x607A),   # controlword, target torque, target position
+            "TPDO1": (0x6041, 0x6064, 0x6044),   # statusword, position actual, vl velocity actual
+            "TPDO2": (0x6077, 0x2000, 0x603F)}   # torque actual, temperature, error code
+PDO_MAX_BITS = 64   # CiA 301: a PDO is one CAN frame of at most 8 bytes
 
 _FIFO = Rule(low=FIFO_PRIORITIES[0], high=FIFO_PRIORITIES[1], note="SCHED_FIFO, 0 = normal scheduling")
 #: name (dots) -> exo_common.param_spec.Rule of the keys that allow less than their type; every key
@@ -185,4 +193,37 @@ def from_dict(p: dict, where: str = "can_driver parameters") -> BusConfig:
         check_rate(cfg)
     except ValueError as exc:
         raise ValueError(f"{where}: {exc}") from None
+    check_eds(eds)
     return cfg
+
+
+def check_eds(path: Path) -> None:
+    """ValueError, one line naming the EDS, the PDO and its objects, unless the EDS at ``path``
+    has every object of PDO_MAPS, each a PDO-mappable variable, each map within PDO_MAX_BITS."""
+    if not path.is_file():
+        raise ValueError(f"eds_file {path}: no such file: give an EDS path, absolute or in the package's config/")
+    od = _object_dictionary(str(path))
+    for pdo, indices in PDO_MAPS.items():
+        bits = []
+        for index in indices:
+            var = od.get(index)
+            if var is None or not hasattr(var, "pdo_mappable"):
+                raise ValueError(f"{path.name}: {pdo} needs object 0x{index:04X} as a variable; the EDS "
+                                 f"{'has no such object' if var is None else 'gives it sub-indices'}")
+            if not var.pdo_mappable:
+                raise ValueError(f"{path.name}: 0x{index:04X} ({var.name}) refused for {pdo}: the EDS says "
+                                 "PDOMapping=0, a drive would abort the mapping (SDO 0x06040041)")
+            bits.append(len(var))
+        if sum(bits) > PDO_MAX_BITS:
+            terms = " + ".join(f"0x{i:04X} ({b})" for i, b in zip(indices, bits))
+            raise ValueError(f"{path.name}: {pdo} maps {terms} = {sum(bits)} bits, refused: a PDO carries at "
+                             f"most {PDO_MAX_BITS} bits (CiA 301, one 8-byte frame)")
+
+
+@functools.lru_cache(maxsize=8)
+def _object_dictionary(path: str):
+    import canopen   # the driver's CANopen stack reads the EDS as the boot will
+    try:
+        return canopen.import_od(path)
+    except Exception as exc:   # noqa: BLE001 - a file canopen cannot parse, in one line
+        raise ValueError(f"{Path(path).name}: not an EDS canopen can read ({type(exc).__name__}: {exc})") from None

@@ -46,7 +46,7 @@ from exo_common.periodic import spread_ms
 
 from . import cia402, emcy
 from .bus_open import BusOpenError, open_bus
-from .config import BusConfig, ModuleConfig, check_rate
+from .config import PDO_MAPS, BusConfig, ModuleConfig, check_rate
 from .can_log import CanLog
 from .network import GuardedNetwork, PdoCodec, worth_reporting
 from .sync_cycle import SyncSchedule
@@ -286,9 +286,8 @@ class CanDriver:
         step[0] = "PDO mapping (0x1400-0x1A01)"
         node.tpdo.read(from_od=True)
         node.rpdo.read(from_od=True)
-        for pdo_map, objs, ttype in ((node.rpdo[1], (0x6040, 0x6071, 0x607A), 1),
-                                     (node.tpdo[1], (0x6041, 0x6064, 0x6044), 1),
-                                     (node.tpdo[2], (0x6077, 0x2000, 0x603F), self.cfg.tpdo2_divider)):
+        for pdo_map, objs, ttype in ((node.rpdo[1], PDO_MAPS["RPDO1"], 1), (node.tpdo[1], PDO_MAPS["TPDO1"], 1),
+                                     (node.tpdo[2], PDO_MAPS["TPDO2"], self.cfg.tpdo2_divider)):
             pdo_map.clear()
             for index in objs:
                 pdo_map.add_variable(index)

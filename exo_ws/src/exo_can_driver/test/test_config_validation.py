@@ -1,7 +1,8 @@
-"""can_driver.yaml refused before anything is sent on the bus: one line naming the file, the key,
-the value and what is allowed, for each mistake of the table (config.from_dict, which both the
-library's load and the nodes use)."""
+"""can_driver.yaml and its EDS refused before anything is sent on the bus: one line naming the
+file, the key, the value and what is allowed, for each mistake of the tables (config.from_dict,
+which both the library's load and the nodes use)."""
 import copy
+import re
 
 import pytest
 
@@ -55,3 +56,39 @@ def test_a_bad_file_is_refused_in_one_line(what, change, line):
 
 def test_the_packages_file_passes():
     assert len(config.from_dict(config.raw(), "can_driver.yaml").modules) == 4
+
+
+def edited_eds(tmp_path, section: str, key: str, value: str | None):
+    """The package's EDS with ``key`` of ``[section]`` set to ``value`` (None: the section removed)."""
+    text = config.config_path("exo_module.eds").read_text()
+    head = re.search(rf"^\[{section}\]\n(?:(?!\[).*\n)*", text, re.M)
+    assert head, section
+    body = "" if value is None else re.sub(rf"^{key}=.*$", f"{key}={value}", head.group(0), flags=re.M)
+    path = tmp_path / "vendor.eds"
+    path.write_text(text[:head.start()] + body + text[head.end():])
+    return path
+
+
+EDS_CASES = [   # (what, section, key, value, the line after "vendor.eds: ")
+    ("TPDO1 over 64 bits (0x6044 as INTEGER32)", "6044", "DataType", "0x0004",
+     "TPDO1 maps 0x6041 (16) + 0x6064 (32) + 0x6044 (32) = 80 bits, refused: a PDO carries at most 64 bits"),
+    ("an object the EDS does not let map", "6071", "PDOMapping", "0",
+     "0x6071 (Target torque) refused for RPDO1: the EDS says PDOMapping=0"),
+    ("an object the EDS lacks", "603F", None, None, "TPDO2 needs object 0x603F as a variable; the EDS has no such object"),
+]
+
+
+@pytest.mark.parametrize("what,section,key,value,line", EDS_CASES, ids=[c[0] for c in EDS_CASES])
+def test_a_bad_eds_is_refused_in_one_line(tmp_path, what, section, key, value, line):
+    path = edited_eds(tmp_path, section, key, value)
+    with pytest.raises(ValueError) as exc:
+        config.from_dict(edited(eds_file=str(path)), "can_driver.yaml")
+    assert str(exc.value).startswith("vendor.eds: " + line), str(exc.value)
+
+
+def test_a_missing_or_unreadable_eds_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="eds_file .*nowhere.eds: no such file"):
+        config.from_dict(edited(eds_file=str(tmp_path / "nowhere.eds")), "can_driver.yaml")
+    (tmp_path / "junk.eds").write_text("this is not an EDS\n")
+    with pytest.raises(ValueError, match="junk.eds: not an EDS canopen can read"):
+        config.from_dict(edited(eds_file=str(tmp_path / "junk.eds")), "can_driver.yaml")

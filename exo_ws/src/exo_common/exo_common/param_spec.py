@@ -68,6 +68,7 @@ class Spec:
     default: object
     description: str
     rule: Rule = field(default_factory=Rule)
+    source: str = ""   # the parameter file the default comes from (named in refusals)
 
     @property
     def unit(self) -> str:
@@ -128,11 +129,23 @@ class Spec:
                 return str(exc)
         return None
 
-    def refused_line(self, node: str, value, reason: str | None = None) -> str:
+    def refused_line(self, node: str, value, reason: str | None = None, origin: str = "") -> str:
         """The one line a node gives for a refused start value (``reason``: the refusal's, default
-        this spec's)."""
+        this spec's; ``origin``: where the value came from, e.g. 'from --params-file my.yaml')."""
         reason = reason or self.refusal(value) or f"allowed: {self.allowed()}"
-        return f"{node}: parameter {self.name}:={fmt_value(value)} refused: {reason}"
+        where = f" ({origin})" if origin else ""
+        return f"{node}: parameter {self.name}:={fmt_value(value)}{where} refused: {reason}"
+
+
+def check_values(specs, values: dict, where: str) -> None:
+    """ValueError, one line '``where``: key:=value refused: what is allowed', for the first of the
+    flat ``values`` (names with dots) that its spec refuses; names without a spec are not judged."""
+    by_name = {s.name: s for s in specs}
+    for name, value in values.items():
+        s = by_name.get(name)
+        why = s.refusal(value) if s is not None else None
+        if why:
+            raise ValueError(f"{where}: {name}:={fmt_value(value)} refused: {why}")
 
 
 def specs_from_file(path: str | Path, rules: dict | None = None, skip=()) -> list[Spec]:
@@ -145,8 +158,17 @@ def specs_from_file(path: str | Path, rules: dict | None = None, skip=()) -> lis
     if unknown:
         raise KeyError(f"rules for parameters not in {path}: {unknown}")
     text = param_file.descriptions(path)
-    return [Spec(name, default, describe(name, text.get(name, "")), rules.get(name, Rule()))
+    return [Spec(name, default, describe(name, text.get(name, "")), rules.get(name, Rule()), Path(path).name)
             for name, default in values.items() if name not in skip]
+
+
+def check_file(path: str | Path, rules: dict | None = None) -> list[Spec]:
+    """The specs of the parameter file at ``path`` (``specs_from_file``) after checking its own
+    values against them: ValueError, one line naming the file, the key, the value and what is
+    allowed, for the first refused."""
+    specs = specs_from_file(path, rules)
+    check_values(specs, {s.name: s.default for s in specs}, Path(path).name)
+    return specs
 
 
 def describe(name: str, text: str) -> str:

@@ -15,7 +15,9 @@ and the rest of the rule as text in additional_constraints.
 from __future__ import annotations
 
 import math
+import sys
 
+import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
@@ -26,6 +28,31 @@ INT64_MAX = 2**63 - 1
 
 # rclpy's own parameters, declared by every node without a description of ours
 RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
+
+
+def params_files(argv) -> list[str]:
+    """The files of ``--params-file F`` within the ``--ros-args`` sections of ``argv``, in order."""
+    out, ros = [], False
+    for a, b in zip(argv, [*argv[1:], None]):
+        if a == "--ros-args":
+            ros = True
+        elif a == "--":
+            ros = False
+        elif ros and a == "--params-file" and b is not None:
+            out.append(b)
+    return out
+
+
+def _file_sets(path: str, node: str, name: str) -> bool:
+    """Whether the parameter file at ``path`` gives ``name`` to ``node`` (its /** or node section)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = yaml.safe_load(fh) or {}
+    except (OSError, yaml.YAMLError):
+        return False
+    sections = [v.get("ros__parameters", {}) for k, v in doc.items()
+                if isinstance(v, dict) and k.lstrip("/").split("/")[-1] in ("**", node)]
+    return any(name in param_file.flatten(s) for s in sections if isinstance(s, dict))
 
 
 def _plain(v):
@@ -71,19 +98,23 @@ class NodeParameters:
             try:
                 node.declare_parameter(s.name, s.default, descriptor(s))
             except InvalidParameterValueException:
-                value = self._given(s.name)
-                raise SystemExit(s.refused_line(node.get_name(), value, s.refusal(value))) from None
+                value, origin = self._given(s)
+                raise SystemExit(s.refused_line(node.get_name(), value, s.refusal(value), origin)) from None
             except InvalidParameterTypeException:
-                value = self._given(s.name)
-                raise SystemExit(s.refused_line(node.get_name(), value, f"must be {_type_text(s.default)}")) from None
+                value, origin = self._given(s)
+                raise SystemExit(s.refused_line(node.get_name(), value, f"must be {_type_text(s.default)}",
+                                                origin)) from None
         self._declared = True
         self.values = {n: _plain(node.get_parameter(n).value) for n in self.specs}
 
-    def _given(self, name):
-        """The value -p / --params-file gave ``name``: rclpy keeps it only in its overrides (its
-        exceptions hold it as text)."""
-        p = getattr(self.node, "_parameter_overrides", {}).get(name)
-        return p.value if p is not None else "?"
+    def _given(self, spec: Spec) -> tuple:
+        """(value, where it came from) of a refused start value: rclpy keeps what -p / --params-file
+        gave only in its overrides (its exceptions hold it as text); else it is the spec's file's."""
+        p = getattr(self.node, "_parameter_overrides", {}).get(spec.name)
+        if p is None:
+            return spec.default, f"from {spec.source}" if spec.source else ""
+        files = [f for f in params_files(sys.argv) if _file_sets(f, self.node.get_name(), spec.name)]
+        return p.value, f"from --params-file {files[-1]}" if files else "from -p"
 
     def nested(self) -> dict:
         return param_file.unflatten(self.values)

@@ -48,6 +48,10 @@ class ControllerNode(Node):
         controller core and its CycleUpdate, next to the driver's cycle; None = in this process."""
         super().__init__(contract.CONTROLLER, **node_kw)
         prm = NodeParameters(self, control_params.node_specs())   # all read at start (read-only)
+        try:   # before the driver's bus starts (its autostart waits for the executor)
+            control_params.check(prm.values)
+        except ValueError as exc:
+            raise SystemExit(f"controller: {exc}") from None
         nested = prm.nested()
         # exo_model's joint ranges and knee geometry as declared (its file's, or -p's); the joints
         # are the contract's (model_params.load adds them)

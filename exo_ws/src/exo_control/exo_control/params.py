@@ -8,6 +8,7 @@ import dataclasses
 
 from exo_common import param_file
 from exo_common.param_spec import NON_NEGATIVE, POSITIVE, Rule, Spec, specs_from_file
+from exo_common.param_spec import check_file as check_file_values
 from exo_model import node_parameters as model_node_parameters
 from exo_model import params as model_params
 
@@ -44,3 +45,15 @@ def node_specs() -> list[Spec]:
              for s in model_node_parameters.specs() if s.name.split(".")[0] in MODEL_KEYS]
     own = specs_from_file(config_path(), rules(len(model_params.load()["joints"])))
     return own + model
+
+
+def check(values: dict) -> None:
+    """ValueError (one line) unless the flat node values' exo_model keys (MODEL_KEYS) hold a knee
+    geometry that drives the knee over its motion range (exo_model.node_parameters.check_knee)."""
+    model_node_parameters.check_knee(values)
+
+
+def check_file(path: str | Path | None = None) -> None:
+    """exo_control's parameter file at ``path`` (default: the package's) as the controller node
+    checks it, with exo_model's keys from the model's file; ValueError, one line naming the file."""
+    check_file_values(path or config_path(), rules(len(model_params.load()["joints"])))

@@ -33,6 +33,10 @@ from . import params as _params
 
 #: Knee angles (rad) the maps accept: the 0..-90 deg motion range with a margin for overshoot.
 KNEE_DOMAIN = (np.deg2rad(-105.0), np.deg2rad(10.0))
+#: A geometry is refused whose transmission angle comes closer than this to 0 or 180 deg over the
+#: motion range (the chosen one keeps within 40..140 deg; at 20 deg the module needs ~3 x the
+#: torque it needs at 90 deg for the same knee torque, 1 / sin 20 deg)
+MIN_TRANSMISSION_DEG = 20.0
 
 
 @dataclass(frozen=True)
@@ -196,6 +200,33 @@ class KneeLinkage:
         t = np.asarray(knee_angle, dtype=float)
         F = self.point_F(self.crank_angle(t))
         return _angle_between(-F, self.point_E(t) - F)
+
+    def motion_problem(self, knee_range_rad, n: int = 181) -> str | None:
+        """Why this geometry cannot drive the knee over ``knee_range_rad`` (low, high), or None.
+        Sampled every ~0.5 deg: the loop must close at every angle, the map knee -> module angle
+        must be strictly monotonic (the controller inverts it), and the transmission angle must
+        stay within MIN_TRANSMISSION_DEG of a dead point (there the module torque for a knee
+        torque grows without bound)."""
+        lo, hi = (float(x) for x in knee_range_rad)
+        if lo < KNEE_DOMAIN[0] or hi > KNEE_DOMAIN[1]:
+            return (f"the motion range {np.rad2deg(lo):.1f}..{np.rad2deg(hi):.1f} deg leaves the maps' domain "
+                    f"{np.rad2deg(KNEE_DOMAIN[0]):.0f}..{np.rad2deg(KNEE_DOMAIN[1]):.0f} deg")
+        for t in np.linspace(hi, lo, n):
+            try:
+                self.crank_angle(t)
+            except ValueError:
+                return f"the loop does not close at knee {np.rad2deg(t):.1f} deg"
+        grid = np.linspace(hi, lo, n)
+        r = self.ratio(grid)
+        if not (np.all(r > 0) or np.all(r < 0)) or not np.all(np.isfinite(r)):
+            at = grid[int(np.argmax(np.sign(r) != np.sign(r[0])))]
+            return f"the module angle turns back at knee {np.rad2deg(at):.1f} deg (the map is not monotonic)"
+        mu = np.rad2deg(self.transmission_angle(grid))
+        worst = int(np.argmax(np.abs(mu - 90.0)))
+        if abs(mu[worst] - 90.0) > 90.0 - MIN_TRANSMISSION_DEG:
+            return (f"the transmission angle is {mu[worst]:.0f} deg at knee {np.rad2deg(grid[worst]):.1f} deg, "
+                    f"within {MIN_TRANSMISSION_DEG:.0f} deg of a dead point")
+        return None
 
     # ------------------------------------------------------------------ the paper's statics
     def paper_statics_motor_torque(self, knee_angle, knee_torque):
