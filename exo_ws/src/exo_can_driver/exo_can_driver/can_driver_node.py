@@ -61,7 +61,7 @@ from exo_common.periodic import spread_ms
 from exo_common.ros_io import FastSubscriptions, diagnostic_status, run
 from exo_common.stamps import stamp_s
 
-from . import cia402, lifecycle, realtime
+from . import cia402, commands, lifecycle, realtime
 from .cycle import Cycle
 from .driver import CanDriver, DriverError
 from .ros_shell import bus_config, declare_bus_parameters
@@ -358,22 +358,16 @@ class CanDriverNode(LifecycleNode):
         if drv is None:
             return self._reject(f"the driver is {self.lifecycle_state()} (buses closed)")
         stamp = stamp_s(msg.header)
-        age = self.get_clock().now().nanoseconds * 1e-9 - stamp
-        if stamp == 0 or age > self.stale_s:
-            return self._reject(f"computed from motor states {age:.3f} s old (limit {self.stale_s} s)")
-        unknown = [n for n in msg.name if n not in self.names]
-        if unknown:
-            return self._reject(f"unknown names {unknown}; expected {self.names}")
-        n = len(msg.name)
-        pos = list(msg.position) if len(msg.position) == n else [0.0] * n
-        eff = list(msg.effort) if len(msg.effort) == n else None
-        if eff is None:
-            return self._reject(f"effort must have {n} entries, got {len(msg.effort)}")
-        if not all(math.isfinite(v) for v in pos + eff + list(msg.velocity)):
-            return self._reject("NaN or inf in position/velocity/effort")
+        age = self.get_clock().now().nanoseconds * 1e-9 - stamp if stamp else math.nan
+        try:   # the whole message checked, and every module's command, before any is set
+            cmds = commands.from_joint_state(msg, self.names, age, self.stale_s)
+            for name, p, e in cmds:
+                drv.check_command(name, p, e)
+        except ValueError as exc:
+            return self._reject(str(exc))
         self.command_ages.append(age)
         valid_for = self.stale_s - max(age, 0.0)
-        for name, p, e in zip(msg.name, pos, eff):
+        for name, p, e in cmds:
             drv.set_command(name, position=p, torque=e, valid_for=valid_for)
         self._silent_logged = False
 

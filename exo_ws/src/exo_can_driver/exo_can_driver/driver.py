@@ -582,12 +582,19 @@ class CanDriver:
         feed), applied for the SYNCs of the next ``valid_for`` s (then zero torque at every SYNC until
         the next command: the motors never keep an old torque). Raises ValueError for an unknown name or a
         non-finite value; nothing is sent then."""
+        self.check_command(name, position, torque)
+        # in SYNC periods, not seconds: the modules live on SYNCs (and so does the emulator's plant)
+        self._cmd[name] = _Cmd(position, torque, self.syncs + valid_for / self.cfg.sync_period_s)
+
+    def check_command(self, name: str, position: float, torque: float) -> None:
+        """ValueError (one line) unless ``set_command`` can take this command: a known module, finite
+        values, a position its RPDO1 can carry (0x607A, INTEGER32 increments). The torque is
+        saturated to the module's max_torque_Nm when sent."""
         if name not in self._cmd:
             raise ValueError(f"unknown module {name!r}; known: {sorted(self._cmd)}")
         if not (math.isfinite(position) and math.isfinite(torque)):
             raise ValueError(f"{name}: non-finite command (position {position}, torque {torque}) rejected")
-        # in SYNC periods, not seconds: the modules live on SYNCs (and so does the emulator's plant)
-        self._cmd[name] = _Cmd(position, torque, self.syncs + valid_for / self.cfg.sync_period_s)
+        self.cfg.module(name).scaling.position_to_device(position)   # raises beyond the object's range
 
     def _walk(self, names, target: str, timeout: float):
         errors = []

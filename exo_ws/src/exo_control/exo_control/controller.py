@@ -103,6 +103,8 @@ class Controller:
         sample = chunk.sample(t_sync, self._sample) if chunk is not None else None
         nonfinite = self.nonfinite_references > self._nonfinite_seen
         self._nonfinite_seen = self.nonfinite_references
+        if sample is not None and not np.isfinite(self._sample).all():   # a chunk's checks missed it
+            nonfinite = True
         violations = tuple(self.limits.violations(q, motor_vel, t_mono)) if finite_state else ()
         if chunk is None:
             late = None

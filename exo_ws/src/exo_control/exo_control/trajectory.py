@@ -36,6 +36,13 @@ import numpy as np
 _DERIV = np.array([[1, 1, 1, 1, 1, 1], [0, 1, 2, 3, 4, 5], [0, 0, 2, 6, 12, 20]], dtype=float)
 
 
+#: the largest magnitude a reference may carry, per field (rad, rad/s, rad/s^2, N m): far beyond
+#: any gait (knee speeds ~7 rad/s, accelerations ~200 rad/s^2, joint torques ~100 N m) and far
+#: below what overflows the Hermite coefficients (found by the reference fuzzing: a position of
+#: 1.8e306 rad made a NaN torque command)
+PLAUSIBLE = {"position": 2 * math.pi, "velocity": 100.0, "acceleration": 1e4, "effort": 1e4}
+
+
 class NonFiniteReference(ValueError):
     """A trajectory with NaN or inf: a fault of its source (the controller faults on it), not only
     a malformed message to ignore."""
@@ -106,6 +113,11 @@ class Chunk:
                 raise ValueError(f"{name} has shape {a.shape}, expected ({n}, {nj})")
             if not np.all(np.isfinite(a)):
                 raise NonFiniteReference(f"non-finite {name} in the trajectory")
+            over = np.abs(a) > PLAUSIBLE[name]
+            if over.any():
+                i, j = (int(k[0]) for k in np.nonzero(over))
+                raise ValueError(f"point {i}: {name} of {self.joints[j]} {a[i, j]:.6g} beyond the plausible "
+                                 f"+-{PLAUSIBLE[name]:g} (trajectory.PLAUSIBLE)")
             a.setflags(write=False)
             return a
 
