@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,10 +21,9 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from exo_bringup.bringup import BIN
+from exo_bringup.bringup import BIN, ros_env
 from exo_can_driver import config as can_config
 from exo_common import contract
-from exo_model.knee_linkage import KneeLinkage
 import can_wire
 from rig import JOINTS, MOTORS, PROFILE, RATE_HZ, TRACKING_RMS_DEG, stamp_s, wait, walking_graph, zero_torque_after
 
@@ -119,22 +119,80 @@ def rejected(p) -> int:
     return int(p.value(contract.driver_bus_status("exo"), "commands_rejected") or 0)
 
 
-# -------------------------------------------------------------------- 1. bad input
-@pytest.mark.parametrize("bad", [math.nan, math.inf])
-def test_nonfinite_reference_faults_then_recovers(walk, fault_record, bad):
+def controller_value(p, key):
+    return p.value(contract.CONTROLLER_STATUS, key)
+
+
+def foreign_refused(p) -> int:
+    return int(controller_value(p, "foreign_references") or 0)
+
+
+# -------------------------------------------------------------------- 1. bad input, graph integrity
+@pytest.mark.parametrize("label,positions", [
+    ("a well-formed reference", [0.3, -0.5, 0.3, -0.5]), ("NaN", [math.nan, 0.0, 0.0, 0.0]),
+    ("inf", [math.inf, 0.0, 0.0, 0.0])])
+def test_a_second_reference_publisher_is_refused_and_named(walk, fault_record, label, positions):
+    """The controller takes references from the stream of the first one after enable (the model
+    node's): a second publisher on /exo/reference -- here this probe, whose publisher existed before
+    the enable -- is refused with an ERROR that names it, and the walk goes on (before: a
+    well-formed chunk was obeyed, a NaN one faulted the walk)."""
     _, p, _ = walk
-    t0 = time.time()
-    for _ in range(3):
-        p.fake_ref.publish(ref_msg([bad, 0.0, 0.0, 0.0]))
+    n0, refused0 = len(p.messages("cmd")), foreign_refused(p)
+    nonfinite0 = int(controller_value(p, "nonfinite_references"))
+    for _ in range(50):
+        p.fake_ref.publish(ref_msg(positions))
         time.sleep(0.01)
-    wait(lambda: p.controller() == "FAULT", 3, f"FAULT on a {bad} reference")
-    assert "NaN/inf" in controller_message(p)
-    dt = zero_torque_after(p, t0)
-    back = recover(p)
+    wait(lambda: foreign_refused(p) - refused0 >= 50, 3, "the controller to count the 50 refused")
+    named = controller_value(p, "foreign_publishers")
+    assert "/walk_probe" in named and "/exo/model_node" in named, named
+    wait(lambda: p.diag[contract.CONTROLLER_STATUS].level == b"\x02" and "second publisher" in controller_message(p), 3,
+         "an ERROR on /diagnostics naming the second publisher")
+    hips = np.array([m.position[0] for _, m in p.messages("cmd")[n0:]])
+    assert hips.size > 50 and not np.any(np.abs(hips - 0.3) < 1e-9), hips   # never the fake's target
+    assert p.controller() == "WALKING", controller_message(p)
+    assert int(controller_value(p, "nonfinite_references")) == nonfinite0
+    fault_record("graph integrity", f"{label} in /exo/reference from a second publisher", "50 messages from this probe",
+                 "refused (not the stream taken at enable), ERROR on /diagnostics naming the publishers, walk goes on",
+                 refused=foreign_refused(p) - refused0, commands_meanwhile=hips.size, with_the_fake_target=0,
+                 state_after=p.controller())
+
+
+def test_a_second_model_node_is_refused_and_named(walk, fault_record, tmp_path):
+    """A second model node started by mistake in the graph's namespace, walking at another speed:
+    its references are refused, the ERROR names it as new since the enable, the walk goes on."""
+    graph, p, _ = walk
+    refused0 = foreign_refused(p)
+    n0 = len(p.messages("cmd"))
+    cmd = [str(BIN / "model_node"), "--ros-args", *contract.namespace_remap(), "-p", "model_node.start_walking:=true",
+           "-p", "gait.speed_m_s:=1.2", "-p", "model_node.loop_priority:=0"]
+    with open(tmp_path / "second_model.log", "w") as log:
+        second = subprocess.Popen(cmd, env=ros_env(), stdout=log, stderr=subprocess.STDOUT)   # the graph's domain (walking_graph set it here)
+    try:
+        wait(lambda: foreign_refused(p) - refused0 >= 100, 30, "the second model node's references refused")
+        named = controller_value(p, "foreign_publishers")
+        assert "/exo/model_node" in named and "new since enable" in named, named
+        assert p.controller() == "WALKING", controller_message(p)
+    finally:
+        second.kill()
+        second.wait(10)
     tracking = walking_again(p)
-    fault_record("bad input", f"{bad} in /exo/reference", "3 messages from a second publisher",
-                 "controller FAULT ('reference contains NaN/inf'), zero torque; /exo/recover -> WALKING",
-                 zero_torque_s=f"{dt:.3f}", walking_again_s=f"{back:.2f}", **tracking)
+    fault_record("graph integrity", "a second model node started by mistake (1.2 m/s)", "model_node in the graph's namespace",
+                 "its references refused, ERROR naming it new since enable, walk goes on", refused=foreign_refused(p) - refused0,
+                 commands_meanwhile=len(p.messages("cmd")) - n0, **tracking)
+
+
+def test_every_process_discovers_this_computer_only(walk, fault_record):
+    """The bring-up limits discovery to this computer (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST): a
+    process elsewhere on the network cannot join the graph (README: the graph's threat)."""
+    graph, _, _ = walk
+    ranges = {}
+    for name, (proc, _) in graph.procs.items():
+        env = dict(kv.split("=", 1) for kv in Path(f"/proc/{proc.pid}/environ").read_text().split("\0") if "=" in kv)
+        ranges[name] = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "unset")
+    assert set(ranges.values()) == {"LOCALHOST"}, ranges
+    fault_record("graph integrity", "a process on another computer of the network", "the graph's environment",
+                 "no discovery beyond this computer (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST in every process)",
+                 processes=len(ranges))
 
 
 def test_motor_commands_from_outside_reach_nothing(walk, fault_record):
@@ -177,29 +235,8 @@ def test_malformed_references_are_ignored(walk, fault_record, label, names, posi
     assert not np.any(np.abs(hips - positions[0]) < 1e-9), hips
     assert p.controller() == "WALKING", controller_message(p)
     fault_record("bad input", f"/exo/reference with {label}", "50 messages from a second publisher",
-                 "ignored (logged); the model's references are used, walk goes on",
+                 "refused (a second publisher, then malformed); the model's references are used, walk goes on",
                  commands_meanwhile=hips.size, with_the_fake_target=0)
-
-
-def test_out_of_range_reference_is_clipped(walk, fault_record):
-    _, p, _ = walk
-    lk = KneeLinkage.default()
-    n0 = len(p.messages("cmd"))
-    for _ in range(100):    # knees bent to -150 deg and over-extended: beyond the Table 1 assist range
-        p.fake_ref.publish(ref_msg([0.2, math.radians(-150), 0.2, math.radians(20)]))
-        time.sleep(0.004)
-    time.sleep(0.2)
-    knees = np.array([[m.position[1], m.position[3]] for _, m in p.messages("cmd")[n0:]])
-    lo, hi = sorted(float(lk.motor_angle(np.deg2rad(a))) for a in (-68.0, 0.0))
-    assert knees.size and knees.min() >= lo - 1e-9 and knees.max() <= hi + 1e-9, (knees.min(), knees.max(), lo, hi)
-    assert p.controller() in ("WALKING", "FAULT")
-    state = p.controller()
-    if state == "FAULT":    # a clipped target far from the leg may still trip a limit: recover
-        recover(p)
-    fault_record("bad input", "/exo/reference beyond the assist range (knee -150 / +20 deg)",
-                 "100 messages at 250 Hz", "targets clipped to Table 1 (knee motor command within the "
-                 "linkage map of [-68, 0] deg)", knee_motor_cmd_rad=f"[{knees.min():.3f}, {knees.max():.3f}]",
-                 state_after=state)
 
 
 # -------------------------------------------------------------------- 2. stale streams

@@ -9,6 +9,9 @@
     ros2 launch exo_bringup exo.launch.py panel_host:=0.0.0.0
                                                           # the operator panel for a tablet on the
                                                           # exo's network (default: this computer only)
+    ros2 launch exo_bringup exo.launch.py static_peers:=192.168.1.20
+                                                          # a monitoring computer let into the graph
+                                                          # (default: discovery on this computer only)
 
 Each node reads its package's parameter file (installed to share/<pkg>/config); the arguments
 below choose the bus and the graph profile (exo_common.profile: realtime, the default, = those
@@ -21,7 +24,7 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
@@ -63,6 +66,16 @@ def profiled_nodes(context):
 
 def generate_launch_description():
     return LaunchDescription([
+        # anyone who can discover the graph can publish into it (README: the graph's threat): by
+        # default only processes of this computer can; a tablet or a second computer is let in on
+        # purpose, by range or by name
+        DeclareLaunchArgument("discovery_range", default_value="LOCALHOST",
+                              choices=["LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT"],
+                              description="ROS_AUTOMATIC_DISCOVERY_RANGE of every node"),
+        DeclareLaunchArgument("static_peers", default_value="",
+                              description="ROS_STATIC_PEERS: ';'-separated hosts let in beyond the range"),
+        SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", LaunchConfiguration("discovery_range")),
+        SetEnvironmentVariable("ROS_STATIC_PEERS", LaunchConfiguration("static_peers")),
         DeclareLaunchArgument("emulate", default_value="false", description="module emulator on vcan0"),
         DeclareLaunchArgument("profile", default_value="realtime", choices=list(graph_profile.names()),
                               description="graph profile: timeouts and rate (exo_common/config/graph.yaml)"),

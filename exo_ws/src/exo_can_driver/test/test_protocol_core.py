@@ -1,7 +1,6 @@
 """Protocol core without a bus: frame budget, unit scaling, CiA 402 transitions."""
 import math
 
-import numpy as np
 import pytest
 
 from exo_can_driver import cia402, config

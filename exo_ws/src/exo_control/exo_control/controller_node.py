@@ -37,6 +37,7 @@ from . import params as control_params
 from .controller import Controller
 from .cycle_update import CycleUpdate
 from .safety import ESTOP, FAULT
+from .reference_source import ReferenceSource
 from .trajectory import NonFiniteReference, chunk_from_msg
 
 
@@ -71,13 +72,18 @@ class ControllerNode(Node):
         except ValueError as exc:
             raise SystemExit(f"controller: {exc}") from None
         self.rejected_references = 0
+        self.foreign_publishers = ""   # the reference topic's publishers when one was last refused
         self.gait_state_errors = 0   # /exo/gait_state messages without the fields (contract.GaitState)
         # on a thread of their own: /exo/recover blocks this node's executor for a while, and the
         # reference must keep coming meanwhile. Every chunk is looked at (a NaN one must fault even
         # if a valid one follows it)
         self.io = FastSubscriptions("controller_io", context=self.context, namespace=self.get_namespace())
+        # from enable on, one publisher's stream only (reference_source: the graph's integrity)
+        self.source = ReferenceSource()
+        self.reference_topic = contract.resolve(contract.REFERENCE, self.get_namespace())
+        self._publishers_at_lock: set[str] = set()
         self.io.subscribe(JointTrajectory, contract.REFERENCE, self.on_reference,
-                          QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE))
+                          QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE), with_info=True)
         self.io.subscribe(Float64MultiArray, contract.GAIT_STATE, self.on_gait_state,
                           QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.io.start()
@@ -94,7 +100,12 @@ class ControllerNode(Node):
         self.get_logger().info(f"controller for {self.joints}, in the CAN driver's cycle")
 
     # ------------------------------------------------------------------ ROS inputs
-    def on_reference(self, msg: JointTrajectory):
+    def on_reference(self, msg: JointTrajectory, info: dict):
+        why = self.source.admit(info.get("publication_sequence_number"))
+        if why:
+            self.foreign_publishers = self._other_publishers()
+            self.get_logger().error(f"reference refused: {why}; {self.foreign_publishers}", throttle_duration_sec=1.0)
+            return
         try:
             chunk = chunk_from_msg(msg, self.joints, self.reference_hold_s, self.get_clock().now().nanoseconds * 1e-9)
         except NonFiniteReference as exc:
@@ -114,9 +125,28 @@ class ControllerNode(Node):
             self.gait_state_errors += 1
             self.get_logger().error(f"gait state ignored: {exc}", throttle_duration_sec=1.0)
 
+    def _publishers(self) -> dict[str, str]:
+        """endpoint GID (hex) -> node of every publisher on the reference topic (the graph's view)."""
+        return {bytes(i.endpoint_gid).hex(): f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                for i in self.io.node.get_publishers_info_by_topic(self.reference_topic)}
+
+    def _other_publishers(self) -> str:
+        """The publishers on the reference topic, those new since the enable first (one line)."""
+        now = self._publishers()
+        new = [f"{n} (gid {g[-12:]}, new since enable)" for g, n in now.items() if g not in self._publishers_at_lock]
+        old = [f"{n} (gid {g[-12:]})" for g, n in now.items() if g in self._publishers_at_lock]
+        return f"publishers on {self.reference_topic}: " + ", ".join(new + old)
+
+    def _take_stream(self):
+        """At a successful enable: the next reference's stream is obeyed (reference_source)."""
+        self._publishers_at_lock = set(self._publishers())
+        self.source.lock()
+
     # ------------------------------------------------------------------ services
     def on_enable(self, request, response):
         response.success, response.message = self.core.enable(request.data)
+        if response.success:
+            self._take_stream() if request.data else self.source.release()
         self.get_logger().info(f"{self.get_namespace().rstrip('/')}/{contract.ENABLE} {request.data}: {response.message}")
         return response
 
@@ -146,6 +176,8 @@ class ControllerNode(Node):
             response.success, response.message = False, f"driver recover failed: {exc}"
             return response
         ok, msg = core.reset_and_enable()
+        if ok:
+            self._take_stream()
         response.success = ok
         response.message = f"{was} -> driver: recovered {recovered or 'nothing'}; controller: {msg}"
         self.get_logger().warn(f"{self.get_namespace().rstrip('/')}/{contract.RECOVER}: {response.message}")
@@ -165,16 +197,22 @@ class ControllerNode(Node):
         late = core.inputs.reference_late
         quiet = "no reference ever" if late is None else (f"reference {late:.1f} s past its end" if late > 0 else "")
         clipped = self._since("clipped", core.clipped)
+        foreign = self._since("foreign", self.source.refused)
         level, why = diagnostics.worst(
             (diagnostics.ERROR, "") if sm.state in (ESTOP, FAULT) else (diagnostics.OK, ""),
+            (diagnostics.ERROR, f"{foreign} references of a second publisher refused; {self.foreign_publishers}")
+            if foreign else (diagnostics.OK, ""),
             (diagnostics.STALE, quiet) if quiet else (diagnostics.OK, ""),
             (diagnostics.WARN, f"torque clipped in {clipped} cycles") if clipped else (diagnostics.OK, ""))
-        message = sm.state + (f": {sm.reason}" if sm.reason else "") + (f" ({why})" if why and level != diagnostics.ERROR else "")
+        message = sm.state + (f": {sm.reason}" if sm.reason else "") + (
+            f" ({why})" if why and (level != diagnostics.ERROR or foreign) else "")
         d = diagnostic_status(contract.CONTROLLER_STATUS, "controller", level, message, (
             ("state", sm.state), ("reason", sm.reason), ("cycles", core.cycles),
             ("torque_clipped_cycles", core.clipped), ("driver_fault", core.inputs.driver_fault),
             ("nonfinite_references", core.nonfinite_references),
-            ("rejected_references", self.rejected_references), ("gait_state_errors", self.gait_state_errors)))
+            ("rejected_references", self.rejected_references), ("gait_state_errors", self.gait_state_errors),
+            ("foreign_references", self.source.refused), ("foreign_publishers", self.foreign_publishers),
+            ("unnumbered_references", self.source.unnumbered)))
         self.diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[d]))
 
     def destroy_node(self):
