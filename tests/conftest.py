@@ -3,6 +3,7 @@
 of it), the tests' helper modules on the import path, and the soak's --soak-minutes flag."""
 import json
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -20,7 +21,7 @@ GUEST_SOAK_MIN = 10.0
 
 
 def pytest_addoption(parser):
-    parser.addoption("--soak-minutes", type=float, default=2.0,
+    parser.addoption("--soak-minutes", type=float, default=None,
                      help="duration of tests/test_soak.py (default 2; the long soak: 60) and of "
                      "tests/hil/test_soak_hil.py (run only when given; the guest's long soak: 10)")
 
@@ -50,8 +51,17 @@ def fault_record(request):
     with open(FAULT_LOG, "a") as fh:
         fh.writelines(lines)
     long = {"test_soak": LONG_SOAK_MIN, "test_guest_soak": GUEST_SOAK_MIN}.get(request.node.name)
-    if long is not None and request.config.getoption("--soak-minutes") >= long:
+    if long is not None and (request.config.getoption("--soak-minutes") or 0) >= long:
         # one record per long soak (native, guest): this one replaced, the other kept
         kept = [ln for ln in (LONG_SOAK_LOG.read_text().splitlines(keepends=True) if LONG_SOAK_LOG.exists() else [])
                 if json.loads(ln)["test"] != request.node.nodeid]
-        LONG_SOAK_LOG.write_text("".join(kept + lines))
+        mine = [json.dumps({**json.loads(ln), "commit": _commit()}) + "\n" for ln in lines]
+        LONG_SOAK_LOG.write_text("".join(kept + mine))
+
+
+def _commit() -> str:
+    """The commit a long soak ran (its record outlives the run); "+" when the tree had changes."""
+    git = ["git", "-C", str(ROOT)]
+    head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True)
+    return (head or "unknown") + ("+" if dirty.stdout.strip() else "")

@@ -22,7 +22,7 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         measured = ", ".join(f"{k} {v}" for k, v in r["measured"].items())
         mark = ("" if r["outcome"] == "passed" else " **(test FAILED)**") + (
-            f" (run {r['date']})" if r["category"] == "soak (long)" else "")
+            f" (run {r['date']}{', commit ' + r['commit'] if r.get('commit') else ''})" if r["category"] == "soak (long)" else "")
         out.append(f"| {r['category']} | {r['fault']} | {r['injected']} | {r['reaction']}{mark} | {measured} | "
                    f"{r['where']} | `{r['test'].split('::')[-1].split('[')[0]}` |")
     return "\n".join(out) + "\n"

@@ -20,13 +20,12 @@ import rclpy
 import yaml
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
-from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter, parameter_value_to_python
 
 from exo_common import param_file
 from exo_common.parameters import RCLPY_PARAMETERS
 from exo_model import params as model_params
+from param_client import ParameterClient
 
 BIN = Path(sys.executable).parent
 DOMAIN = 91 + os.getpid() % 10     # the graph tests use 10..89
@@ -36,42 +35,6 @@ QUIET_RT = ["-p", "realtime.priority:=0", "-p", "realtime.process_priority:=0", 
 CONTROL = [str(BIN / "control_process"), "--ros-args", "-p", "interface:=virtual", "-p", "channels:=[params_test]",
            "-p", "emulate_modules:=true", *QUIET_RT]
 EMULATOR = [str(BIN / "module_emulator"), "--ros-args", "-p", "interface:=virtual", "-p", "channels:=[params_test]"]
-
-
-class ParameterClient:
-    """The parameter services of node ``target`` (a name like 'model_node'), called from ``node``
-    spun by ``executor`` (which may spin the target too)."""
-
-    def __init__(self, node, executor, target: str):
-        self.node, self.executor, self.target = node, executor, target
-
-    def _call(self, srv, service, request):
-        cli = self.node.create_client(srv, f"/{self.target}/{service}")
-        try:
-            assert cli.wait_for_service(timeout_sec=10), f"/{self.target}/{service} not available"
-            fut = cli.call_async(request)
-            self.executor.spin_until_future_complete(fut, timeout_sec=10)
-            assert fut.done(), f"/{self.target}/{service}: no answer"
-            return fut.result()
-        finally:
-            self.node.destroy_client(cli)
-
-    def names(self) -> list[str]:
-        return list(self._call(ListParameters, "list_parameters", ListParameters.Request()).result.names)
-
-    def describe(self, names):
-        return {d.name: d for d in self._call(DescribeParameters, "describe_parameters",
-                                              DescribeParameters.Request(names=list(names))).descriptors}
-
-    def get(self, name):
-        v = self._call(GetParameters, "get_parameters", GetParameters.Request(names=[name])).values[0]
-        return parameter_value_to_python(v)
-
-    def set(self, name, value):
-        """(successful, reason) of SetParameters for one parameter."""
-        r = self._call(SetParameters, "set_parameters",
-                       SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
-        return r.results[0].successful, r.results[0].reason
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,6 @@ memory growth of every process and faults from /diagnostics, and from the driver
 (tests/can_wire.py, independent of the driver): SYNC periodicity and the modules' TPDO1 answers
 lost. Printed as a table; a row in docs/faults.md."""
 import os
-import subprocess
 import time
 from pathlib import Path
 
@@ -14,6 +13,7 @@ from exo_common import contract
 from rig import MOTORS, RATE_HZ, walking_graph
 
 SETTLE_S = 5.0
+DEFAULT_MINUTES = 2.0   # in ./scripts/test; --soak-minutes for the long one
 # bounds (this 2-core VM stalls whole processes for up to ~0.3 s now and then, measured)
 MAX_GROWTH_MB = 20.0        # resident memory growth of a process over the soak, after settling
 MAX_GROWTH_MB_PER_MIN = 2.0  # ... and its rate, for the long soak
@@ -41,7 +41,7 @@ def snapshot(graph, p) -> dict:
 
 
 def test_soak(tmp_path, request, fault_record):
-    minutes = request.config.getoption("--soak-minutes")
+    minutes = request.config.getoption("--soak-minutes") or DEFAULT_MINUTES
     can_log = tmp_path / "can.log"
     with walking_graph(tmp_path / "logs", 10 + os.getpid() % 20, record_to=tmp_path / "bag",
                        can_log=can_log) as (graph, p):
@@ -86,16 +86,7 @@ def test_soak(tmp_path, request, fault_record):
                  f"< {MAX_GROWTH_MB:g} MB per process", syncs=syncs, tpdo1_lost=wire["missing_tpdo1"],
                  sync_p99_ms=f"{wire['p99_ms']:.2f}", sync_max_ms=f"{wire['max_ms']:.1f}",
                  over_150=f"{wire['over_150_frac']:.3%}", cycles_skipped="/".join(str(v) for v in missed.values()),
-                 late_cycles=late, max_growth_MB=f"{max(growth.values()):.1f}", commit=commit())
-
-
-def commit() -> str:
-    """The commit the soak ran (its record outlives the run), "+" when the tree had changes."""
-    root = Path(__file__).resolve().parents[1]
-    head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
-    dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                           capture_output=True, text=True).stdout.strip()
-    return (head.stdout.strip() or "unknown") + ("+" if dirty else "")
+                 late_cycles=late, max_growth_MB=f"{max(growth.values()):.1f}")
 
 
 def wire_figures(log, span) -> dict:

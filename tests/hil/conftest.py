@@ -19,10 +19,16 @@ def pytest_report_header(config):
     return f"HIL: {where}; driver + emulator pair at {RATE_HZ:g} Hz"
 
 
-def pytest_collection_modifyitems(items):
+def pytest_collection_modifyitems(config, items):
     for item in items:  # the hook sees the whole session: mark only the tests of this directory
         if HERE in Path(item.fspath).parents:
             item.add_marker(pytest.mark.hil)
+    # the guest's soak runs only when asked for, with its duration (deselected, not skipped)
+    if config.getoption("--soak-minutes") is None:
+        soak = [i for i in items if i.name == "test_guest_soak"]
+        if soak:
+            config.hook.pytest_deselected(items=soak)
+            items[:] = [i for i in items if i not in soak]
 
 
 @pytest.fixture

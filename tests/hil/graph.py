@@ -3,6 +3,7 @@ in their own ROS domain and in the graph's namespace (exo_common.contract), and 
 the test through a ROS node in that namespace."""
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
@@ -187,3 +188,21 @@ def message(g, status_name):
 def drv_state(g, module):
     """The driver's CiA 402 state of ``module`` (its status message adds warnings to it)."""
     return g.diag_value(drv(module), "cia402")
+
+
+@contextlib.contextmanager
+def holding(g, torques: dict):
+    """Keep commanding ``torques`` every 10 ms while inside (the host side stays alive)."""
+    stop = threading.Event()
+
+    def hold():
+        while not stop.is_set():
+            g.command({**ZERO, **torques})
+            time.sleep(0.01)
+    holder = threading.Thread(target=hold, daemon=True)
+    holder.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        holder.join(timeout=2)

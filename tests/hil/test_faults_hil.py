@@ -2,18 +2,16 @@
 driver frozen or killed, foreign and malformed CAN traffic, a flood, the bus down and up. Checked
 on the emulated modules themselves (their /diagnostics: state, applied torque, error code) and on
 the driver's. Each writes a row of docs/faults.md (tests/conftest.py's fault_record)."""
-import contextlib
 import os
 import signal
 import subprocess
-import threading
 import time
 
 import can
 import pytest
 from exo_can_driver import config
 from exo_can_driver.bus_load import frame_bits
-from graph import ALL, BUS, HB_TIMEOUT_S, ZERO, boot, drv, drv_state, emu, message
+from graph import ALL, BUS, HB_TIMEOUT_S, ZERO, boot, drv, drv_state, emu, holding, message
 FLOOD_TASKS = 8   # broadcast-manager tasks sharing the flood (one in the guest reached ~4,800 frames/s)
 
 
@@ -33,24 +31,6 @@ def tpdo1_counts(g) -> dict:
 def applied(g, name) -> float:
     """The torque the emulated module applies (N m, no sensor noise)."""
     return float(g.diag_value(emu(name), "torque_Nm"))
-
-
-@contextlib.contextmanager
-def holding(g, torques: dict):
-    """Keep commanding ``torques`` every 10 ms while inside (the host side stays alive)."""
-    stop = threading.Event()
-
-    def hold():
-        while not stop.is_set():
-            g.command({**ZERO, **torques})
-            time.sleep(0.01)
-    holder = threading.Thread(target=hold, daemon=True)
-    holder.start()
-    try:
-        yield
-    finally:
-        stop.set()
-        holder.join(timeout=2)
 
 
 def recovered(g, attempts: int = 1):

@@ -496,7 +496,7 @@ class CanDriverNode(LifecycleNode):
                 f"load {100 * b['load']:.1f} % (budget {100 * b['budget_load']:.1f} %)" + (f"; {why}" if why else ""), (
                     ("frames_per_s", f"{b['frames_per_s']:.0f}"), ("load", f"{b['load']:.4f}"),
                     ("budget_load", f"{b['budget_load']:.4f}"), ("malformed_frames", b["malformed_frames"]),
-                    ("foreign_frames", b["foreign_frames"]),
+                    ("foreign_frames", b["foreign_frames"]), ("callback_errors", b["callback_errors"]),
                     ("error_frames", b["error_frames"]), ("last_error_frame", b["last_error_frame"]),
                     ("bus_off", b["bus_off"]), ("send_errors", b["send_errors"]),
                     ("receive_errors", b["receive_errors"]),

@@ -707,6 +707,7 @@ class CanDriver:
             r.update({"channel": str(entry.network.bus.channel_info), "budget_load": tr.load(self.cfg.bitrate),
                       "malformed_frames": entry.network.malformed_frames,
                       "foreign_frames": entry.network.foreign_frames,
+                      "callback_errors": entry.network.callback_errors,
                       "error_frames": entry.network.errors.count, "last_error_frame": entry.network.errors.last,
                       "bus_off": entry.network.errors.bus_off, "send_errors": self.bus_errors,
                       "receive_errors": entry.network.receive.errors, "last_receive_error": entry.network.receive.last})

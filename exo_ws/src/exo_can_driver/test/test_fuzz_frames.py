@@ -12,29 +12,10 @@ import time
 
 import can
 from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+
+from exo_module_sim.frame_fuzz import foreign, frames, message
 
 EXAMPLES = int(os.environ.get("EXO_FUZZ_EXAMPLES", "60"))
-NODES = (1, 2, 3, 4, 100)   # the modules' and the host's
-SUITE_IDS = [0x000, 0x080] + [base + n for base in (0x080, 0x180, 0x200, 0x280, 0x300, 0x580, 0x600, 0x700)
-                               for n in NODES]
-
-payload = st.binary(min_size=0, max_size=8)
-frames = st.lists(st.one_of(
-    st.tuples(st.just("std"), st.integers(0, 0x7FF), payload),
-    st.tuples(st.just("suite"), st.sampled_from(SUITE_IDS), payload),
-    st.tuples(st.just("ext"), st.one_of(st.integers(0, 0x1FFFFFFF), st.sampled_from(SUITE_IDS)), payload),
-    st.tuples(st.just("rtr"), st.sampled_from(SUITE_IDS), st.just(b"")),
-    st.tuples(st.just("err"), st.integers(0, 0x1FFFFFFF), st.binary(min_size=8, max_size=8)),
-), min_size=1, max_size=30)
-
-
-def message(kind, ident, data) -> can.Message:
-    if kind == "err":
-        return can.Message(arbitration_id=ident, is_extended_id=True, is_error_frame=True, data=data)
-    if kind == "rtr":
-        return can.Message(arbitration_id=ident, is_extended_id=False, is_remote_frame=True, dlc=8)
-    return can.Message(arbitration_id=ident, is_extended_id=kind == "ext", data=data)
 
 
 def test_fuzzed_frames_are_counted_and_never_break_a_receive_path(rig):
@@ -56,7 +37,7 @@ def test_fuzzed_frames_are_counted_and_never_break_a_receive_path(rig):
         time.sleep(0.05)   # ~25 SYNC periods at the file's 500 Hz
         want_malformed = sum(1 for kind, ident, data in fs if kind in ("std", "suite")
                              and ident in net.expected_length and len(data) != net.expected_length[ident])
-        want_foreign = sum(1 for kind, _, _ in fs if kind in ("ext", "rtr"))
+        want_foreign = foreign(fs)
         assert (net.callback_errors, emu.network.callback_errors) == before[4:6], "a receive path raised"
         assert (drv.cycle_errors, drv.update_errors) == before[6:8], "the cycle raised"
         assert net.malformed_frames - before[0] == want_malformed

@@ -159,6 +159,9 @@ def driver_bus_status(channel: str) -> str:
     return DRIVER_BUS_PREFIX + channel
 
 
+EMULATOR_BUS_STATUS = EMULATOR_PREFIX + "bus"   # the emulator's frame counters (foreign, malformed, errors)
+
+
 def emulator_status(module: str) -> str:
     """The module emulator's own status of one module: ``module_emulator: left_knee_motor``."""
     return EMULATOR_PREFIX + module

@@ -28,6 +28,10 @@ INT64_MAX = 2**63 - 1
 
 # rclpy's own parameters, declared by every node without a description of ours
 RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
+# found by the parameter fuzzing: rclpy lets use_sim_time be set at run time, and a node on a
+# simulated clock with no /clock stamps its messages 0 (the modules live on the system clock)
+SIM_TIME_REFUSED = ("use_sim_time:=true refused: the suite runs on the system clock (the modules' and the "
+                    "bags' time); there is no simulated clock to follow")
 
 
 def params_files(argv) -> list[str]:
@@ -106,6 +110,8 @@ class NodeParameters:
                                                 origin)) from None
         self._declared = True
         self.values = {n: _plain(node.get_parameter(n).value) for n in self.specs}
+        if node.get_parameter("use_sim_time").value:   # rclpy declared it before us, from -p
+            raise SystemExit(f"{node.get_name()}: {SIM_TIME_REFUSED}")
 
     def _given(self, spec: Spec) -> tuple:
         """(value, where it came from) of a refused start value: rclpy keeps what -p / --params-file
@@ -124,6 +130,8 @@ class NodeParameters:
 
     def _on_set(self, params):
         for p in params:
+            if p.name == "use_sim_time" and p.value is not False:
+                return SetParametersResult(successful=False, reason=SIM_TIME_REFUSED)
             s = self.specs.get(p.name)
             why = s.refusal(p.value) if s is not None else None
             if why:

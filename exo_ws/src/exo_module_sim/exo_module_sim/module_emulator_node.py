@@ -67,6 +67,12 @@ class ModuleEmulatorNode(Node):
             level = (diagnostics.ERROR if s["state"] == cia402.FAULT else
                      diagnostics.OK if s["state"] == cia402.ENABLED else diagnostics.WARN)
             arr.status.append(diagnostic_status(contract.emulator_status(name), "emulated", level, s["state"], s.items()))
+        net = self.emu.network   # what reached the modules' receive path and went no further
+        counts = {k: getattr(net, k) for k in ("foreign_frames", "malformed_frames", "callback_errors")}
+        level = diagnostics.ERROR if counts["callback_errors"] else diagnostics.OK
+        arr.status.append(diagnostic_status(contract.EMULATOR_BUS_STATUS, "emulated", level,
+                                            ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in counts.items()),
+                                            counts.items()))
         self.diag_pub.publish(arr)
 
     def destroy_node(self):
