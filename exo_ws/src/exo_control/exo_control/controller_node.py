@@ -10,7 +10,8 @@ the figures for /diagnostics.
 Topics and services are the graph's contract (exo_common.contract), relative names that resolve in
 the node's namespace (the graph's: /exo). Subscribes /exo/reference (trajectory_msgs/JointTrajectory:
 a chunk of points with time_from_start; joint_names = the contract's joints; positions rad, velocities rad/s,
-accelerations rad/s^2, effort = feed-forward N m; controller.trajectory samples it every cycle) and
+accelerations rad/s^2, effort = feed-forward N m; controller.trajectory samples it every cycle;
+from each enable on only the stream of the first reference after it, reference_source.py) and
 /exo/gait_state (its walking field, contract.GaitState). Publishes, through the driver's monitoring relay, one message
 per cycle each: /exo/motor_commands (sensor_msgs/JointState, motor side: <joint>_motor, position
 rad, velocity rad/s, effort N m) and /exo/joint_states (joint side, measured: rad, rad/s, N m), both
@@ -20,6 +21,9 @@ Parameters (read at start, read-only): exo_control.yaml's and, from exo_model.ya
 ranges and knee geometry it enforces (exo_control.params.node_specs).
 """
 from __future__ import annotations
+
+import math
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -82,6 +86,7 @@ class ControllerNode(Node):
         self.source = ReferenceSource()
         self.reference_topic = contract.resolve(contract.REFERENCE, self.get_namespace())
         self._publishers_at_lock: set[str] = set()
+        self._publishers_looked_up = -math.inf   # monotonic s
         self.io.subscribe(JointTrajectory, contract.REFERENCE, self.on_reference,
                           QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE), with_info=True)
         self.io.subscribe(Float64MultiArray, contract.GAIT_STATE, self.on_gait_state,
@@ -103,7 +108,10 @@ class ControllerNode(Node):
     def on_reference(self, msg: JointTrajectory, info: dict):
         why = self.source.admit(info.get("publication_sequence_number"))
         if why:
-            self.foreign_publishers = self._other_publishers()
+            now = time.monotonic()
+            if now - self._publishers_looked_up > 1.0:   # a graph query, not one per message of a flood
+                self._publishers_looked_up = now
+                self.foreign_publishers = self._other_publishers()
             self.get_logger().error(f"reference refused: {why}; {self.foreign_publishers}", throttle_duration_sec=1.0)
             return
         try:
@@ -145,8 +153,10 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------ services
     def on_enable(self, request, response):
         response.success, response.message = self.core.enable(request.data)
-        if response.success:
-            self._take_stream() if request.data else self.source.release()
+        if response.success and request.data:
+            self._take_stream()
+        elif response.success:
+            self.source.release()
         self.get_logger().info(f"{self.get_namespace().rstrip('/')}/{contract.ENABLE} {request.data}: {response.message}")
         return response
 
