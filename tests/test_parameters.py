@@ -284,7 +284,7 @@ def _eds_6044_as_int32(tmp_path) -> Path:
     return path
 
 
-@pytest.mark.parametrize("case", ["exo_control.yaml", "exo_model.yaml", "eds"])
+@pytest.mark.parametrize("case", ["exo_control.yaml", "exo_model.yaml", "eds", "can_driver.yaml"])
 def test_a_bad_file_is_refused_before_the_bus(case, tmp_path):
     """The control process with autostart: a bad parameter file or EDS ends it with one line naming
     file, key and value, and not one frame went on the bus (the driver's CAN log never opened)."""
@@ -295,9 +295,14 @@ def test_a_bad_file_is_refused_before_the_bus(case, tmp_path):
     elif case == "exo_model.yaml":
         args = ["--params-file", str(_file(tmp_path, case, {"knee_linkage": {"l_AF_m": 0.01}}))]
         line = "controller: knee_linkage (l_AB_m=0.2, l_BC_m=0.035, l_CD_m=0.015, l_DE_m=-0.025, l_AF_m=0.01, "
-    else:
+    elif case == "eds":
         args = ["-p", f"eds_file:={_eds_6044_as_int32(tmp_path)}"]
         line = "can_driver: vendor.eds: TPDO1 maps 0x6041 (16) + 0x6064 (32) + 0x6044 (32) = 80 bits, refused"
+    else:   # a module missing: the right knee's left out of every list
+        from exo_can_driver import config
+        modules = {k: v[:3] if isinstance(v, list) else v for k, v in config.raw()["modules"].items()}
+        args = ["--params-file", str(_file(tmp_path, case, {"modules": modules}))]
+        line = "controller: the CAN driver has no modules ['right_knee_motor']"
     log = tmp_path / "can.log"
     r = subprocess.run([*CONTROL, "-p", "autostart:=true", "-p", f"can_log:={log}", *args], env=ENV,
                        capture_output=True, text=True, timeout=60, cwd=tmp_path)
