@@ -9,6 +9,8 @@ an accepted value reaches the walk; every service call is answered, the controll
 defined state named on /diagnostics, the modules' torque is zero unless it is STANDING or WALKING,
 and the graph walks again after reset, recover and start."""
 import os
+import signal
+import subprocess
 import threading
 import time
 
@@ -19,6 +21,7 @@ from hypothesis import strategies as st
 from rclpy.executors import SingleThreadedExecutor
 from std_srvs.srv import SetBool, Trigger
 
+from exo_bringup.bringup import BIN
 from exo_common import contract
 from exo_model import node_parameters
 from param_client import ParameterClient
@@ -108,6 +111,65 @@ def test_model_node_parameter_sets_fuzzed(model_node):
     print(f"fuzz: {EXAMPLES} parameter sets on the model node: {count['accepted']} accepted, "
           f"{count['refused']} refused")
     assert count["accepted"] and count["refused"]
+
+
+# ---------------------------------------------------------------------------------------------- the control process
+
+@pytest.fixture(scope="module")
+def control_process(tmp_path_factory):
+    """The control process (CAN driver + controller, emulated modules on a virtual bus, not
+    enabled) and a client node, in this module's parameter domain."""
+    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    argv = [str(BIN / "control_process"), "--ros-args", "-p", "interface:=virtual", "-p", "channels:=[fuzz_ros]",
+            "-p", "emulate_modules:=true", "-p", "realtime.priority:=0", "-p", "realtime.process_priority:=0",
+            "-p", "realtime.mlockall:=false"]
+    with open(tmp_path_factory.mktemp("control") / "control_process.log", "w") as log:
+        proc = subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN)
+    client = rclpy.create_node("fuzz_control_client", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(client)
+    yield proc, client, ex
+    ex.shutdown()
+    client.destroy_node()
+    rclpy.shutdown(context=ctx)
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+@pytest.mark.parametrize("target", [contract.CAN_DRIVER, contract.CONTROLLER])
+def test_control_process_parameter_sets_fuzzed(control_process, target):
+    """The driver's and the controller's parameters as ``ros2 param describe`` gives them: a
+    read-only one (all of them but rclpy's use_sim_time) is refused whatever the value, with a
+    reason; an unknown name is refused; the process lives on."""
+    proc, client, ex = control_process
+    pc = ParameterClient(client, ex, target)
+    declared = [n for n in pc.names() if not n.startswith("qos_overrides.")]
+    read_only = {n: d.read_only for n, d in pc.describe(declared).items()}
+    count = {"accepted": 0, "refused": 0}
+
+    @settings(max_examples=max(20, EXAMPLES // 2), deadline=None, database=None,
+              suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+    @given(st.one_of(st.sampled_from(sorted(declared)), st.sampled_from(["bitrate_", "kp", "emulate"])), value)
+    def one(n, v):
+        before = pc.get(n) if n in read_only else None
+        ok, why = pc.set(n, v)
+        if n not in read_only or read_only[n]:
+            assert not ok and why, (n, v, why)
+            if n in read_only:
+                assert pc.get(n) == before
+        elif n == "use_sim_time":
+            assert ok == (v is False), (n, v, why)
+        count["accepted" if ok else "refused"] += 1
+        assert proc.poll() is None, f"the control process died (exit {proc.returncode})"
+
+    one()
+    print(f"fuzz: parameter sets on {target}: {count['accepted']} accepted, {count['refused']} refused")
+    assert count["refused"]
 
 
 # ---------------------------------------------------------------------------------------------- service bursts

@@ -84,11 +84,10 @@ class ControllerNode(Node):
         self.io = FastSubscriptions("controller_io", context=self.context, namespace=self.get_namespace())
         # from enable on, one publisher's stream only (reference_source: the graph's integrity)
         self.source = ReferenceSource()
-        self.reference_topic = contract.resolve(contract.REFERENCE, self.get_namespace())
         self._publishers_at_lock: set[str] = set()
         self._publishers_looked_up = -math.inf   # monotonic s
-        self.io.subscribe(JointTrajectory, contract.REFERENCE, self.on_reference,
-                          QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE), with_info=True)
+        self.reference_topic = self.io.subscribe(JointTrajectory, contract.REFERENCE, self.on_reference, QoSProfile(
+            depth=20, reliability=ReliabilityPolicy.RELIABLE), with_info=True).topic_name   # resolved
         self.io.subscribe(Float64MultiArray, contract.GAIT_STATE, self.on_gait_state,
                           QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.io.start()
