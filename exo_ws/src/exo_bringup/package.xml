@@ -14,15 +14,23 @@
   <exec_depend>exo_control</exec_depend>
   <exec_depend>exo_can_driver</exec_depend>
   <exec_depend>exo_panel</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
-  <!-- rosbag2 writer (pip: rosbags); the tests read bags back with mcap + mcap-ros2-support -->
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-ruamel.yaml</exec_depend>
+  <!-- rosbag2 bags: written with rosbags (pip), read by exo-plot / exo-bag with mcap (the pip
+       package mcap-ros2-support brings it; tests/test_package_deps.py checks every import) -->
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-yaml</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

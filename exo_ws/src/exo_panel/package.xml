@@ -17,11 +17,14 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-aiohttp</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <!-- the page's charts: uPlot from npm (package.json, package-lock.json: npm ci before the build) -->
   <build_depend>npm</build_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-selenium</test_depend>
-  <test_depend>chromium-driver</test_depend>
+  <test_depend>chromedriver</test_depend>
+  <test_depend>python3-numpy</test_depend>
+  <test_depend>chromium-browser</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
