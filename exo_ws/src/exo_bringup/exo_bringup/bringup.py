@@ -41,12 +41,21 @@ def have_vcan(channel: str = "vcan0") -> bool:
 
 
 def ros_env(domain: int | None = None) -> dict:
-    """Environment of the graph: its own ROS domain, localhost-only discovery."""
+    """Environment of the graph: ROS domain ``domain`` (None: this process's ROS_DOMAIN_ID, else a
+    random one of 1-100, a graph of its own), localhost-only discovery."""
     env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(domain if domain is not None else random.randint(1, 100)))
+    if domain is not None:   # given: it wins (a test's own domain, not the one a test before it set)
+        env["ROS_DOMAIN_ID"] = str(domain)
+    env.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+def watch_hint(env: dict) -> str:
+    """How another shell of this computer joins the graph of ``env`` (its domain, localhost only)."""
+    return (f"ROS domain {env['ROS_DOMAIN_ID']}, this computer only; watch from another shell with "
+            f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} exo-monitor (or ros2 with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST too)")
 
 
 def effective_rate_hz(rate_hz: float | None = None, profile: str = "simulation") -> float:
@@ -168,11 +177,13 @@ def main(argv=None) -> int:
         commands = node_commands(bus, profile=args.profile, rate_hz=args.rate, namespace=args.namespace)
     except ValueError as exc:
         ap.error(str(exc))
-    env = ros_env()
+    # the shell's ROS domain (ROS's default 0 if none), so that exo-monitor and ros2 in another
+    # shell of this computer see the graph
+    env = ros_env(domain=int(os.environ.get("ROS_DOMAIN_ID") or 0))
     graph = Graph(commands, env, args.log_dir)
     print(f"exo-bringup: bus {bus}, profile {args.profile} at {effective_rate_hz(args.rate, args.profile):.0f} Hz, "
-          f"namespace {contract.ros_namespace(args.namespace)}, "
-          f"ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}, logs in {args.log_dir}; Ctrl-C stops")
+          f"namespace {contract.ros_namespace(args.namespace)}, logs in {args.log_dir}; Ctrl-C stops")
+    print(f"exo-bringup: {watch_hint(env)}")
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     try:

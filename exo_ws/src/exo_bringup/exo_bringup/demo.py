@@ -38,7 +38,7 @@ from exo_common import profile as graph_profile
 from exo_panel import access
 
 from . import bag_plot
-from .bringup import BIN, Graph, effective_rate_hz, have_vcan, node_commands, ros_args, ros_env
+from .bringup import BIN, Graph, effective_rate_hz, have_vcan, node_commands, ros_args, ros_env, watch_hint
 from .graph_probe import Collector, start_walking, wait
 
 
@@ -188,6 +188,7 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
           f"{buses} bus{'es' if buses > 1 else ''}: "
           + ("SocketCAN vcan, emulator as its own process" if bus == "vcan"
              else "python-can virtual bus (no vcan on this kernel), emulator in the control process"))
+    print(f"exo-demo: {watch_hint(env)}")
     graph = Graph(commands, env, out / "logs")
     if panel_port is not None:
         print(f"exo-demo: operator panel on http://127.0.0.1:{int(panel_port)}/ (its token: "

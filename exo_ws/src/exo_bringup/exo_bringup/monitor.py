@@ -30,6 +30,8 @@ def main(argv=None) -> int:
     ap.add_argument("--stale", type=float, default=3.0, help="a status older than this is STALE, s")
     ap.add_argument("--once", type=float, default=None, metavar="AFTER_S", help="print one view and exit")
     args, ros_args = ap.parse_known_args(argv)
+    # the graph's discovery range (exo-bringup, the demo, the launch file): this computer, unless set
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     rclpy.init(args=ros_args or None)
     node = rclpy.create_node("exo_monitor")
     view = MonitorView(args.stale)
