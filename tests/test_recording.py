@@ -2,12 +2,15 @@
 read back with a different reader -- mcap's own reader with its ROS 2 decoder -- and compared, message by message,
 with what a probe received from the same publishers: a bag closed by SIGINT, and a split bag
 whose recorder was SIGKILLed, recovered with `exo-bag recover`. exo-plot makes its figures and
-CSV tables from both; exo-monitor shows every node and module of the graph."""
+CSV tables from both (the closed bag's walk_angles.png is kept as docs/walk_angles.png, the
+README's picture); exo-monitor shows every node and module of the graph."""
 import csv
 import os
+import shutil
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import pytest
 import yaml
@@ -26,6 +29,8 @@ MONITOR_WINDOW_S = "6"
 
 JOINTS = list(contract.JOINTS)
 from rig import PROFILE, RATE_HZ  # noqa: E402 - the walking graph's profile and rate, one place
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
 # the graph's topics as the bag names them (fully qualified, in the graph's namespace)
 REFERENCE, MOTOR_STATES, MOTOR_COMMANDS, JOINT_STATES = (
     contract.resolve(t) for t in (contract.REFERENCE, contract.MOTOR_STATES, contract.MOTOR_COMMANDS,
@@ -148,6 +153,7 @@ def test_bag_holds_every_message_as_published(graph, tmp_path):
     assert_holds_what_was_published(msgs, probe)
     assert contract.DIAGNOSTICS in msgs and JOINT_STATES in msgs
     assert_plots(bag, msgs, tmp_path / "plots")
+    shutil.copyfile(tmp_path / "plots" / "walk_angles.png", DOCS / "walk_angles.png")   # the README's picture
 
 
 def test_split_bag_of_a_killed_recorder_is_recovered(graph, tmp_path):
