@@ -15,8 +15,8 @@ they are. Every process is started in the graph's namespace (``-r __ns:=/exo``, 
 NAMESPACE; ``--namespace`` another, for a second graph in the same ROS domain), so the nodes'
 relative topic names resolve to /exo/reference etc. Ctrl-C (SIGINT/SIGTERM) stops every process
 (SIGINT, then SIGKILL after 5 s).
-On a real exo computer: ``ros2 run`` each node with the same parameters, or the launch file
-``ros2 launch exo_bringup exo.launch.py`` (real Jazzy installs).
+The processes and their parameters are graph_description's, the same description the launch file
+``ros2 launch exo_bringup exo.launch.py`` starts on a real Jazzy install (the exo computer).
 """
 from __future__ import annotations
 
@@ -32,6 +32,8 @@ from pathlib import Path
 from exo_can_driver import config as can_config
 from exo_common import contract
 from exo_common import profile as graph_profile
+
+from .graph_description import describe
 
 BIN = Path(sys.executable).parent
 
@@ -68,17 +70,6 @@ def effective_rate_hz(rate_hz: float | None = None, profile: str = "simulation")
     return 1.0 / can_config.load().sync_period_s
 
 
-def bus_layout(bus: str, buses: int) -> list[str]:
-    """ROS arguments of the bus layout: the channels and, for two buses, one leg on each."""
-    if buses not in (1, 2):
-        raise ValueError(f"buses must be 1 or 2, got {buses}")
-    names = {"vcan": ["vcan0", "vcan1"], "virtual": ["exo"] if buses == 1 else ["exo0", "exo1"]}[bus][:buses]
-    args = ["-p", f"channels:=[{', '.join(names)}]"]
-    if buses == 2:
-        args += ["-p", "modules.bus:=[0, 0, 1, 1]"]
-    return args
-
-
 def ros_args(namespace: str = contract.NAMESPACE) -> list[str]:
     """The start of a graph process's ROS arguments: its nodes in ``namespace``."""
     return ["--ros-args", *contract.namespace_remap(namespace)]
@@ -87,27 +78,13 @@ def ros_args(namespace: str = contract.NAMESPACE) -> list[str]:
 def node_commands(bus: str, speed: float | None = None, extra: dict | None = None,
                   profile: str = "simulation", rate_hz: float | None = None, buses: int = 1,
                   namespace: str = contract.NAMESPACE) -> dict[str, list[str]]:
-    """name -> argv of each process of the graph, with the timeouts and the bus cycle's rate of the
-    graph profile ``profile`` (exo_common.profile); ``rate_hz`` overrides the profile's rate;
-    ``buses`` 1 or 2 (one per leg); every process's nodes in ``namespace`` (a process added to
-    these, e.g. a recorder, starts with ``ros_args(namespace)``)."""
-    extra = extra or {}
-    prof = graph_profile.load(profile)
+    """name -> argv of each process of the graph graph_description.describe gives (the driver with
+    autostart), every process's nodes in ``namespace`` (a process added to these, e.g. a recorder,
+    starts with ``ros_args(namespace)``); ``extra``: name -> more arguments of that process."""
     ros = ros_args(namespace)
-    speed_args = ["-p", f"gait.speed_m_s:={float(speed)}"] if speed is not None else []
-    layout = bus_layout(bus, buses)
-    cmds = {"model_node": [str(BIN / "model_node"), *ros, "-p", "model_node.load:=suspended", *speed_args,
-                           *prof.ros_args("model_node")]}
-    if bus == "vcan":
-        cmds["module_emulator"] = [str(BIN / "module_emulator"), *ros, "-p", "interface:=socketcan",
-                                   *layout, *prof.ros_args("module_emulator", rate_hz)]
-        cmds["control_process"] = [str(BIN / "control_process"), *ros, "-p", "interface:=socketcan",
-                                   *layout, "-p", "autostart:=true", *prof.ros_args("control_process", rate_hz)]
-    else:
-        cmds["control_process"] = [str(BIN / "control_process"), *ros, "-p", "interface:=virtual",
-                                   *layout, "-p", "emulate_modules:=true", "-p", "autostart:=true",
-                                   *prof.ros_args("control_process", rate_hz)]
-    for name, args in extra.items():
+    cmds = {name: [str(BIN / p.executable), *ros, *graph_profile.ros_args(p.parameters)]
+            for name, p in describe(bus, profile, rate_hz, buses, speed).items()}
+    for name, args in (extra or {}).items():
         cmds[name] += list(args)
     return cmds
 

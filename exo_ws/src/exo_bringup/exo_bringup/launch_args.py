@@ -17,6 +17,8 @@ from typing import Mapping
 
 from exo_common import profile as graph_profile
 
+from .graph_description import Process, describe
+
 TRUE, FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
 
@@ -47,15 +49,6 @@ class LaunchArgs:
     panel_host: str
     discovery_range: str
     static_peers: str
-
-
-@dataclass(frozen=True)
-class Process:
-    """One process to start: ``files`` (package, file) parameter files in order, then ``parameters``."""
-    package: str
-    executable: str
-    files: tuple
-    parameters: dict
 
 
 def parse_bool(name: str, text: str) -> bool:
@@ -91,24 +84,9 @@ def environment(a: LaunchArgs) -> dict[str, str]:
 
 
 def processes(a: LaunchArgs) -> dict[str, Process]:
-    """name -> Process of the graph the arguments ``a`` describe, each with the graph profile's
-    parameters over its files'."""
-    prof = graph_profile.load(a.profile)
-    channels = ["vcan0"] if a.emulate else ["can0"]
-    driver_file, control_file = ("exo_can_driver", "can_driver.yaml"), ("exo_control", "exo_control.yaml")
-    out = {"model_node": Process("exo_model", "model_node", (("exo_model", "exo_model.yaml"),),
-                                 {"model_node.load": "suspended" if a.emulate else "ground",
-                                  **prof.parameters("model_node")})}
-    if a.emulate:
-        out["module_emulator"] = Process("exo_module_sim", "module_emulator", (driver_file,),
-                                         {**prof.parameters("module_emulator"), "interface": "socketcan",
-                                          "channels": channels})
-    # the CAN driver and the controller composed in one process: the controller's update runs in
-    # the driver's bus cycle; both files apply to both nodes ('/**'), each declares its own keys
-    out["control_process"] = Process("exo_bringup", "control_process", (driver_file, control_file),
-                                     {**prof.parameters("control_process"), "interface": "socketcan",
-                                      "channels": channels, "emulate_modules": False,
-                                      "autostart": a.enable_on_start, "can_log": a.can_log})
+    """name -> Process of the graph the arguments ``a`` describe (graph_description.describe on can0,
+    or vcan0 with the emulator), with the recorder and the panel as asked."""
+    out = describe("vcan" if a.emulate else "can", a.profile, autostart=a.enable_on_start, can_log=a.can_log)
     if a.panel:
         out["exo_panel"] = Process("exo_panel", "exo_panel", (("exo_panel", "exo_panel.yaml"),), {"host": a.panel_host})
     if a.record:

@@ -32,7 +32,7 @@ def check_graph(raw, procs):
         assert procs["module_emulator"].parameters["channels"] == ["vcan0"], raw
     assert control["autostart"] is SPELLINGS.get(raw.get("enable_on_start"), False), raw
     assert ("recorder" in procs) == SPELLINGS[raw["record"]], raw
-    assert control["can_log"] == raw["can_log"], raw
+    assert control.get("can_log", "") == raw["can_log"], raw
     assert procs["model_node"].parameters["model_node.load"] == ("suspended" if emulated else "ground"), raw
     for key, value in graph_profile.load(raw["profile"]).parameters("control_process").items():
         assert control[key] == value, (raw, key)
