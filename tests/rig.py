@@ -112,13 +112,15 @@ def zero_torque_after(p: Probe, t: float, timeout: float = 3.0, tol: float = 2.0
 
 @contextlib.contextmanager
 def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=None, can_log=None,
-                  panel: dict | None = None):
+                  panel: dict | None = None, profile: str | None = None):
     """The graph walking at RATE_HZ (after the ramp-in) and its probe; stopped on exit (logs printed).
     ``record_to``: a recorder's bag directory; ``can_log``: the driver's candump log file;
-    ``panel``: the operator panel's parameters (exo_panel: port, token_file ...)."""
+    ``panel``: the operator panel's parameters (exo_panel: port, token_file ...); ``profile``:
+    another graph profile, at its own rate (default: PROFILE at RATE_HZ)."""
     env = ros_env(domain=domain)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    cmds = node_commands("virtual", 0.8, extra, profile=PROFILE.name, rate_hz=RATE_HZ)
+    cmds = node_commands("virtual", 0.8, extra, profile=profile or PROFILE.name,
+                         rate_hz=None if profile else RATE_HZ)
     if can_log is not None:
         cmds["control_process"] += ["-p", f"can_log:={can_log}"]
     if record_to is not None:
