@@ -28,7 +28,7 @@ MOTORS = list(contract.MOTORS)
 PROFILE = profile.load("simulation")   # the graph's timeouts and rate on this VM, as the demo's
 # The parameter files' 500 Hz where the machine has the cores for it, else 250 Hz (the profile's)
 RATE_HZ = float(os.environ.get("EXO_TEST_RATE_HZ", effective_rate_hz(profile=PROFILE.name)))
-TRACKING_RMS_DEG = TRACKING_BOUND_DEG   # the demo's bound of the walk after the ramp-in (README)
+TRACKING_RMS_DEG = TRACKING_BOUND_DEG   # the demo's bound of the walk after the ramp-in (docs/testing.md)
 
 
 class Probe(Collector):

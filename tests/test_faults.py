@@ -183,7 +183,7 @@ def test_a_second_model_node_is_refused_and_named(walk, fault_record, tmp_path):
 
 def test_every_process_discovers_this_computer_only(walk, fault_record):
     """The bring-up limits discovery to this computer (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST): a
-    process elsewhere on the network cannot join the graph (README: the graph's threat)."""
+    process elsewhere on the network cannot join the graph (docs/architecture.md: the graph's threat)."""
     graph, _, _ = walk
     ranges = {}
     for name, (proc, _) in graph.procs.items():

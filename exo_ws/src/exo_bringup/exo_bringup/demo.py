@@ -42,7 +42,7 @@ from .bringup import BIN, Graph, effective_rate_hz, have_vcan, node_commands, ro
 from .graph_probe import Collector, start_walking, wait
 
 
-TRACKING_BOUND_DEG = 8.0   # RMS per joint after the ramp-in, this VM's stalls included (README: tests of the graph)
+TRACKING_BOUND_DEG = 8.0   # RMS per joint after the ramp-in, this VM's stalls included (docs/testing.md)
 
 
 def verdict(s: dict) -> list[str]:

@@ -79,7 +79,7 @@ def parse(raw: Mapping[str, str]) -> LaunchArgs:
 
 
 def environment(a: LaunchArgs) -> dict[str, str]:
-    """The environment every process of the graph gets (discovery: README, the graph's threat)."""
+    """The environment every process of the graph gets (discovery: docs/architecture.md, the graph's threat)."""
     return {"ROS_AUTOMATIC_DISCOVERY_RANGE": a.discovery_range, "ROS_STATIC_PEERS": a.static_peers}
 
 

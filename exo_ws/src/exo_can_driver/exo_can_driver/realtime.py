@@ -1,7 +1,7 @@
 """Real-time set-up of the bus cycle's thread and its process (rclpy-free, Linux).
 
 Each measure is a setting of ``realtime.*`` in config/can_driver.yaml, because each was measured
-(README "The control cycle"): kept on by default only where it helped on the wire.
+(docs/architecture.md, "The control cycle"): kept on by default only where it helped on the wire.
 
 - ``priority``: SCHED_FIFO priority of the cycle thread (1..99; 0 = the normal scheduler). Linux
   applies sched_setscheduler(0, ...) to the calling thread only. Needs root or CAP_SYS_NICE / an

@@ -4,7 +4,7 @@ Why: the bus cycle is real-time Python code, and a Python thread waits for the G
 thread of its process holds it. With the ROS side (executor, subscriptions, services, DDS
 callbacks) in the same process the cycle's SYNC periods over 150 % were 35-125 x those of an empty
 loop; the same cycle alone in a process without rclpy was within the empty loop's own noise
-(README "The control cycle"). So the control process keeps its ROS nodes and hosts the cycle's
+(docs/architecture.md, "The control cycle"). So the control process keeps its ROS nodes and hosts the cycle's
 objects (driver, controller core, emulated modules, monitoring feed) in a child process that
 imports no rclpy; the nodes call them through ``Proxy`` objects.
 

@@ -12,7 +12,7 @@ continues the stream, ``last < n <= last + max_gap`` (a few lost messages allowe
 that starts later begins at 1 and is refused; one that had published before the enable is refused
 unless its count happens to lie just above the stream's. What this does not stop: a publisher that
 deliberately runs its count into the window. Only SROS2 access control (DDS security) keeps others
-from publishing at all (README: the graph's threat).
+from publishing at all (docs/architecture.md: the graph's threat).
 
 Before the first enable, and while disabled, every well-formed reference is taken (no torque is
 commanded then; the first one after an enable decides).
