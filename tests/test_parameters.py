@@ -255,7 +255,7 @@ def test_recorder_parameters(ros, tmp_path):
      "writable disk"),
 ], ids=["model-range", "model-choice", "model-type", "driver-positive", "driver-realtime", "controller-list",
         "emulator-fault", "recorder", "not-yaml", "model-unknown", "composed-unknown", "recorder-unknown", "recorder-output"])
-def test_bad_start_value_one_line_no_traceback(argv, line, tmp_path):
+def test_bad_start_value_one_line_no_traceback(argv, line, tmp_path, fault_record):
     r = subprocess.run(argv, env=ENV, capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert r.returncode != 0, r.stderr
     assert "Traceback" not in r.stderr, r.stderr
@@ -263,6 +263,9 @@ def test_bad_start_value_one_line_no_traceback(argv, line, tmp_path):
     # process's driver; [ERROR] of rcl on a command line it cannot parse)
     mine = [ln for ln in r.stderr.splitlines() if not ln.startswith(("[INFO]", "[ERROR]"))]
     assert len(mine) == 1 and mine[0].startswith(line), r.stderr
+    given = " ".join(a for a in argv[1:] if a != "-p" and a not in CONTROL and a not in EMULATOR)
+    fault_record("configuration", f"{Path(argv[0]).name} started with {given}", "the command line",
+                 f"refused in one line, exit {r.returncode}, no traceback", line=mine[0][:120])
 
 
 # ---------------------------------------------------------------------------------------------- bad files, bus untouched
@@ -285,7 +288,7 @@ def _eds_6044_as_int32(tmp_path) -> Path:
 
 
 @pytest.mark.parametrize("case", ["exo_control.yaml", "exo_model.yaml", "eds", "can_driver.yaml"])
-def test_a_bad_file_is_refused_before_the_bus(case, tmp_path):
+def test_a_bad_file_is_refused_before_the_bus(case, tmp_path, fault_record):
     """The control process with autostart: a bad parameter file or EDS ends it with one line naming
     file, key and value, and not one frame went on the bus (the driver's CAN log never opened)."""
     if case == "exo_control.yaml":
@@ -310,3 +313,10 @@ def test_a_bad_file_is_refused_before_the_bus(case, tmp_path):
     mine = [ln for ln in r.stderr.splitlines() if not ln.startswith(("[INFO]", "[ERROR]"))]
     assert len(mine) == 1 and mine[0].startswith(line), r.stderr
     assert not log.exists() or not log.read_text().strip(), log.read_text()
+    fault_record("configuration", {"exo_control.yaml": "exo_control.yaml with a negative gain",
+                                   "exo_model.yaml": "exo_model.yaml with a knee crank too short to close the loop",
+                                   "eds": "an EDS whose TPDO1 maps 80 bits",
+                                   "can_driver.yaml": "can_driver.yaml without the right knee's module"}[case],
+                 " ".join(Path(a).name if "/" in a else a for a in args),
+                 "the control process (autostart) refuses it in one line before any frame "
+                 "is sent", line=mine[0][:120], frames_sent=0)
