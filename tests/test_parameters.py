@@ -10,6 +10,7 @@ the recorder as their console scripts. No walk: the driver is configured (its bu
 modules are not enabled) for the emulated modules' fault injection; seconds, not minutes.
 """
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -317,6 +318,6 @@ def test_a_bad_file_is_refused_before_the_bus(case, tmp_path, fault_record):
                                    "exo_model.yaml": "exo_model.yaml with a knee crank too short to close the loop",
                                    "eds": "an EDS whose TPDO1 maps 80 bits",
                                    "can_driver.yaml": "can_driver.yaml without the right knee's module"}[case],
-                 " ".join(Path(a).name if "/" in a else a for a in args),
+                 " ".join(re.sub(r"/\S*/", "", a) for a in args),   # the files by name
                  "the control process (autostart) refuses it in one line before any frame "
                  "is sent", line=mine[0][:120], frames_sent=0)
