@@ -132,21 +132,21 @@ class ControllerNode(Node):
             self.gait_state_errors += 1
             self.get_logger().error(f"gait state ignored: {exc}", throttle_duration_sec=1.0)
 
-    def _publishers(self) -> dict[str, str]:
+    def _reference_publishers(self) -> dict[str, str]:
         """endpoint GID (hex) -> node of every publisher on the reference topic (the graph's view)."""
         return {bytes(i.endpoint_gid).hex(): f"{i.node_namespace.rstrip('/')}/{i.node_name}"
                 for i in self.io.node.get_publishers_info_by_topic(self.reference_topic)}
 
     def _other_publishers(self) -> str:
         """The publishers on the reference topic, those new since the enable first (one line)."""
-        now = self._publishers()
+        now = self._reference_publishers()
         new = [f"{n} (gid {g[-12:]}, new since enable)" for g, n in now.items() if g not in self._publishers_at_lock]
         old = [f"{n} (gid {g[-12:]})" for g, n in now.items() if g in self._publishers_at_lock]
         return f"publishers on {self.reference_topic}: " + ", ".join(new + old)
 
     def _take_stream(self):
         """At a successful enable: the next reference's stream is obeyed (reference_source)."""
-        self._publishers_at_lock = set(self._publishers())
+        self._publishers_at_lock = set(self._reference_publishers())
         self.source.lock()
 
     # ------------------------------------------------------------------ services
