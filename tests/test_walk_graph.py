@@ -1,9 +1,8 @@
 """The full node graph as processes (model; the control process: CAN driver and controller, with
 the emulated modules on python-can's virtual bus), in its own ROS domain, checked on the wire:
 topic types and rates, tracking after the ramp-in, and the knee motor command = linkage map of the
-knee reference sampled at the command's time; and the graph with the parameter files' own
-real-time watchdogs (the realtime profile, the exo computer's graph) walking. The safety reactions
-are in tests/test_faults.py.
+knee reference sampled at the command's time. The graph with the parameter files' own real-time
+watchdogs is in tests/test_realtime_profile.py, the safety reactions in tests/test_faults.py.
 The probe is the graph probe's Collector (exo_bringup.graph_probe: serialized messages, decoded when a
 test looks at them)."""
 import os
@@ -109,30 +108,3 @@ def test_knee_motor_command_is_the_linkage_map_of_the_knee_reference(walking):
         else:
             bad.append((t, list(np.round(c.effort, 2)), got, want))
     assert not bad and matched > 100, (matched, len(bad), bad[:5])
-
-
-def test_the_realtime_profile_walks(tmp_path):
-    """The graph as the exo computer runs it: the parameter files as they are (the realtime graph
-    profile: 500 Hz, feedback 0.1 s, module RPDO watchdog 0.05 s, reference horizon 0.1 s, ...), on
-    the composed control cycle, walking 20 s after the ramp-in without a fault and within the
-    walk's tracking bound. (The other graph tests run the simulation profile's stall-tolerant
-    watchdogs: this 2-core VM stalls processes for up to ~0.3 s now and then.)"""
-    with walking_graph(tmp_path / "logs", 60 + (os.getpid() + 7) % 30, profile="realtime") as (graph, p):
-        faults0 = len(p.transitions)
-        t0 = time.time()
-        while time.time() - t0 < 20.0:
-            time.sleep(1.0)
-            assert p.controller() == "WALKING", p.diag[contract.CONTROLLER_STATUS].message
-        js = [r for r in p.js if r[0] > t0]
-        ref_t = np.array([r[0] for r in p.ref])
-        ref_q = np.array([r[1] for r in p.ref])
-        t = np.array([r[0] for r in js])
-        q = np.array([r[1] for r in js])
-        err = np.rad2deg(q - np.stack([np.interp(t, ref_t, ref_q[:, i]) for i in range(4)], axis=1))
-        rms = np.sqrt(np.mean(err**2, axis=0))
-        assert len(p.transitions) == faults0, p.transitions[faults0:]
-        assert np.all(rms < TRACKING_RMS_DEG), dict(zip(JOINTS, rms.round(2)))
-        bus = p.diag[contract.driver_bus_status("exo")]
-        values = {kv.key: kv.value for kv in bus.values}
-    print(f"realtime profile: 20 s walking, tracking RMS {dict(zip(JOINTS, rms.round(2)))} deg, "
-          f"SYNC p99 {values.get('cycle_p99_ms')} ms, cycles skipped {values.get('missed')}")
