@@ -52,9 +52,10 @@ def fault_record(request):
         fh.writelines(lines)
     long = {"test_soak": LONG_SOAK_MIN, "test_guest_soak": GUEST_SOAK_MIN}.get(request.node.name)
     if long is not None and (request.config.getoption("--soak-minutes") or 0) >= long:
-        # one record per long soak (native, guest): this one replaced, the other kept
+        # one record per long soak and length (native 30 and 60 min, guest 10 min): a rerun replaces its own
+        same = {(request.node.nodeid, r["injected"]) for r in rows}
         kept = [ln for ln in (LONG_SOAK_LOG.read_text().splitlines(keepends=True) if LONG_SOAK_LOG.exists() else [])
-                if json.loads(ln)["test"] != request.node.nodeid]
+                if (json.loads(ln)["test"], json.loads(ln)["injected"]) not in same]
         mine = [json.dumps({**json.loads(ln), "commit": _commit()}) + "\n" for ln in lines]
         LONG_SOAK_LOG.write_text("".join(kept + mine))
 

@@ -20,6 +20,7 @@ from exo_bringup.demo import TRACKING_BOUND_DEG
 from exo_bringup.graph_probe import Collector, reference_points, start_walking
 from exo_common import contract, profile
 from exo_common.polling import poll_until
+from exo_common.profile import load as load_profile
 from exo_common.ros_io import ServiceError, call_service
 from exo_common.stamps import stamp_s
 
@@ -132,7 +133,8 @@ def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=Non
     rclpy.init()
     p = Probe()
     try:
-        start_walking(p, graph, record=record_to is not None)
+        start_walking(p, graph, record=record_to is not None,
+                      start_timeout_s=load_profile(profile or PROFILE.name).start_timeout_s)
         yield graph, p
     finally:
         p.close()

@@ -6,7 +6,7 @@ Properties, for every batch: neither process dies or raises in a receive path (c
 on their /diagnostics), every extended and RTR frame is counted foreign by both (and goes no
 further), the driver keeps sending SYNC; over the whole run the kernel's timestamps of SYNC show no
 period under 80 % of nominal. Frames with the suite's COB-IDs may fault modules (an EMCY, an NMT
-stop): after the run one init and enable brings every module back. ``EXO_FUZZ_EXAMPLES`` / 6 batches
+stop): after the run one disable, init and enable bring every module back. ``EXO_FUZZ_EXAMPLES`` / 6 batches
 (default 10)."""
 import os
 import threading
@@ -74,7 +74,7 @@ def test_fuzzed_frames_over_vcan(graph_factory, fault_record):
     periods = [b - a for a, b in zip(syncs, syncs[1:])]
     assert periods and min(periods) >= 0.8 / RATE_HZ, (min(periods), RATE_HZ)
     states = {m: drv_state(g, m) for m in ALL}
-    for service in ("init", "enable"):   # after a bus full of strangers' NMT, EMCY and SDO
+    for service in ("disable", "init", "enable"):   # after a bus full of strangers' NMT, EMCY and SDO
         r = g.call(service)
         assert r.success, r.message
     assert g.wait(lambda: all(drv_state(g, m) == "OPERATION ENABLED" for m in ALL), 10.0), \

@@ -144,10 +144,12 @@ def _hold(graph: Graph) -> None:
         raise RuntimeError(f"while holding, a process of the graph ended: {', '.join(dead)}")
 
 
-def _walk(c: Collector, graph: Graph, strides: int, record: bool, hold: bool = False) -> tuple[float, float]:
-    """start_walking, walk ``strides`` strides after the ramp-in, ramp out, (``hold``: stand until
-    Ctrl-C,) disable. Returns the wall-clock span (s since the epoch) of the strides."""
-    t0 = start_walking(c, graph, record)
+def _walk(c: Collector, graph: Graph, strides: int, record: bool, hold: bool = False,
+          start_timeout_s: float = 60.0) -> tuple[float, float]:
+    """start_walking (``start_timeout_s``: the graph profile's), walk ``strides`` strides after the
+    ramp-in, ramp out, (``hold``: stand until Ctrl-C,) disable. Returns the wall-clock span (s since
+    the epoch) of the strides."""
+    t0 = start_walking(c, graph, record, start_timeout_s)
     t_from = time.time()
     last = 0
     while last < strides:
@@ -198,7 +200,7 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     c = Collector(contract.JOINTS)
     try:
-        t_from, t_to = _walk(c, graph, strides, record, hold)
+        t_from, t_to = _walk(c, graph, strides, record, hold, graph_profile.load(profile).start_timeout_s)
         c.stop_recording()
         summary = summarize(c, t_from, t_to, strides, bus)
     finally:

@@ -161,20 +161,21 @@ def recording_every_topic(c: Collector) -> bool:
     return bool(counts) and all(n > 0 for n in counts)
 
 
-def start_walking(c: Collector, graph: Graph, record: bool) -> float:
+def start_walking(c: Collector, graph: Graph, record: bool, start_timeout_s: float = 60.0) -> float:
     """Wait for the graph (enabled modules, references and joint states, and with ``record`` every
-    topic in the bag), enable the controller, start the model's gait and wait for the ramp-in to end.
-    Returns when the gait was started (time.time()). Used by the demo and by the tests' walking
-    graph (tests/rig.py)."""
+    topic in the bag; each up to ``start_timeout_s``, the graph profile's), enable the controller,
+    start the model's gait and wait for the ramp-in to end. Returns when the gait was started
+    (time.time()). Used by the demo and by the tests' walking graph (tests/rig.py)."""
     drv = [contract.driver_status(m) for m in c.motors]
     wait(lambda: all(c.value(n, "cia402") == "OPERATION ENABLED" for n in drv),
-         60, "the modules to be OPERATION ENABLED", graph)
-    wait(lambda: c.received("ref") > 20 and c.received("js") > 20, 30, "references and joint states", graph)
-    ctl = contract.CONTROLLER_STATUS   # and the controller has them too (DDS matches each pair on its own)
-    wait(lambda: ctl in c.diag and "no reference" not in c.diag[ctl].message, 30, "the controller's first reference",
+         start_timeout_s, "the modules to be OPERATION ENABLED", graph)
+    wait(lambda: c.received("ref") > 20 and c.received("js") > 20, start_timeout_s, "references and joint states",
          graph)
+    ctl = contract.CONTROLLER_STATUS   # and the controller has them too (DDS matches each pair on its own)
+    wait(lambda: ctl in c.diag and "no reference" not in c.diag[ctl].message, start_timeout_s,
+         "the controller's first reference", graph)
     if record:   # no walk before its recording is on: every configured topic has reached the bag
-        wait(lambda: recording_every_topic(c), 60, "the recorder to record every topic", graph)
+        wait(lambda: recording_every_topic(c), start_timeout_s, "the recorder to record every topic", graph)
     r = c.call(SetBool, contract.ENABLE, SetBool.Request(data=True))
     if not r.success:
         raise RuntimeError(f"{contract.resolve(contract.ENABLE, c.namespace)} refused: {r.message}")

@@ -45,6 +45,7 @@ class Profile:
     overrides: Mapping[str, Mapping[str, object]]  # parameter file -> {parameter name: value}
     full_rate_min_cpus: int
     reduced_rate_hz: float
+    start_timeout_s: float = 60.0                  # s the graph may take to come up (graph.yaml)
 
     def rate_hz(self, cpus: int | None = None) -> float | None:
         """The bus cycle's rate (Hz) on a machine with ``cpus`` cores (default: this one's); None =
@@ -114,14 +115,16 @@ def load(name: str) -> Profile:
     overrides: dict[str, dict] = {}
     for p in reversed(chain):   # the base first: the profile's own values win
         for f, values in profiles[p].items():
-            if f in ("base", "rate"):
+            if f in ("base", "rate", "start_timeout_s"):
                 continue
             if f not in PARAMETER_FILES:
                 raise ValueError(f"graph profile {p!r}: {f!r} is no parameter file ({', '.join(PARAMETER_FILES)})")
             overrides.setdefault(f, {}).update(flatten(values or {}))
     rate = next(profiles[p]["rate"] for p in chain if "rate" in profiles[p])
+    start = next((profiles[p]["start_timeout_s"] for p in chain if "start_timeout_s" in profiles[p]),
+                 doc["start_timeout_s"])
     m = doc["machine_rate"]
-    return Profile(name, rate, overrides, int(m["full_rate_min_cpus"]), float(m["reduced_rate_hz"]))
+    return Profile(name, rate, overrides, int(m["full_rate_min_cpus"]), float(m["reduced_rate_hz"]), float(start))
 
 
 @functools.lru_cache(maxsize=1)

@@ -56,7 +56,16 @@ def test_guest_is_the_simulation_with_its_own_values_over_it():
     assert guest["heartbeat_timeout_s"] == 1.0 > sim["heartbeat_timeout_s"]    # its own wins
     assert guest["realtime.priority"] == 0
     assert params("guest", "model_node") == {"model_node.horizon_s": 0.4, "model_node.publish_rate_hz": 10.0,
-                                             "model_node.loop_priority": 0}
+                                             "model_node.point_period_s": 0.04, "model_node.loop_priority": 0}
+
+
+def test_the_start_allowance_is_the_documents_unless_a_profile_gives_its_own(monkeypatch):
+    doc = {"machine_rate": {"full_rate_min_cpus": 4, "reduced_rate_hz": 250.0}, "start_timeout_s": 60.0,
+           "profiles": {"a": {"rate": "file"}, "b": {"base": "a", "rate": 50.0, "start_timeout_s": 240.0},
+                        "c": {"base": "b"}}}
+    monkeypatch.setattr(profile, "_document", lambda: doc)
+    assert [profile.load(n).start_timeout_s for n in "abc"] == [60.0, 240.0, 240.0]
+    assert profile.load("c").overrides == {}   # not taken for a parameter file
 
 
 def test_only_keeps_the_named_parameters():
@@ -78,7 +87,7 @@ def test_mistakes_say_what_to_choose():
 
 
 def test_a_broken_profile_file_is_refused(monkeypatch):
-    doc = {"machine_rate": {"full_rate_min_cpus": 4, "reduced_rate_hz": 250.0},
+    doc = {"machine_rate": {"full_rate_min_cpus": 4, "reduced_rate_hz": 250.0}, "start_timeout_s": 60.0,
            "profiles": {"a": {"base": "b", "rate": "file"}, "b": {"base": "a"},
                         "c": {"rate": "file", "can_drive": {"x": 1}}}}
     monkeypatch.setattr(profile, "_document", lambda: doc)

@@ -52,7 +52,7 @@ def test_speed_range_is_the_cadence_tables(specs):
 
 
 def test_stream_cross_check():
-    ok = {k: params.load()["model_node"][k.split(".")[1]] for k in np_.STREAM}
+    ok = {s.name: s.default for s in np_.specs()}   # the file's values, flat as the node holds them
     np_.check(ok)
     with pytest.raises(ValueError, match="2 publish periods"):
         np_.check({**ok, "model_node.horizon_s": 0.03})

@@ -17,6 +17,10 @@ machine_rate:
   full_rate_min_cpus: 4
   reduced_rate_hz: 250.0
 
+# How long a started graph may take to come up (its processes started -> the modules enabled, the
+# first references, the recorder recording every topic): the waits of exo-demo and the tests' graphs.
+start_timeout_s: 60.0
+
 profiles:
   realtime:                   # the exo computer
     rate: file
@@ -46,6 +50,10 @@ profiles:
   guest:
     base: simulation
     rate: 50.0
+    # five Python processes importing rclpy, numpy and scipy at once on the one slow CPU (each guest
+    # system call 21-26 us): measured 2026-12-22, the modules not enabled 60 s after the start and
+    # the recorder (at nice 10) not yet past its imports
+    start_timeout_s: 240.0
     can_driver:
       # Six processes starting on the one CPU stall each other for up to ~0.5 s (measured: all
       # modules' RPDO watchdogs (0.4 s) tripped before the walk started, the driver's 0.5 s feedback
@@ -72,4 +80,8 @@ profiles:
         # 10 chunks/s (4 per 0.4 s horizon) instead of 50: the model, the controller's reception
         # and the recorder do a fifth of the work on the guest's one CPU
         publish_rate_hz: 10.0
+        # a point every 40 ms (the guest walk's 25-50 Hz cycle) instead of every 10 ms: a quarter of the
+        # messages' points to build (measured: the model node 26 % of the guest's CPU with 10 ms). The
+        # controller's quintic Hermite between 40 ms points is within 0.012 deg of the 10 ms points'
+        point_period_s: 0.04
         loop_priority: 0
