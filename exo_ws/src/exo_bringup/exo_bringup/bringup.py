@@ -95,13 +95,20 @@ class Graph:
     def __init__(self, commands: dict[str, list[str]], env: dict, log_dir: Path):
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = env
         self.procs: dict[str, tuple[subprocess.Popen, object]] = {}
         self.started: dict[str, float] = {}
         self.cpu: dict[str, dict] = {}   # name -> {'cpu_s': user + system, 'wall_s': lifetime}
+        self.add(commands)
+
+    def add(self, commands: dict[str, list[str]]) -> None:
+        """Start more processes (name -> argv; a name once only), each logging to log_dir/<name>.log."""
         for name, argv in commands.items():
+            if name in self.procs:
+                raise ValueError(f"the graph has a process {name!r} already")
             log = open(self.log_dir / f"{name}.log", "w")
             self.started[name] = time.monotonic()
-            self.procs[name] = (subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT), log)
+            self.procs[name] = (subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT), log)
 
     def dead(self) -> list[str]:
         return [f"{n} (exit {p.returncode}; see {self.log_dir / (n + '.log')})"

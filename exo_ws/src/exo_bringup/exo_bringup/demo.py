@@ -191,16 +191,23 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
           + ("SocketCAN vcan, emulator as its own process" if bus == "vcan"
              else "python-can virtual bus (no vcan on this kernel), emulator in the control process"))
     print(f"exo-demo: {watch_hint(env)}")
-    graph = Graph(commands, env, out / "logs")
-    if panel_port is not None:
-        print(f"exo-demo: operator panel on http://127.0.0.1:{int(panel_port)}/ (its token: "
-              f"{access.default_token_file()}, made at its first start)", flush=True)
+    start_timeout_s = graph_profile.load(profile).start_timeout_s
+    # the recorder first, the rest once it is up: the bag holds the graph from its start, and the
+    # recorder's start-up (its imports; at nice 10) is over before the bus cycle runs (in the one-CPU
+    # guest a recorder still starting stalled the cycle past the modules' watchdogs)
+    graph = Graph({"recorder": commands.pop("recorder")} if record else {}, env, out / "logs")
     # Ctrl-C is the demo's to handle (a KeyboardInterrupt here, then the graph stopped in order);
     # rclpy's own handler would shut the probe's context down under it first
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     c = Collector(contract.JOINTS)
     try:
-        t_from, t_to = _walk(c, graph, strides, record, hold, graph_profile.load(profile).start_timeout_s)
+        if record:
+            wait(lambda: contract.RECORDER_STATUS in c.diag, start_timeout_s, "the recorder", graph)
+        graph.add(commands)
+        if panel_port is not None:
+            print(f"exo-demo: operator panel on http://127.0.0.1:{int(panel_port)}/ (its token: "
+                  f"{access.default_token_file()}, made at its first start)", flush=True)
+        t_from, t_to = _walk(c, graph, strides, record, hold, start_timeout_s)
         c.stop_recording()
         summary = summarize(c, t_from, t_to, strides, bus)
     finally:
