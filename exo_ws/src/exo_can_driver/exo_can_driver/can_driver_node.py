@@ -158,10 +158,16 @@ class CanDriverNode(LifecycleNode):
                                f"{len(self.names)} modules, {1 / self.cfg.sync_period_s:.0f} Hz, {self.cfg.mode}")
 
     def _autostart(self):
-        """configure + activate once the node spins (what ~/init, ~/enable do); a failure (a module
-        slow to boot, a machine busy starting the graph) is retried -- from inactive, ~/init
-        boots the modules again -- then left to the services and ``ros2 lifecycle set``."""
+        """configure + activate once the node spins and its monitoring relay is up (what ~/init,
+        ~/enable do); a failure (a module slow to boot, a machine busy starting the graph) is
+        retried -- from inactive, ~/init boots the modules again -- then left to the services and
+        ``ros2 lifecycle set``."""
         self._autostart_timer.cancel()
+        if self.monitor is not None and self.monitor.alive and not self.monitor.up:
+            # the modules' watchdogs run from the boot: not while the relay still starts (in the
+            # one-CPU guest its start stalled the cycle past them); a relay that died is reported
+            self._autostart_timer = self.create_timer(0.1, self._autostart)
+            return
         self._autostart_tries -= 1
         ok, msg = self.step("init")
         if ok:

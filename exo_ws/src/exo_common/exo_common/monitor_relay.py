@@ -83,15 +83,29 @@ class MonitorRelay:
         self.record = np.zeros(width)
         self.blocks_views = blocks_of(self.record, self.spec["blocks"])
         self._efd = os.eventfd(0, os.EFD_NONBLOCK | os.EFD_CLOEXEC)
+        self._ready_r, self._ready_w = os.pipe2(os.O_CLOEXEC | os.O_NONBLOCK)   # the relay's "up"
+        self._up = False
         self.proc: subprocess.Popen | None = None
 
     def start(self):
         """Spawn the relay (the same Python, this process's environment: discovery range, RMW;
         its output goes where this process's does)."""
         cmd = [sys.executable, "-m", "exo_common.monitor_relay", json.dumps(self.spec),
-               str(self.ring.fd), str(self._efd), str(os.getpid())]
-        self.proc = subprocess.Popen(cmd, pass_fds=(self.ring.fd, self._efd))
+               str(self.ring.fd), str(self._efd), str(os.getpid()), str(self._ready_w)]
+        self.proc = subprocess.Popen(cmd, pass_fds=(self.ring.fd, self._efd, self._ready_w))
+        os.close(self._ready_w)
         return self
+
+    @property
+    def up(self) -> bool:
+        """The relay has made its publishers (its imports and DDS participant are done: starting
+        them costs seconds of CPU and file reads, in the one-CPU guest enough to stall a cycle)."""
+        if not self._up:
+            try:
+                self._up = bool(os.read(self._ready_r, 1))
+            except BlockingIOError:
+                pass
+        return self._up
 
     def publish(self) -> None:
         """In the cycle thread: the record as it is now, to the relay."""
@@ -127,6 +141,7 @@ class MonitorRelay:
                     self.proc.wait()
             self.proc = None
         os.close(self._efd)
+        os.close(self._ready_r)
         self.ring.close()
 
 
@@ -135,7 +150,7 @@ class MonitorRelay:
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     # the owner's pid from the owner: one that died before this line ran is noticed as well
-    spec, ring_fd, efd, owner = json.loads(argv[0]), int(argv[1]), int(argv[2]), int(argv[3])
+    spec, ring_fd, efd, owner, ready = json.loads(argv[0]), int(argv[1]), int(argv[2]), int(argv[3]), int(argv[4])
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     signal.signal(signal.SIGINT, lambda *_: stop.append(1))   # Ctrl-C of the group: the owner says when
@@ -158,6 +173,8 @@ def main(argv=None):
     qos = QoSProfile(depth=spec["qos_depth"], reliability=ReliabilityPolicy.RELIABLE)
     # one message object per topic, filled anew for each record
     outs = [(node.create_publisher(JointState, topic, qos), JointState(name=names)) for topic, names in spec["blocks"]]
+    os.write(ready, b"1")
+    os.close(ready)
 
     def relay():
         for rec in ring.take():

@@ -94,6 +94,20 @@ def test_every_record_in_order_one_message_per_block(ros):
     assert relay.proc is None and _gone(pid)
 
 
+def test_up_once_its_publishers_exist(ros):
+    """``up`` (what the driver's autostart waits for) comes once the relay has made its publishers:
+    from then on its records reach a subscriber (once DDS has matched them)."""
+    node, ex, got = ros
+    relay = MonitorRelay("drv_monitor", NS, BLOCKS, slots=100, domain_id=DOMAIN).start()
+    try:
+        assert poll_until(lambda: relay.up, 20, step_s=0.01), "the relay never said it was up"
+        assert relay.up and relay.alive
+        assert spin_until(ex, lambda: put(relay, 7) or all(v and stamp_s(v[-1].header) == 7 for v in got.values()),
+                          10)
+    finally:
+        relay.close()
+
+
 def test_a_stopped_relay_loses_only_what_the_ring_cannot_hold(ros):
     _, ex, got = ros
     relay = MonitorRelay("drv_monitor", NS, BLOCKS, slots=50).start()
