@@ -62,11 +62,12 @@ def test_walk_on_vcan(tmp_path):
     meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     t0 = meta["starting_time"]["nanoseconds_since_epoch"] * 1e-9
     t1 = t0 + meta["duration"]["nanoseconds"] * 1e-9
-    # one clock (s since the epoch): over the bag's span the CAN log holds the walk's SYNCs at about
-    # the cycle rate, and the two end together when the graph stops (the recorder, niced, may start
-    # seconds after the driver in the busy guest)
-    syncs = [f for f in frames if f.arbitration_id == 0x080 and t0 <= f.timestamp <= t1]
-    assert len(syncs) > 0.5 * (t1 - t0) * RATE_HZ, (len(syncs), t1 - t0)
+    # one clock (s since the epoch): from the CAN log's start (the recorder starts first, the bag
+    # holds the graph's start) to the bag's end the log holds the SYNCs at about the cycle rate, and
+    # the two end together when the graph stops
+    t_from = max(t0, frames[0].timestamp)
+    syncs = [f for f in frames if f.arbitration_id == 0x080 and t_from <= f.timestamp <= t1]
+    assert len(syncs) > 0.5 * (t1 - t_from) * RATE_HZ, (len(syncs), t1 - t_from)
     # periodic SYNC on the kernel's log: late cycles are skipped, never made up
     periods = [b.timestamp - a.timestamp for a, b in zip(syncs, syncs[1:])]
     assert min(periods) >= 0.8 / RATE_HZ, (min(periods), RATE_HZ)
