@@ -144,6 +144,11 @@ def _hold(graph: Graph) -> None:
         raise RuntimeError(f"while holding, a process of the graph ended: {', '.join(dead)}")
 
 
+# the processes started one by one ahead of the rest, each waited for by its status on /diagnostics
+STAGED_START = (("recorder", contract.RECORDER_STATUS), ("model_node", contract.MODEL_STATUS),
+                ("module_emulator", contract.EMULATOR_BUS_STATUS))
+
+
 def _walk(c: Collector, graph: Graph, strides: int, record: bool, hold: bool = False,
           start_timeout_s: float = 60.0) -> tuple[float, float]:
     """start_walking (``start_timeout_s``: the graph profile's), walk ``strides`` strides after the
@@ -192,17 +197,20 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
              else "python-can virtual bus (no vcan on this kernel), emulator in the control process"))
     print(f"exo-demo: {watch_hint(env)}")
     start_timeout_s = graph_profile.load(profile).start_timeout_s
-    # the recorder first, the rest once it is up: the bag holds the graph from its start, and the
-    # recorder's start-up (its imports; at nice 10) is over before the bus cycle runs (in the one-CPU
-    # guest a recorder still starting stalled the cycle past the modules' watchdogs)
-    graph = Graph({"recorder": commands.pop("recorder")} if record else {}, env, out / "logs")
+    graph = Graph({}, env, out / "logs")
     # Ctrl-C is the demo's to handle (a KeyboardInterrupt here, then the graph stopped in order);
     # rclpy's own handler would shut the probe's context down under it first
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     c = Collector(contract.JOINTS)
     try:
-        if record:
-            wait(lambda: contract.RECORDER_STATUS in c.diag, start_timeout_s, "the recorder", graph)
+        # one process at a time, each up (its status on /diagnostics) before the next, the control
+        # process last: the bag holds the graph from its start, and the others' start-up (imports,
+        # DDS discovery) is over before the modules' watchdogs run (in the one-CPU guest processes
+        # starting stalled the bus cycle 1.0-1.4 s past them)
+        for name, status in STAGED_START:
+            if name in commands:
+                graph.add({name: commands.pop(name)})
+                wait(lambda: status in c.diag, start_timeout_s, f"the {name}'s status", graph)
         graph.add(commands)
         if panel_port is not None:
             print(f"exo-demo: operator panel on http://127.0.0.1:{int(panel_port)}/ (its token: "

@@ -55,13 +55,15 @@ profiles:
     # the recorder (at nice 10) not yet past its imports
     start_timeout_s: 240.0
     can_driver:
-      # Six processes starting on the one CPU stall each other for up to ~0.5 s (measured: all
-      # modules' RPDO watchdogs (0.4 s) tripped before the walk started, the driver's 0.5 s feedback
-      # timeout during it): here the watchdogs get 1-1.2 s
-      feedback_timeout_s: 1.0
-      module_timeout_s: 1.2
-      heartbeat_timeout_s: 1.0
-      command_timeout_s: 1.0
+      # Six processes starting on the one CPU stall each other (measured: all modules' RPDO
+      # watchdogs (0.4 s) tripped before the walk started, the driver's 0.5 s feedback timeout during
+      # it; on 2026-12-22, with a guest system call at 28 us, the driver's cycle 1.0-1.4 s and the
+      # model node 2.4 s, while a nice -20 process in the guest saw no gap over 0.2 s: the CPU
+      # oversubscribed, not the guest frozen): here the watchdogs get 2-2.4 s
+      feedback_timeout_s: 2.0
+      module_timeout_s: 2.4
+      heartbeat_timeout_s: 2.0
+      command_timeout_s: 2.0
       # a CiA 402 state walk took over the driver's 1 s in the busy guest (the HIL pair's, measured in CI)
       state_change_timeout_s: 3.0
       # the emulated modules share the one CPU with the driver: a SCHED_FIFO driver starved them
@@ -70,7 +72,8 @@ profiles:
       realtime.priority: 0
       realtime.process_priority: 0
     exo_control:
-      state_timeout_s: 1.0
+      state_timeout_s: 2.0
+      reference_timeout_s: 2.0
       # at 50 Hz the loop's delay is one period, 20 ms: the PD gains of the earlier guest runs (the
       # feed-forward of the suspended-leg model carries the walk; kp 60/50 at 50 Hz ran a knee away)
       kp_Nm_per_rad: [40.0, 25.0, 40.0, 25.0]
@@ -83,5 +86,6 @@ profiles:
         # a point every 40 ms (the guest walk's 25-50 Hz cycle) instead of every 10 ms: a quarter of the
         # messages' points to build (measured: the model node 26 % of the guest's CPU with 10 ms). The
         # controller's quintic Hermite between 40 ms points is within 0.012 deg of the 10 ms points'
+        # (the effort, linear between points, smears its steps at the support changes over 40 ms)
         point_period_s: 0.04
         loop_priority: 0
