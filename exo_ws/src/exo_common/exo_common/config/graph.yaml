@@ -80,9 +80,11 @@ profiles:
       kd_Nms_per_rad: [4.0, 1.5, 4.0, 1.5]
     exo_model:
       model_node:
-        # 10 chunks/s (4 per 0.4 s horizon) instead of 50: the model, the controller's reception
-        # and the recorder do a fifth of the work on the guest's one CPU
-        publish_rate_hz: 10.0
+        # 5 chunks/s instead of 50: the model, the controller's reception and the recorder do a
+        # tenth of the work on the guest's one CPU; a chunk covers 1.5 s, as the model node starved
+        # past the 0.4 s horizon mid-walk (measured 2026-12-22)
+        publish_rate_hz: 5.0
+        horizon_s: 1.5
         # a point every 40 ms (the guest walk's 25-50 Hz cycle) instead of every 10 ms: a quarter of the
         # messages' points to build (measured: the model node 26 % of the guest's CPU with 10 ms). The
         # controller's quintic Hermite between 40 ms points is within 0.012 deg of the 10 ms points'
