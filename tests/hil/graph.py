@@ -55,7 +55,7 @@ SLOW_GUEST = GUEST_SYSCALL_US > 12.0   # a guest this slow gets the rates of the
 # pair sent 52 % of its SYNCs, at 50 Hz the cycle stalled past the modules' 0.4 s RPDO watchdog).
 GUEST_PAIR_PERIOD_S = 0.04 if SLOW_GUEST else 0.004
 # and its watchdogs: a slow guest stalled the pair past the 0.4 s RPDO watchdog at 25 Hz too (right
-# after the enable, all four modules): there the pair takes the whole graph's guest watchdogs (1-1.2 s)
+# after the enable, all four modules): there the pair takes the whole graph's guest watchdogs (2-2.4 s)
 PAIR = profile.load("guest" if SLOW_GUEST else "simulation")
 HB_TIMEOUT_S = PAIR.parameters("module_emulator")["heartbeat_timeout_s"]
 RATE_HZ = 1.0 / float(os.environ.get("EXO_HIL_SYNC_PERIOD") or

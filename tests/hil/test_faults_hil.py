@@ -62,7 +62,7 @@ def test_driver_stopped_stops_every_motor(graph_factory, fault_record, sig):
                  can_filters=[{"can_id": 0x080 + i, "can_mask": 0x7FF} for i in ids]) as wire:
         t0 = time.time()
         proc.send_signal(sig)   # no goodbye: SYNC, RPDOs and the host heartbeat just stop
-        assert g.wait(lambda: all(message(g, emu(n)) == "FAULT" for n in ALL), 3.0), \
+        assert g.wait(lambda: all(message(g, emu(n)) == "FAULT" for n in ALL), HB_TIMEOUT_S + 3.0), \
             {n: message(g, emu(n)) for n in ALL}
         emcy = {}
         end = time.monotonic() + 3.0   # every module's EMCY, however the busy guest spaces them

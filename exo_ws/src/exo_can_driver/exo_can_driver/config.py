@@ -58,6 +58,7 @@ class BusConfig:
     eds: Path
     modules: tuple
     feedback_window: float = 0.5  # of the SYNC period: how long a cycle waits for the TPDO1s of its SYNC
+    sdo_timeout_s: float = 0.3    # the SDO client's wait for each answer (canopen's default)
 
     def module(self, name: str) -> ModuleConfig:
         for m in self.modules:
@@ -84,7 +85,7 @@ RULES = {
     "sync_period_s": POSITIVE,
     "feedback_window": Rule(above=0.0, high=1.0, note="a fraction of the SYNC period"),
     **{k: POSITIVE for k in ("host_heartbeat_s", "module_heartbeat_s", "heartbeat_timeout_s", "module_timeout_s",
-                             "feedback_timeout_s", "command_timeout_s", "stale_command_s", "state_change_timeout_s",
+                             "feedback_timeout_s", "command_timeout_s", "stale_command_s", "state_change_timeout_s", "sdo_timeout_s",
                              "diagnostics_period_s")},
     "tpdo2_divider": Rule(low=1),
     "mode": Rule(choices=tuple(MODES)),
@@ -188,7 +189,7 @@ def from_dict(p: dict, where: str = "can_driver parameters") -> BusConfig:
                      float(p["sync_period_s"]), float(p["host_heartbeat_s"]), float(p["module_heartbeat_s"]),
                      float(p["heartbeat_timeout_s"]), float(p["module_timeout_s"]), float(p["feedback_timeout_s"]),
                      float(p["command_timeout_s"]), int(p["tpdo2_divider"]), str(p["mode"]).upper(),
-                     eds, tuple(mods), float(p.get("feedback_window", 0.5)))
+                     eds, tuple(mods), float(p.get("feedback_window", 0.5)), float(p.get("sdo_timeout_s", 0.3)))
     try:
         check_rate(cfg)
     except ValueError as exc:

@@ -161,6 +161,7 @@ class CanDriver:
             entry = _Bus(net, direct_read=isinstance(bus, VirtualBus))
             for m in (m for m in config.modules if m.bus == b):
                 node = BaseNode402(m.node_id, str(config.eds))
+                node.sdo.RESPONSE_TIMEOUT = config.sdo_timeout_s
                 net.add_node(node)
                 net.expected_length[0x080 + m.node_id] = 8   # EMCY; the TPDOs' once they are mapped
                 node.emcy.add_callback(lambda err, m=m: self._on_emcy(m, err))

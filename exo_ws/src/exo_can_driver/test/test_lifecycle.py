@@ -170,7 +170,7 @@ def test_the_transitions_boot_enable_disable_and_release_the_modules(rig_factory
     # the driver's NMT state of a module is its heartbeat's (every module_heartbeat_s)
     assert wait_for(lambda: all(s.nmt == "OPERATIONAL" for s in g.node.driver.state.values()), 1.0)
     assert set(g.modules("nmt").values()) == {"OPERATIONAL"}
-    assert g.syncs_on_wire() > 10
+    assert wait_for(lambda: g.syncs_on_wire() > 10, 2.0), g.syncs_on_wire()   # the cycle runs from the configure
     assert wait_for(lambda: len(g.states) > 10), "motor states are published while inactive"
     assert g.lifecycle_status(t).message.startswith("inactive")
 

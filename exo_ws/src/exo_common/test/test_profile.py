@@ -52,8 +52,8 @@ def test_the_control_process_gets_the_driver_and_controller_sets():
 
 def test_guest_is_the_simulation_with_its_own_values_over_it():
     sim, guest = (params(n, "control_process") for n in ("simulation", "guest"))
-    assert guest["reference_timeout_s"] == sim["reference_timeout_s"] == 0.4   # the base's
-    assert guest["heartbeat_timeout_s"] == 1.0 > sim["heartbeat_timeout_s"]    # its own wins
+    assert guest["stale_command_s"] == sim["stale_command_s"] == 0.03   # the base's
+    assert guest["heartbeat_timeout_s"] == 2.0 > sim["heartbeat_timeout_s"]    # its own wins
     assert guest["realtime.priority"] == 0
     assert params("guest", "model_node") == {"model_node.horizon_s": 1.5, "model_node.publish_rate_hz": 5.0,
                                              "model_node.point_period_s": 0.04, "model_node.loop_priority": 0}

@@ -22,6 +22,7 @@
     stale_command_s: 0.02         # a motor command older than this (from the motor states it used) is not
                                   # applied: zero torque from the next SYNC (loop delay margin ~40 ms)
     state_change_timeout_s: 1.0   # a CiA 402 state walk (~/enable, ~/disable, autostart) taking longer fails
+    sdo_timeout_s: 0.3            # how long the SDO client waits for each answer of a module (init, reads)
     diagnostics_period_s: 0.5     # /diagnostics
     can_log: ""                   # every frame sent and received to this file: .log (candump) or .asc; "" = none
     realtime:                     # the cycle thread (realtime.py; README "The control cycle" has what each did)

@@ -66,6 +66,8 @@ profiles:
       command_timeout_s: 2.0
       # a CiA 402 state walk took over the driver's 1 s in the busy guest (the HIL pair's, measured in CI)
       state_change_timeout_s: 3.0
+      # SDO answers of the starved emulator came later than 0.3 s (measured 2026-12-22: init failed twice)
+      sdo_timeout_s: 2.0
       # the emulated modules share the one CPU with the driver: a SCHED_FIFO driver starved them
       # (measured: CiA 402 walks timed out, the closed loop of test_can_hil oscillated), so the
       # driver runs at normal priority here
