@@ -163,7 +163,8 @@ def recording_every_topic(c: Collector) -> bool:
 
 def start_walking(c: Collector, graph: Graph, record: bool, start_timeout_s: float = 60.0) -> float:
     """Wait for the graph (enabled modules, references and joint states, and with ``record`` every
-    topic in the bag; each up to ``start_timeout_s``, the graph profile's), enable the controller,
+    topic in the bag; each up to ``start_timeout_s``, the graph profile's; a module that faulted
+    meanwhile gets one ~/recover of the driver, printed, and stays among ``c.transitions``), enable the controller,
     start the model's gait and wait for the ramp-in to end. Returns when the gait was started
     (time.time()). Used by the demo and by the tests' walking graph (tests/rig.py)."""
     drv = [contract.driver_status(m) for m in c.motors]
@@ -176,6 +177,16 @@ def start_walking(c: Collector, graph: Graph, record: bool, start_timeout_s: flo
          "the controller's first reference", graph)
     if record:   # no walk before its recording is on: every configured topic has reached the bag
         wait(lambda: recording_every_topic(c), start_timeout_s, "the recorder to record every topic", graph)
+    def ok(n):
+        return c.diag[n].level != b"\x02" and c.value(n, "cia402") == "OPERATION ENABLED"
+    faulted = [m for m, n in zip(c.motors, drv) if not ok(n)]
+    if faulted:   # before any walk, as an operator would: one ~/recover, said and kept among the faults
+        print(f"exo-demo: {', '.join(faulted)} faulted while the graph started "
+              f"({c.diag[contract.driver_status(faulted[0])].message}); the driver's ~/recover, once", flush=True)
+        r = c.call(Trigger, contract.private(contract.CAN_DRIVER, "recover"), Trigger.Request())
+        if not r.success:
+            raise RuntimeError(f"the driver's ~/recover refused: {r.message}")
+        wait(lambda: all(ok(n) for n in drv), start_timeout_s, "the modules to be OPERATION ENABLED again", graph)
     r = c.call(SetBool, contract.ENABLE, SetBool.Request(data=True))
     if not r.success:
         raise RuntimeError(f"{contract.resolve(contract.ENABLE, c.namespace)} refused: {r.message}")
