@@ -162,6 +162,10 @@ ZERO = {n: 0.0 for n in ALL}
 
 
 def boot(g):
+    # as the driver's autostart does: not while its monitoring relay still starts (in the one-CPU
+    # guest a relay starting starved the driver past its feedback timeout right after the enable)
+    assert g.wait(lambda: g.diag_value(contract.DRIVER_LIFECYCLE_STATUS, "monitor_up") == "True", 120.0), \
+        "the driver's monitoring relay is not up"
     r = g.call("init")
     assert r.success, r.message
     r = g.call("enable")

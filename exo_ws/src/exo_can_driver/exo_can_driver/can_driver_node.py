@@ -447,7 +447,8 @@ class CanDriverNode(LifecycleNode):
         state = self.lifecycle_state()
         level, message = lifecycle.status(state, self._failure)
         arr.status.append(diagnostic_status(contract.DRIVER_LIFECYCLE_STATUS, contract.CAN_DRIVER, level, message, (
-            ("state", state), ("last_failure", self._failure))))
+            ("state", state), ("last_failure", self._failure),
+            ("monitor_up", self.monitor is not None and self.monitor.up))))   # what autostart waits for
         if self.driver is None:   # released: no module or bus to report on
             self.diag_pub.publish(arr)
             return
