@@ -144,4 +144,17 @@ def walking_graph(log_dir, domain: int, extra: dict | None = None, record_to=Non
             print(f"--- {f.name}\n{f.read_text()[-2000:]}")
 
 
-__all__ = ["JOINTS", "MOTORS", "PROFILE", "RATE_HZ", "Probe", "wait", "walking_graph", "zero_torque_after", "stamp_s"]
+def tracking_rms_deg(p: Probe, since: float) -> np.ndarray:
+    """RMS (deg, JOINTS order) of the joint states received after ``since`` (s since the epoch)
+    against the reference points, interpolated at the joint states' stamps."""
+    js = [r for r in p.js if r[0] > since]
+    ref = p.ref   # decoded at each look: once, after the joint states (so it covers them all)
+    ref_t = np.array([r[0] for r in ref])
+    ref_q = np.array([r[1] for r in ref])
+    t = np.array([r[0] for r in js])
+    q = np.array([r[1] for r in js])
+    err = np.rad2deg(q - np.stack([np.interp(t, ref_t, ref_q[:, i]) for i in range(len(JOINTS))], axis=1))
+    return np.sqrt(np.mean(err**2, axis=0))
+
+
+__all__ = ["JOINTS", "MOTORS", "PROFILE", "RATE_HZ", "Probe", "wait", "walking_graph", "zero_torque_after", "stamp_s", "tracking_rms_deg"]

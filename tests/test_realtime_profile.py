@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from exo_common import contract
-from rig import JOINTS, TRACKING_RMS_DEG, walking_graph
+from rig import JOINTS, TRACKING_RMS_DEG, tracking_rms_deg, walking_graph
 
 
 def test_the_realtime_profile_walks(tmp_path):
@@ -22,14 +22,7 @@ def test_the_realtime_profile_walks(tmp_path):
         while time.time() - t0 < 20.0:
             time.sleep(1.0)
             assert p.controller() == "WALKING", p.diag[contract.CONTROLLER_STATUS].message
-        js = [r for r in p.js if r[0] > t0]
-        ref = p.ref   # decoded at each look: once
-        ref_t = np.array([r[0] for r in ref])
-        ref_q = np.array([r[1] for r in ref])
-        t = np.array([r[0] for r in js])
-        q = np.array([r[1] for r in js])
-        err = np.rad2deg(q - np.stack([np.interp(t, ref_t, ref_q[:, i]) for i in range(4)], axis=1))
-        rms = np.sqrt(np.mean(err**2, axis=0))
+        rms = tracking_rms_deg(p, t0)
         assert len(p.transitions) == faults0, p.transitions[faults0:]
         assert np.all(rms < TRACKING_RMS_DEG), dict(zip(JOINTS, rms.round(2)))
         bus = p.diag[contract.driver_bus_status("exo")]

@@ -16,7 +16,7 @@ from scipy.interpolate import BPoly
 from exo_common import contract
 from exo_model import params as model_params
 from exo_model.knee_linkage import KneeLinkage
-from rig import JOINTS, RATE_HZ, TRACKING_RMS_DEG, stamp_s, walking_graph
+from rig import JOINTS, RATE_HZ, TRACKING_RMS_DEG, stamp_s, tracking_rms_deg, walking_graph
 
 REFERENCE_HZ = float(model_params.load()["model_node"]["publish_rate_hz"])   # chunks, 50 Hz
 
@@ -59,15 +59,7 @@ def test_rates_are_at_least_95_percent_of_nominal(walking):
 def test_tracking_after_the_ramp_in(walking):
     _, p = walking
     time.sleep(3.0)
-    now = time.time()
-    js = [r for r in p.js if r[0] > now - 2.8]
-    ref = p.ref
-    ref_t = np.array([r[0] for r in ref])
-    ref_q = np.array([r[1] for r in ref])
-    t = np.array([r[0] for r in js])
-    q = np.array([r[1] for r in js])
-    err = np.rad2deg(q - np.stack([np.interp(t, ref_t, ref_q[:, i]) for i in range(4)], axis=1))
-    rms = np.sqrt(np.mean(err**2, axis=0))
+    rms = tracking_rms_deg(p, time.time() - 2.8)
     assert np.all(rms < TRACKING_RMS_DEG), (dict(zip(JOINTS, rms.round(2))), p.diag[contract.CONTROLLER_STATUS].message)
     assert p.controller() == "WALKING"
 
