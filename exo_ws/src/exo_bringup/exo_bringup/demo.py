@@ -149,8 +149,8 @@ STAGED_START = (("recorder", contract.RECORDER_STATUS), ("model_node", contract.
                 ("module_emulator", contract.EMULATOR_BUS_STATUS))
 
 
-def _walk(c: Collector, graph: Graph, strides: int, record: bool, hold: bool = False,
-          start_timeout_s: float = 60.0) -> tuple[float, float]:
+def _walk(c: Collector, graph: Graph, strides: int, record: bool, hold: bool,
+          start_timeout_s: float) -> tuple[float, float]:
     """start_walking (``start_timeout_s``: the graph profile's), walk ``strides`` strides after the
     ramp-in, ramp out, (``hold``: stand until Ctrl-C,) disable. Returns the wall-clock span (s since
     the epoch) of the strides."""

@@ -161,7 +161,7 @@ def recording_every_topic(c: Collector) -> bool:
     return bool(counts) and all(n > 0 for n in counts)
 
 
-def start_walking(c: Collector, graph: Graph, record: bool, start_timeout_s: float = 60.0) -> float:
+def start_walking(c: Collector, graph: Graph, record: bool, start_timeout_s: float) -> float:
     """Wait for the graph (enabled modules, references and joint states, and with ``record`` every
     topic in the bag; each up to ``start_timeout_s``, the graph profile's; a module that faulted
     meanwhile gets one ~/recover of the driver, printed, and stays among ``c.transitions``), enable the controller,

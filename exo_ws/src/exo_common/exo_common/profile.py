@@ -45,7 +45,7 @@ class Profile:
     overrides: Mapping[str, Mapping[str, object]]  # parameter file -> {parameter name: value}
     full_rate_min_cpus: int
     reduced_rate_hz: float
-    start_timeout_s: float = 60.0                  # s the graph may take to come up (graph.yaml)
+    start_timeout_s: float                         # s the graph may take to come up (graph.yaml)
 
     def rate_hz(self, cpus: int | None = None) -> float | None:
         """The bus cycle's rate (Hz) on a machine with ``cpus`` cores (default: this one's); None =
