@@ -288,6 +288,15 @@ def _eds_6044_as_int32(tmp_path) -> Path:
     return path
 
 
+def _drive_profile(tmp_path, eds: Path) -> Path:
+    """The exo module's drive profile on the EDS at ``eds``."""
+    from exo_can_driver import config
+    text = (config.config_path("drives") / "exo_module.yaml").read_text()
+    path = tmp_path / "vendor_drive.yaml"
+    path.write_text("\n".join(f"eds_file: {eds}" if ln.startswith("eds_file:") else ln for ln in text.splitlines()))
+    return path
+
+
 @pytest.mark.parametrize("case", ["exo_control.yaml", "exo_model.yaml", "eds", "can_driver.yaml"])
 def test_a_bad_file_is_refused_before_the_bus(case, tmp_path, fault_record):
     """The control process with autostart: a bad parameter file or EDS ends it with one line naming
@@ -300,7 +309,8 @@ def test_a_bad_file_is_refused_before_the_bus(case, tmp_path, fault_record):
         args = ["--params-file", str(_file(tmp_path, case, {"knee_linkage": {"l_AF_m": 0.01}}))]
         line = "controller: knee_linkage (l_AB_m=0.2, l_BC_m=0.035, l_CD_m=0.015, l_DE_m=-0.025, l_AF_m=0.01, "
     elif case == "eds":
-        args = ["-p", f"eds_file:={_eds_6044_as_int32(tmp_path)}"]
+        prof = _drive_profile(tmp_path, _eds_6044_as_int32(tmp_path))
+        args = ["-p", f"modules.profile:=[{prof},{prof},{prof},{prof}]"]
         line = "can_driver: vendor.eds: TPDO1 maps 0x6041 (16) + 0x6064 (32) + 0x6044 (32) = 80 bits, refused"
     else:   # a module missing: the right knee's left out of every list
         from exo_can_driver import config

@@ -291,7 +291,7 @@ class CanDriverNode(LifecycleNode):
         return self._transition("activate", body)
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
-        """Disable: every enabled module to SWITCHED ON (no torque); stays configured."""
+        """Disable: every enabled module to READY TO SWITCH ON (no torque); stays configured."""
         def body():
             try:
                 self.driver.disable(self.walk_s)

@@ -17,8 +17,10 @@ from exo_common.param_file import flatten, load as _load, unflatten  # noqa: F40
 from exo_common.param_spec import NON_NEGATIVE, POSITIVE, Rule, Spec, fmt_value
 from exo_common.periodic import FIFO_PRIORITIES
 
+from . import drive_profile
 from .bus_load import CyclicTraffic
 from .cia402 import MODES
+from .drive_profile import DriveProfile
 from .realtime import GC_MODES
 from .units import Scaling
 
@@ -38,6 +40,7 @@ class ModuleConfig:
     leg: str           # left | right
     scaling: Scaling
     max_torque_Nm: float
+    profile: DriveProfile   # the drive: its EDS, identity, mapping policy, objects (drive_profile.py)
 
 
 @dataclass(frozen=True)
@@ -55,10 +58,10 @@ class BusConfig:
     command_timeout_s: float      # module's timeout on the RPDO stream (0x2001)
     tpdo2_divider: int
     mode: str                     # CST | CSP
-    eds: Path
     modules: tuple
     feedback_window: float = 0.5  # of the SYNC period: how long a cycle waits for the TPDO1s of its SYNC
     sdo_timeout_s: float = 0.3    # the SDO client's wait for each answer (canopen's default)
+    boot_timeout_s: float = 5.0   # how long init waits for a module's boot-up after its NMT reset
 
     def module(self, name: str) -> ModuleConfig:
         for m in self.modules:
@@ -69,11 +72,6 @@ class BusConfig:
 
 NODE_IDS = (1, 127)   # CANopen node ids (0 = broadcast)
 
-#: the PDOs the driver maps on every module (CiA 301 0x1600 RPDO1, 0x1A00 TPDO1, 0x1A01 TPDO2): the
-#: objects, in frame order, whose types the EDS gives; units and scaling in units.py
-PDO_MAPS = {"RPDO1": (0x6040, 0x6071, 0x607A),   # controlword, target torque, target position
-            "TPDO1": (0x6041, 0x6064, 0x6044),   # statusword, position actual, vl velocity actual
-            "TPDO2": (0x6077, 0x2000, 0x603F)}   # torque actual, temperature, error code
 PDO_MAX_BITS = 64   # CiA 301: a PDO is one CAN frame of at most 8 bytes
 
 _FIFO = Rule(low=FIFO_PRIORITIES[0], high=FIFO_PRIORITIES[1], note="SCHED_FIFO, 0 = normal scheduling")
@@ -86,6 +84,7 @@ RULES = {
     "feedback_window": Rule(above=0.0, high=1.0, note="a fraction of the SYNC period"),
     **{k: POSITIVE for k in ("host_heartbeat_s", "module_heartbeat_s", "heartbeat_timeout_s", "module_timeout_s",
                              "feedback_timeout_s", "command_timeout_s", "stale_command_s", "state_change_timeout_s", "sdo_timeout_s",
+                             "boot_timeout_s",
                              "diagnostics_period_s")},
     "tpdo2_divider": Rule(low=1),
     "mode": Rule(choices=tuple(MODES)),
@@ -177,34 +176,44 @@ def from_dict(p: dict, where: str = "can_driver parameters") -> BusConfig:
     for i, name in enumerate(names):
         leg, joint = name.split("_")[:2]
         sc = Scaling(int(m["encoder_increments"][i]), float(m["gear_ratio"][i]), float(m["rated_torque_Nm"][i]))
+        try:
+            prof = drive_profile.load(str(m["profile"][i]))
+        except ValueError as exc:
+            raise ValueError(f"{where}: modules.profile of {name}: {exc}") from None
         mods.append(ModuleConfig(name, int(m["node_ids"][i]), int(m["bus"][i]), joint, leg, sc,
-                                 float(m["max_torque_Nm"][i])))
+                                 float(m["max_torque_Nm"][i]), prof))
     channels = p["channels"] if isinstance(p["channels"], (list, tuple)) else [p["channels"]]
     beyond = [b for b in m["bus"] if not 0 <= int(b) < len(channels)]
     if beyond:
         raise ValueError(f"modules.bus entries must index channels (0..{len(channels) - 1}), got {list(m['bus'])}")
     _check_node_ids(p, channels, where)
-    eds = Path(p["eds_file"]) if Path(p["eds_file"]).is_absolute() else config_path(p["eds_file"])
     cfg = BusConfig(p["interface"], tuple(channels), int(p["bitrate"]), int(p["host_node_id"]),
                      float(p["sync_period_s"]), float(p["host_heartbeat_s"]), float(p["module_heartbeat_s"]),
                      float(p["heartbeat_timeout_s"]), float(p["module_timeout_s"]), float(p["feedback_timeout_s"]),
                      float(p["command_timeout_s"]), int(p["tpdo2_divider"]), str(p["mode"]).upper(),
-                     eds, tuple(mods), float(p.get("feedback_window", 0.5)), float(p.get("sdo_timeout_s", 0.3)))
+                     tuple(mods), float(p.get("feedback_window", 0.5)), float(p.get("sdo_timeout_s", 0.3)),
+                     float(p.get("boot_timeout_s", 5.0)))
     try:
         check_rate(cfg)
     except ValueError as exc:
         raise ValueError(f"{where}: {exc}") from None
-    check_eds(eds)
+    for prof in {m.profile.name: m.profile for m in mods}.values():
+        check_eds(prof, cfg.mode)
     return cfg
 
 
-def check_eds(path: Path) -> None:
-    """ValueError, one line naming the EDS, the PDO and its objects, unless the EDS at ``path``
-    has every object of PDO_MAPS, each a PDO-mappable variable, each map within PDO_MAX_BITS."""
+def check_eds(prof: DriveProfile, mode: str) -> None:
+    """ValueError, one line naming the EDS, the PDO and its objects, unless the profile's EDS has
+    what the driver uses (drive_profile.check_against_eds) and every map it remaps has objects the
+    EDS has as PDO-mappable variables, within PDO_MAX_BITS; a fixed TPDO mapping (as the EDS gives
+    it: the boot reads the drive's own) must carry the statusword, position and velocity."""
+    path = prof.eds
     if not path.is_file():
-        raise ValueError(f"eds_file {path}: no such file: give an EDS path, absolute or in the package's config/")
+        raise ValueError(f"eds_file {path}: no such file: give an EDS path, absolute or beside the drive profile")
     od = _object_dictionary(str(path))
-    for pdo, indices in PDO_MAPS.items():
+    drive_profile.check_against_eds(prof, od, mode)
+    remapped = {k: v for k, v in prof.pdos.items() if getattr(prof, f"{k[:4].lower()}_mapping") == "remap"}
+    for pdo, indices in remapped.items():
         bits = []
         for index in indices:
             var = od.get(index)
@@ -219,6 +228,13 @@ def check_eds(path: Path) -> None:
             terms = " + ".join(f"0x{i:04X} ({b})" for i, b in zip(indices, bits))
             raise ValueError(f"{path.name}: {pdo} maps {terms} = {sum(bits)} bits, refused: a PDO carries at "
                              f"most {PDO_MAX_BITS} bits (CiA 301, one 8-byte frame)")
+    if prof.tpdo_mapping == "fixed":
+        carried = {od[n][k].default >> 16 for n in (0x1A00, 0x1A01) if n in od
+                   for k in range(1, 9) if k in od[n] and od[n][k].default}
+        lacking = [i for i in prof.need_tpdo() if i not in carried]
+        if lacking:
+            raise ValueError(f"{path.name}: the fixed TPDO mapping (0x1A00/0x1A01) lacks "
+                             + ", ".join(f"0x{i:04X}" for i in lacking) + ", which the cycle needs")
 
 
 @functools.lru_cache(maxsize=8)

@@ -4,9 +4,12 @@ Built on canopen: RemoteNode/BaseNode402 per module (SDO client, PDO codecs, NMT
 heartbeat monitoring, EMCY consumer, the 402 state walk), the network's SYNC producer and periodic
 sender for the host heartbeat. This module adds the cycle and the safety logic:
 
-- ``init()``: NMT reset, wait for every boot-up, configure by SDO (PDO mapping, heartbeat producer
-  and consumer times, command timeout, SYNC period, mode, torque limits; scaling checked), NMT start,
-  start the SYNC cycle and the host heartbeat.
+- ``init()``: NMT reset (not again for a drive still booting), wait for every boot-up
+  (boot_timeout_s), configure every module by SDO as its drive profile says (drive_setup.py:
+  identity, scaling, limits, mode, SYNC period, heartbeat, host-silence protection, PDO maps), NMT
+  start, start the SYNC cycle and the host heartbeat; one fault reset for a drive found in FAULT.
+  Every module's outcome is reported (``ModuleState.boot``); one failure fails the init unless
+  every profile allows a partial start.
 - The cycle (own thread, SYNC on absolute deadlines of ``sync_period_s``, late cycles skipped:
   sync_cycle.py) is ros2_control's read -> update -> write: SYNC k; *read* the TPDO1 (statusword,
   position, velocity) every module samples at SYNC k, waiting for them up to ``feedback_window`` of
@@ -20,7 +23,8 @@ sender for the host heartbeat. This module adds the cycle and the safety logic:
   margin from ~40 ms to ~30 ms in a closed-loop simulation of the leg (the knees ran away beyond).
   It is 0x6044 (INTEGER16, motor rpm) so that TPDO1 stays one 8-byte frame. A faulted or disabled module gets
   zero torque.
-- ``enable()`` walks every module to OPERATION ENABLED, ``disable()`` to SWITCHED ON (no torque),
+- ``enable()`` walks every module to OPERATION ENABLED (its mode confirmed by 0x6061), ``disable()``
+  to READY TO SWITCH ON (no torque), ``stop_modules()`` (in ``close()``) also to NMT pre-operational,
   ``halt()`` quick-stops, ``recover()`` fault-resets and re-enables, keeping positions (no homing).
 - Faults, each with the module, the error code and a text: EMCY, statusword FAULT, module heartbeat
   older than ``module_timeout_s``, TPDO1 older than ``feedback_timeout_s``, malformed frames,
@@ -44,11 +48,12 @@ from can.interfaces.virtual import VirtualBus
 from canopen.profiles.p402 import BaseNode402
 from exo_common.periodic import spread_ms
 
-from . import cia402, emcy
+from . import cia402, drive_profile, emcy
 from .bus_open import BusOpenError, open_bus
-from .config import PDO_MAPS, BusConfig, ModuleConfig, check_rate
+from .config import BusConfig, ModuleConfig, check_rate
 from .can_log import CanLog
-from .network import GuardedNetwork, PdoCodec, worth_reporting
+from .drive_setup import DriverError, SdoTrail, abort_words, configure, object_name
+from .network import GuardedNetwork, worth_reporting
 from .sync_cycle import SyncSchedule
 
 log = logging.getLogger(__name__)
@@ -57,15 +62,9 @@ log = logging.getLogger(__name__)
 logging.getLogger("canopen.profiles.p402").setLevel(logging.ERROR)
 MODES = cia402.MODES
 READ_SLICE_S = 2e-4   # the read step waits for frames in slices of this (s)
-# what the boot's SDO steps read and write, named in their errors (CiA 301 / 402, exo_module.eds)
-SDO_OBJECTS = {0x1018: "identity", 0x608F: "position encoder resolution", 0x6091: "gear ratio",
-               0x6076: "motor rated torque", 0x6072: "max torque", 0x6060: "modes of operation",
-               0x1006: "communication cycle period", 0x1017: "producer heartbeat time",
-               0x1016: "consumer heartbeat time", 0x2001: "command timeout"}
-
-
-class DriverError(RuntimeError):
-    """A step of the driver failed; the message says which module, what and what to do."""
+STOP_TIMEOUT_S = 0.5   # the orderly stop's bound for each of its two controlword steps (s)
+FRESH_S = 0.1          # a module whose TPDO1 is younger than this answers controlwords (the stop waits for it)
+__all__ = ["CanDriver", "DriverError", "Feedback", "ModuleState"]
 
 
 @dataclass
@@ -81,7 +80,9 @@ class ModuleState:
     temperature_c: float = math.nan
     error_code: int = 0
     last_emcy: str = ""
+    warning: str = ""               # an EMCY of a drive that stays operational ("" = none; EMCY 0x0000 clears it)
     fault: str = ""                 # "" = no driver fault
+    boot: str = ""                  # how the last init went for this module (its state, or why it failed)
     stamp: float = 0.0              # monotonic time the last TPDO1 was processed here
     frame_time: float = 0.0         # s since the epoch: the CAN interface's receive time of that TPDO1
     frame_lag: float = 0.0          # s from that receive time to its processing here
@@ -148,9 +149,12 @@ class CanDriver:
         self._cmd: dict[str, _Cmd] = {}
         self._faults: list[dict] = []
         self._booted: dict[str, threading.Event] = {}
+        self._booting: set[str] = set()    # NMT reset sent, boot-up not seen yet: never reset again meanwhile
+        self._trail: dict[str, SdoTrail] = {}
+        self.setup_notes: dict[str, list] = {}   # per module: what its configuration had to work around
         self._rebooted: set[str] = set()   # modules that sent a boot-up after init: configuration lost
         self._tpdo_callbacks: dict[str, list] = {}
-        self._codecs: dict[str, tuple] = {}
+        self._codecs: dict[str, tuple] = {}   # per module: (RPDO1 codec, {TPDO number: (codec, every SYNC)})
         self._rpdo_values: dict[str, dict] = {}
         self.bus_errors = 0
         self.expired_cycles = 0   # module-cycles sent with zero torque because the command had expired
@@ -160,10 +164,11 @@ class CanDriver:
                                  channel=config.channels[b], on_bus_off=lambda b=b: self._on_bus_off(b))
             entry = _Bus(net, direct_read=isinstance(bus, VirtualBus))
             for m in (m for m in config.modules if m.bus == b):
-                node = BaseNode402(m.node_id, str(config.eds))
+                node = BaseNode402(m.node_id, str(m.profile.eds))
                 node.sdo.RESPONSE_TIMEOUT = config.sdo_timeout_s
+                self._trail[m.name] = SdoTrail(node.sdo)
                 net.add_node(node)
-                net.expected_length[0x080 + m.node_id] = 8   # EMCY; the TPDOs' once they are mapped
+                net.expected_length[0x080 + m.node_id] = 8   # EMCY (CiA 301); the TPDOs' once they are mapped
                 node.emcy.add_callback(lambda err, m=m: self._on_emcy(m, err))
                 # registered once, before any reset: canopen's wait_for_bootup() only sees a boot-up
                 # that arrives after it is called, and a fast module answers the reset before that
@@ -177,7 +182,10 @@ class CanDriver:
         self.names = [m.name for m in config.modules]
         self._index = {n: i for i, n in enumerate(self.names)}
         self.feedback = Feedback(self.names)
-        self._fed_at = [0] * len(self.names)      # per module: the SYNC count of its last TPDO1
+        self._fed_at = [0] * len(self.names)      # per module: the SYNC count at which all its cyclic TPDOs were in
+        self._need = [0] * len(self.names)        # per module: bit mask of the TPDOs it sends every SYNC
+        self._got = [0] * len(self.names)         # ... of those received for SYNC ``_got_sync``
+        self._got_sync = [0] * len(self.names)
         self._all_fed = threading.Event()         # every module's TPDO1 of this SYNC is in
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -204,99 +212,81 @@ class CanDriver:
             for m, node in entry.modules:
                 yield entry, m, node
 
-    def init(self, boot_timeout: float = 2.0) -> None:
-        """NMT reset, configure by SDO, NMT start, start SYNC and the host heartbeat."""
+    def init(self, boot_timeout: float | None = None) -> dict:
+        """NMT reset, wait for the boot-ups (``boot_timeout`` s, default the file's boot_timeout_s;
+        a module still booting from an earlier reset is not reset again, it is waited for), configure
+        every module by SDO (drive_setup), NMT start, SYNC and the host heartbeat; a module found in
+        FAULT gets one fault reset. -> per module its state or why it failed (also ``state[n].boot``).
+        DriverError naming every module and its state when one fails, unless every module's profile
+        allows a partial start (the failed ones then keep their fault and are never enabled)."""
+        boot_timeout = self.cfg.boot_timeout_s if boot_timeout is None else boot_timeout
         self.stop_cycle()
         self._rebooted.clear()   # every module is configured below
         for entry, m, node in self._nodes():
-            self._booted[m.name].clear()
             self.state[m.name].stamp = 0.0
-            node.nmt.state = "RESET"
+            if m.name not in self._booting:
+                self._booted[m.name].clear()
+                self._booting.add(m.name)
+                node.nmt.state = "RESET"
+        errors: dict[str, str] = {}
         deadline = time.monotonic() + boot_timeout
         for entry, m, node in self._nodes():
             if not self._booted[m.name].wait(max(0.0, deadline - time.monotonic())):
-                raise DriverError(f"{m.name} (node {m.node_id}): no boot-up within {boot_timeout} s after NMT "
-                                  "reset; check power, wiring/termination and the node id")
+                errors[m.name] = (f"no boot-up within {boot_timeout} s after NMT reset (a slow drive: raise "
+                                  "boot_timeout_s; else check power, wiring/termination and the node id)")
         for entry, m, node in self._nodes():
-            self._configure(m, node)
+            if m.name not in errors:
+                try:
+                    self._configure(m, node)
+                except DriverError as exc:
+                    errors[m.name] = str(exc)
         for entry, m, node in self._nodes():
-            node.nmt.state = "OPERATIONAL"
-            self.state[m.name].fault = ""
+            st = self.state[m.name]
+            st.fault = errors.get(m.name, "")
+            if m.name not in errors:
+                node.nmt.state = "OPERATIONAL"
         for entry in self.buses:
             if entry.heartbeat_task is None:
                 entry.heartbeat_task = entry.network.send_periodic(
                     0x700 + self.cfg.host_node_id, [0x05], self.cfg.host_heartbeat_s)
         self.start_cycle()
         deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline and not all(s.stamp for s in self.state.values()):
+        started = [n for n in self.names if n not in errors]
+        while time.monotonic() < deadline and not all(self.state[n].stamp for n in started):
             time.sleep(0.01)
-        missing = [s.name for s in self.state.values() if not s.stamp]
-        if missing:
-            raise DriverError(f"no TPDO from {missing} after NMT start; check the PDO configuration")
+        for n in started:
+            if not self.state[n].stamp:
+                errors[n] = self.state[n].fault = "no TPDO after NMT start; check the PDO configuration"
+            elif self.state[n].cia402 == cia402.FAULT:   # powered up in Fault: one fault reset
+                before = self.state[n].fault or f"FAULT (statusword 0x{self.state[n].statusword:04X})"
+                if self._fault_reset(n, max(1.0, 10 * self.cfg.sync_period_s)):
+                    self.state[n].fault = ""
+                    log.warning("%s was in FAULT at boot (%s): fault reset -> %s", n, before, self.state[n].cia402)
+                else:
+                    errors[n] = self.state[n].fault = f"in FAULT at boot ({before}); one fault reset did not clear it"
+        report = {}
+        for n in self.names:
+            st = self.state[n]
+            st.boot = f"failed: {errors[n]}" if n in errors else st.cia402
+            report[n] = st.boot
+        if errors:
+            partial = all(m.profile.partial_start for m in self.cfg.modules)
+            text = "; ".join(f"{n}: {report[n]}" if n in errors else f"{n} {report[n]}" for n in self.names)
+            if not partial:
+                raise DriverError(f"init failed for {', '.join(errors)} (no module enabled: the drive profiles "
+                                  f"allow no partial start): {text}")
+            log.error("init: partial start (%s)", text)
+        return report
 
     def _configure(self, m: ModuleConfig, node: BaseNode402, after: str = "") -> None:
-        """Configure one module by SDO (its identity checked first); DriverError naming the module,
-        the object and, for an abort, the CiA 301 abort code in words."""
-        step = ["configuration"]
+        """Configure one module by SDO (drive_setup.configure), then its PDO reception here."""
         try:
-            self._configure_steps(m, node, step)
-        except canopen.SdoAbortedError as exc:
-            words = str(exc).split(", ", 1)[-1]
-            raise DriverError(f"{m.name} (node {m.node_id}): the module refused the SDO {step[0]} {after}"
-                              f"(abort code 0x{exc.code:08X}: {words}); is it the module exo_module.eds "
-                              "describes, with its firmware?") from None
-        except canopen.SdoCommunicationError as exc:
-            raise DriverError(f"{m.name} (node {m.node_id}): no SDO answer to the {step[0]} {after}({exc}); "
-                              "check the wiring and that nothing else uses node id "
-                              f"{m.node_id}") from None
-
-    def _configure_steps(self, m: ModuleConfig, node: BaseNode402, step: list) -> None:
-        sdo = node.sdo
-
-        def at(verb, index, sub, value=""):
-            """The SDO variable, named in ``step`` for the error if the access fails."""
-            step[0] = (f"{verb} of 0x{index:04X}" + (f" sub {sub}" if sub is not None else "")
-                       + f" ({SDO_OBJECTS[index]})" + (f" := {value}" if verb == "write" else ""))
-            return sdo[index] if sub is None else sdo[index][sub]
-
-        def read(index, sub=None):
-            return at("read", index, sub).raw
-
-        def write(index, value, sub=None):
-            at("write", index, sub, value).raw = value
-
-        od = node.object_dictionary
-        for sub, what in ((1, "vendor id"), (2, "product code")):
-            want, got = od[0x1018][sub].default, read(0x1018, sub)
-            if want is not None and got != want:
-                raise DriverError(f"{m.name} (node {m.node_id}): identity 0x1018 {what} is 0x{got:08X}, exo_module.eds "
-                                  f"says 0x{want:08X}: another device on node id {m.node_id}, or the wrong EDS")
-        inc = read(0x608F, 1) / max(1, read(0x608F, 2))
-        ratio = read(0x6091, 1) / max(1, read(0x6091, 2))
-        if inc != m.scaling.encoder_increments or ratio != m.scaling.gear_ratio:
-            raise DriverError(f"{m.name}: module reports {inc:g} increments/rev and gear {ratio:g}:1, the "
-                              f"parameter file says {m.scaling.encoder_increments} and "
-                              f"{m.scaling.gear_ratio:g}:1; fix modules.encoder_increments/gear_ratio")
-        write(0x6076, int(round(m.scaling.rated_torque_Nm * 1000)))
-        write(0x6072, int(round(1000 * m.max_torque_Nm / m.scaling.rated_torque_Nm)))
-        write(0x6060, MODES[self.cfg.mode])
-        write(0x1006, int(round(self.cfg.sync_period_s * 1e6)))
-        write(0x1017, int(round(self.cfg.module_heartbeat_s * 1000)))
-        write(0x1016, (self.cfg.host_node_id << 16) | int(round(self.cfg.heartbeat_timeout_s * 1000)), sub=1)
-        write(0x2001, int(round(self.cfg.command_timeout_s * 1000)))
-        step[0] = "PDO mapping (0x1400-0x1A01)"
-        node.tpdo.read(from_od=True)
-        node.rpdo.read(from_od=True)
-        for pdo_map, objs, ttype in ((node.rpdo[1], PDO_MAPS["RPDO1"], 1), (node.tpdo[1], PDO_MAPS["TPDO1"], 1),
-                                     (node.tpdo[2], PDO_MAPS["TPDO2"], self.cfg.tpdo2_divider)):
-            pdo_map.clear()
-            for index in objs:
-                pdo_map.add_variable(index)
-            pdo_map.trans_type = ttype
-            pdo_map.enabled = True
-        node.rpdo.save()
-        node.tpdo.save()
-        step[0] = "CiA 402 set-up"
+            setup = configure(m, node, self.cfg, self._trail[m.name])
+        except DriverError as exc:
+            raise DriverError(f"{exc}{' ' + after if after else ''}") from None
+        self.setup_notes[m.name] = setup.notes
+        for note in setup.notes:
+            log.warning(note)
         node.setup_402_state_machine(read_pdos=False)
         # the host sends the RPDOs and never takes them, but canopen subscribes every map to its
         # COB-ID (save() and setup_402_state_machine() both do): a foreign frame with an RPDO's COB-ID
@@ -305,20 +295,27 @@ class CanDriver:
         node.network.unsubscribe(node.rpdo[1].cob_id)
         # decode with one struct per map; BaseNode402's own per-variable TPDO cache callback is
         # replaced by ours, which keeps its statusword entry (tpdo_values) current for the 402 walk
-        for pdo in (node.tpdo[1], node.tpdo[2]):
+        for pdo in node.tpdo.map.values():
             if node.on_TPDOs_update_callback in pdo.callbacks:
                 pdo.callbacks.remove(node.on_TPDOs_update_callback)
-        self._codecs[m.name] = (PdoCodec(node.rpdo[1]), PdoCodec(node.tpdo[1]), PdoCodec(node.tpdo[2]))
-        for codec in self._codecs[m.name][1:]:   # a TPDO of another length is malformed
-            node.network.expected_length[codec.cob_id] = codec.size
-        self._rpdo_values[m.name] = {0x6040: 0, 0x6071: 0, 0x607A: 0}
+        self._codecs[m.name] = (setup.rpdo, setup.tpdos)
+        i = self._index[m.name]
+        self._need[i] = sum(1 << n for n, (_, cyclic) in setup.tpdos.items() if cyclic)
+        for codec, _ in setup.tpdos.values():   # shorter is malformed; longer: the mapped bytes (CiA 301)
+            node.network.pdo_length[codec.cob_id] = codec.size
+        self._rpdo_values[m.name] = {k: 0 for k in setup.rpdo.indices}
         for pdo, cb in self._tpdo_callbacks.pop(m.name, []):   # configured again (init, recover)
             pdo.callbacks.remove(cb)
-        cbs = [(node.tpdo[1], lambda pdo, m=m, node=node: self._on_tpdo1(m, node, pdo)),
-               (node.tpdo[2], lambda pdo, m=m: self._on_tpdo2(m, pdo))]
+        cbs = [(node.tpdo[n], lambda pdo, m=m, node=node, n=n: self._on_tpdo(m, node, n, pdo)) for n in setup.tpdos]
         for pdo, cb in cbs:
             pdo.add_callback(cb)
         self._tpdo_callbacks[m.name] = cbs
+
+    def _sdo_refusal(self, name: str, exc: canopen.SdoAbortedError) -> str:
+        m, node = self.cfg.module(name), self._node(name)
+        index, sub, verb = self._trail[name].last
+        return (f"{name} (node {m.node_id}): SDO {verb} of {object_name(node.object_dictionary, index, sub)} "
+                f"refused ({abort_words(exc)})")
 
     # ------------------------------------------------------------------ cyclic
     def start_cycle(self):
@@ -474,8 +471,10 @@ class CanDriver:
             live = False
             self.expired_cycles += 1
         torque = cmd.torque if live else 0.0
-        values[0x6071] = m.scaling.torque_to_device(min(max(torque, -m.max_torque_Nm), m.max_torque_Nm))
-        values[0x607A] = m.scaling.position_to_device(cmd.position)
+        if 0x6071 in values:
+            values[0x6071] = m.scaling.torque_to_device(min(max(torque, -m.max_torque_Nm), m.max_torque_Nm))
+        if 0x607A in values:
+            values[0x607A] = m.scaling.position_to_device(cmd.position)
         node.network.send_message(codec.cob_id, codec.encode(values))
 
     def _check_timeouts(self, now: float):
@@ -494,38 +493,55 @@ class CanDriver:
                                            "reception (feedback stale: the driver lags)")
 
     # ------------------------------------------------------------------ reception
-    def _on_tpdo1(self, m: ModuleConfig, node: BaseNode402, pdo):
+    def _on_tpdo(self, m: ModuleConfig, node: BaseNode402, n: int, pdo):
+        """TPDO ``n`` of module ``m``, decoded by its map (drive_setup): statusword, position and
+        velocity (the profile's object) on the PDOs sent every SYNC; torque, error code and
+        temperature wherever they are mapped. The module's feedback of this SYNC is in once every
+        PDO it sends every SYNC is."""
         st = self.state[m.name]
-        vals = self._codecs[m.name][1].decode(pdo.data)
-        st.statusword = node.tpdo_values[0x6041] = vals[0x6041]
-        st.cia402 = cia402.state_of(st.statusword)
-        st.position = m.scaling.position_to_si(vals[0x6064])
-        st.velocity = m.scaling.rpm_to_si(vals[0x6044])
-        st.stamp = time.monotonic()
-        now = time.time()
-        st.frame_time = pdo.timestamp or now
-        st.frame_lag = now - st.frame_time
-        st.tpdo1_frames += 1
-        i = self._index[m.name]
-        self._fed_at[i] = self.syncs
-        if min(self._fed_at) == self.syncs:   # the last module of this SYNC: the read step may go on
-            self._all_fed.set()
-        if st.cia402 == cia402.FAULT and not st.fault:
+        codec, cyclic = self._codecs[m.name][1][n]
+        vals = codec.decode(pdo.data)
+        sw = vals.get(drive_profile.STATUSWORD)
+        if sw is not None:
+            st.statusword = node.tpdo_values[0x6041] = sw
+            st.cia402 = cia402.state_of(sw)
+            st.stamp = time.monotonic()
+            now = time.time()
+            st.frame_time = pdo.timestamp or now
+            st.frame_lag = now - st.frame_time
+            st.tpdo1_frames += 1
+        sc, prof = m.scaling, m.profile
+        if drive_profile.POSITION in vals:
+            st.position = sc.position_to_si(vals[drive_profile.POSITION])
+        if prof.velocity in vals:
+            v = vals[prof.velocity]
+            st.velocity = sc.rpm_to_si(v) if prof.velocity == 0x6044 else sc.velocity_to_si(v)
+        if drive_profile.TORQUE in vals:
+            st.torque = sc.torque_to_si(vals[drive_profile.TORQUE])
+        if prof.temperature in vals:
+            st.temperature_c = vals[prof.temperature] * prof.temperature_scale_c
+        if drive_profile.ERROR_CODE in vals:
+            st.error_code = vals[drive_profile.ERROR_CODE]
+        if cyclic:
+            i = self._index[m.name]
+            if self._got_sync[i] != self.syncs:
+                self._got_sync[i], self._got[i] = self.syncs, 0
+            self._got[i] |= 1 << n
+            if self._got[i] == self._need[i]:
+                self._fed_at[i] = self.syncs
+                if min(self._fed_at) == self.syncs:   # the last module of this SYNC: the read step may go on
+                    self._all_fed.set()
+        if sw is not None and st.cia402 == cia402.FAULT and not st.fault:
+            st.warning = ""   # the EMCY that came first is now the fault's
             self._set_fault(m, st.error_code, f"{m.name} reports FAULT (statusword 0x{st.statusword:04X})"
                             + (f", last EMCY: {st.last_emcy}" if st.last_emcy else ""))
-
-    def _on_tpdo2(self, m: ModuleConfig, pdo):
-        st = self.state[m.name]
-        vals = self._codecs[m.name][2].decode(pdo.data)
-        st.torque = m.scaling.torque_to_si(vals[0x6077])
-        st.temperature_c = vals[0x2000] / 10.0
-        st.error_code = vals[0x603F]
 
     def _on_heartbeat(self, m: ModuleConfig, nmt_state: int):
         st = self.state[m.name]
         st.heartbeat_stamp = time.monotonic()
         st.nmt = canopen.nmt.NMT_STATES.get(nmt_state, f"0x{nmt_state:02X}")
         if nmt_state == 0:
+            self._booting.discard(m.name)
             if self._booted[m.name].is_set() and m.name in self._codecs:
                 # a boot-up nobody asked for (power glitch, watchdog reset): the module lost its
                 # configuration and is no longer operational
@@ -535,20 +551,32 @@ class CanDriver:
             self._booted[m.name].set()
 
     def _on_emcy(self, m: ModuleConfig, err):
+        """CiA 301: an EMCY reports an error; whether the drive faulted is what its statusword says
+        (the next TPDO, ``_on_tpdo``). An EMCY of a drive that is not in FAULT is a warning (WARN on
+        /diagnostics, torque goes on) until the drive's error reset, EMCY 0x0000."""
         st = self.state[m.name]
         if err.code == 0:
-            return  # error reset
+            if st.warning:
+                log.warning("%s: error reset (EMCY 0x0000): %s cleared", m.name, st.warning)
+            st.warning = ""
+            return
         st.error_code = err.code
-        st.last_emcy = f"0x{err.code:04X} {err.get_desc() or 'manufacturer specific'}"
-        self._set_fault(m, err.code, f"EMCY from {m.name}: {st.last_emcy} (register 0x{err.register:02X})")
+        st.last_emcy = emcy.describe(err.code, err.register, err.get_desc())
+        if st.cia402 == cia402.FAULT:
+            if not st.fault:
+                self._set_fault(m, err.code, f"EMCY from {m.name}: {st.last_emcy}")
+            return
+        st.warning = f"EMCY {st.last_emcy}"
+        log.warning("%s: %s; the drive is %s: a warning until its error reset or a FAULT statusword",
+                    m.name, st.warning, st.cia402)
 
-    def _on_malformed(self, can_id: int, data: bytes):
+    def _on_malformed(self, can_id: int, data: bytes, expected: int):
         node_id = can_id & 0x7F
         for m in self.cfg.modules:
             if m.node_id == node_id:
                 if not self.state[m.name].fault:
                     self._set_fault(m, 0, f"malformed frame from {m.name}: COB-ID 0x{can_id:03X} with "
-                                    f"{len(data)} bytes, expected 8 ({data.hex()}); frame dropped")
+                                    f"{len(data)} bytes, expected {expected} ({data.hex()}); frame dropped")
                 return
 
     def _on_bus_off(self, b: int):
@@ -613,15 +641,44 @@ class CanDriver:
             raise DriverError("; ".join(errors))
 
     def enable(self, timeout: float = 1.0):
-        """Walk every module without a fault to OPERATION ENABLED (holding its current position)."""
+        """Walk every module without a fault to OPERATION ENABLED (holding its current position),
+        each once its modes of operation display (0x6061, by SDO) confirms the mode set at boot;
+        DriverError naming the modules that did not confirm it (the others are walked)."""
         names = [n for n, s in self.state.items() if not s.fault]
+        refused = []
+        for n in list(names):
+            why = self._mode_refusal(n)
+            if why:
+                refused.append(why)
+                names.remove(n)
         for n in names:
             self._cmd[n] = _Cmd(self.state[n].position, 0.0, self._cmd[n].valid_until)
         self._walk(names, cia402.ENABLED, timeout)
+        if refused:
+            raise DriverError("; ".join(refused))
+
+    def _mode_refusal(self, name: str) -> str:
+        """Why ``name`` must not be enabled in its mode ("" = 0x6061 reads the mode of 0x6060)."""
+        want = cia402.MODES[self.cfg.mode]
+        try:
+            got = self._node(name).sdo[0x6061].raw
+        except canopen.SdoAbortedError as exc:
+            return f"not enabled: {self._sdo_refusal(name, exc)}"
+        except canopen.SdoCommunicationError as exc:
+            return f"{name}: not enabled: no answer reading 0x6061 (modes of operation display): {exc}"
+        if got != want:
+            shown = {v: k for k, v in cia402.MODES.items()}.get(got, "not a mode the suite drives")
+            return (f"{name}: not enabled: modes of operation display 0x6061 reads {got} ({shown}), 0x6060 was set "
+                    f"to {want} ({self.cfg.mode}): the drive did not take the mode")
+        return ""
 
     def disable(self, timeout: float = 1.0):
-        self._walk([n for n, s in self.state.items() if s.cia402 in (cia402.ENABLED, cia402.QUICK_STOP)],
-                   cia402.SWITCHED_ON, timeout)
+        """Disable operation, then shutdown (CiA 402 READY TO SWITCH ON: no torque, the power stage
+        off) every enabled module; the modules stay configured and NMT operational (inactive: their
+        states are still read)."""
+        self._walk([n for n, s in self.state.items() if s.cia402 in (cia402.ENABLED, cia402.QUICK_STOP,
+                                                                       cia402.SWITCHED_ON)],
+                   cia402.READY, timeout)
 
     def halt(self):
         """Quick stop every enabled module (zero torque in the module)."""
@@ -661,19 +718,50 @@ class CanDriver:
         for name in faulted:
             st = self.state[name]
             if st.cia402 == cia402.FAULT:
-                node = self._node(name)
-                node.rpdo[1][0x6040].raw = 0x0000
-                time.sleep(3 * self.cfg.sync_period_s)
-                node.rpdo[1][0x6040].raw = 0x0080  # rising edge of fault reset
-                deadline = time.monotonic() + timeout
-                while self.state[name].cia402 == cia402.FAULT and time.monotonic() < deadline:
-                    time.sleep(self.cfg.sync_period_s)
+                self._fault_reset(name, timeout)
                 log.warning("recover: %s fault reset -> %s", name, self.state[name].cia402)
             st.fault = ""
-            st.last_emcy = ""
+            st.last_emcy = st.warning = ""
         if faulted:
             self.enable(timeout)
         return faulted
+
+    def _fault_reset(self, name: str, timeout: float) -> bool:
+        """CiA 402 fault reset of one module (the rising edge of controlword bit 7, through RPDO1,
+        so the cycle must run); True once its statusword leaves FAULT within ``timeout`` s."""
+        node = self._node(name)
+        node.rpdo[1][0x6040].raw = 0x0000
+        time.sleep(3 * self.cfg.sync_period_s)
+        node.rpdo[1][0x6040].raw = 0x0080
+        deadline = time.monotonic() + timeout
+        while self.state[name].cia402 == cia402.FAULT and time.monotonic() < deadline:
+            time.sleep(self.cfg.sync_period_s)
+        node.rpdo[1][0x6040].raw = 0x0000
+        return self.state[name].cia402 != cia402.FAULT
+
+    def stop_modules(self, timeout: float = STOP_TIMEOUT_S) -> dict:
+        """The orderly stop (while the cycle still runs: the controlwords go in RPDO1): disable
+        operation on every enabled module, then shutdown, each step waited for up to ``timeout`` s,
+        then NMT pre-operational (no more PDOs). Modules that answer no more (no TPDO1 for FRESH_S)
+        are not waited for. -> per module the state it reached."""
+        running = self._thread is not None
+        live = [n for n in self.names if running and self.state[n].stamp
+                and time.monotonic() - self.state[n].stamp < FRESH_S]
+        for cw, done in ((0x0007, (cia402.SWITCHED_ON, cia402.READY, cia402.SWITCH_ON_DISABLED, cia402.FAULT)),
+                         (0x0006, (cia402.READY, cia402.SWITCH_ON_DISABLED, cia402.FAULT))):
+            for n in live:
+                if self.state[n].cia402 not in done:
+                    self._node(n).rpdo[1][0x6040].raw = cw
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline and any(self.state[n].cia402 not in done for n in live):
+                time.sleep(self.cfg.sync_period_s)
+        reached = {n: self.state[n].cia402 for n in live}
+        for entry, m, node in self._nodes():
+            if m.name in self._codecs:
+                node.nmt.state = "PRE-OPERATIONAL"
+        if live:
+            log.info("stop: %s; NMT pre-operational", ", ".join(f"{n} {s}" for n, s in reached.items()))
+        return reached
 
     # ------------------------------------------------------------------ status
     def commands_expired(self) -> bool:
@@ -707,6 +795,7 @@ class CanDriver:
             r = entry.network.meter.rates()
             r.update({"channel": str(entry.network.bus.channel_info), "budget_load": tr.load(self.cfg.bitrate),
                       "malformed_frames": entry.network.malformed_frames,
+                      "padded_frames": entry.network.padded_frames,
                       "foreign_frames": entry.network.foreign_frames,
                       "callback_errors": entry.network.callback_errors,
                       "error_frames": entry.network.errors.count, "last_error_frame": entry.network.errors.last,
@@ -715,9 +804,16 @@ class CanDriver:
             out.append(r)
         return out
 
-    def close(self, stop_log: bool = True):
-        """Stop SYNC, RPDOs and the host heartbeat: the modules' own watchdogs then stop the motors.
-        ``stop_log`` False leaves the CAN log open (its owner hands it to the next driver)."""
+    def close(self, stop_log: bool = True, orderly: bool = True):
+        """The orderly stop (``stop_modules``), then stop SYNC, RPDOs and the host heartbeat (the
+        modules' own watchdogs stop the motors of any module the stop did not reach). ``stop_log``
+        False leaves the CAN log open (its owner hands it to the next driver); ``orderly`` False
+        goes silent at once, as a host that dies (what the modules' watchdogs are tested with)."""
+        if orderly:
+            try:
+                self.stop_modules()
+            except (can.CanError, OSError, RuntimeError) as exc:   # a bus down: the watchdogs stop the motors
+                log.warning("orderly stop incomplete: %s", exc)
         self.stop_cycle()
         for entry in self.buses:
             if entry.heartbeat_task is not None:

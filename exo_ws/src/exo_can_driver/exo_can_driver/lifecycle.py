@@ -7,7 +7,7 @@ States (lifecycle_msgs/State labels) and the bus:
   own state (a driver that was configured before left them to their watchdogs).
 - ``inactive`` (configure done): buses open, every module reset (NMT), booted, configured by SDO
   and started; the SYNC cycle runs, the motor states are read and published; torque off (CiA 402
-  SWITCHED ON at most, the cycle sends zero torque to a module not OPERATION ENABLED).
+  READY TO SWITCH ON at most, the cycle sends zero torque to a module not OPERATION ENABLED).
 - ``active``: every module without a fault OPERATION ENABLED; the commands (or the composed
   controller's update) reach the motors.
 

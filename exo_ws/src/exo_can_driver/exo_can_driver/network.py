@@ -71,9 +71,13 @@ class GuardedNetwork(canopen.Network):
         self.channel_name = channel                 # as the log names the frames this host sends
         if frame_log is not None:
             self.listeners.append(frame_log)
-        self.expected_length: dict[int, int] = {}   # COB-ID -> data length in bytes
-        self.on_malformed = on_malformed            # callback(can_id, data)
+        self.expected_length: dict[int, int] = {}   # COB-ID -> data length in bytes (exactly)
+        # COB-ID -> a PDO's mapped length: shorter is malformed; longer is taken (CiA 301: the
+        # receiver uses the mapped bytes), cut to the mapped bytes and counted in padded_frames
+        self.pdo_length: dict[int, int] = {}
+        self.on_malformed = on_malformed            # callback(can_id, data, expected length)
         self.malformed_frames = 0
+        self.padded_frames = 0
         self.callback_errors = 0
 
     def subscribe(self, can_id: int, callback) -> None:
@@ -123,10 +127,14 @@ class GuardedNetwork(canopen.Network):
 
     def notify(self, can_id: int, data: bytearray, timestamp: float) -> None:
         want = self.expected_length.get(can_id)
-        if want is not None and len(data) != want:
+        mapped = self.pdo_length.get(can_id)
+        if mapped is not None and len(data) > mapped:
+            self.padded_frames += 1
+            data = data[:mapped]
+        elif (want is not None and len(data) != want) or (mapped is not None and len(data) < mapped):
             self.malformed_frames += 1
             if self.on_malformed is not None:
-                self.on_malformed(can_id, bytes(data))
+                self.on_malformed(can_id, bytes(data), want if mapped is None else mapped)
             return
         try:
             super().notify(can_id, data, timestamp)

@@ -1,5 +1,6 @@
 import itertools
 import logging
+import re
 
 import can
 import pytest
@@ -15,6 +16,17 @@ _channels = itertools.count()
 STALL_TOLERANT = dict(profile.load("simulation").overrides["can_driver"])
 
 
+def profile_file(tmp_path, base: str, **change) -> str:
+    """A copy of the package's drive profile ``base`` with top-level keys replaced (YAML values)."""
+    text = (config.config_path("drives") / f"{base}.yaml").read_text()
+    for key, value in change.items():
+        text = re.sub(rf"^{key}:.*$", f"{key}: {value}", text, flags=re.M)
+    text = re.sub(r"^eds_file: (\S+)", lambda m: f"eds_file: {config.config_path(m.group(1))}", text, flags=re.M)
+    path = tmp_path / f"{base}_edited.yaml"
+    path.write_text(text)
+    return str(path)
+
+
 @pytest.fixture
 def rig(request, tmp_path):
     """Driver and emulated modules on a fresh python-can virtual bus (in one process: the fast unit
@@ -27,9 +39,15 @@ def rig(request, tmp_path):
     # margin over that so a stall is not mistaken for a fault. The real-time values stay in the YAML;
     # a test's rig_config marker (a short timeout to provoke a fault) goes over them.
     overrides = request.node.get_closest_marker("rig_config")
-    cfg = config.load(interface="virtual", channels=[ch], **{**STALL_TOLERANT, **(overrides.kwargs if overrides else {})})
+    extra = dict(overrides.kwargs) if overrides else {}
+    profiles = request.node.get_closest_marker("profiles")   # every module's drive profile, keys changed
+    if profiles:
+        prof = profile_file(tmp_path, profiles.args[0], **profiles.kwargs) if profiles.kwargs else profiles.args[0]
+        extra["modules"] = {**config.raw()["modules"], "profile": [prof] * 4}
+    cfg = config.load(interface="virtual", channels=[ch], **{**STALL_TOLERANT, **extra})
     ebus, dbus = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
-    emu = emulator.ModuleEmulator(ebus, cfg, faults=faults)
+    options = request.node.get_closest_marker("drive_options")   # {module: [emulator.OPTIONS]}
+    emu = emulator.ModuleEmulator(ebus, cfg, faults=faults, options=options.args[0] if options else None)
     if request.node.get_closest_marker("inline"):   # as the demo's in-process modules (virtual_bus.py)
         attach_inline(ebus, emu.network)
     log_marker = request.node.get_closest_marker("can_log")

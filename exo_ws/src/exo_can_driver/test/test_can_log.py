@@ -18,7 +18,9 @@ def run_and_read(rig, tmp_path, suffix):
     drv.enable()
     drv.set_command("left_hip_motor", torque=5.0)
     time.sleep(0.5)
-    drv.close()      # stops the log too (the fixture's second close is a no-op for it)
+    # stops the log too (the fixture's second close is a no-op for it); at once, without the orderly
+    # stop (whose NMT pre-operational leaves SYNCs unanswered: the pairing below counts from the end)
+    drv.close(orderly=False)
     return drv, t0, time.time(), list(can.LogReader(tmp_path / f"bus{suffix}"))
 
 

@@ -58,6 +58,14 @@ def test_the_packages_file_passes():
     assert len(config.from_dict(config.raw(), "can_driver.yaml").modules) == 4
 
 
+def with_eds(tmp_path, eds) -> dict:
+    """The package's file with every module's drive profile the exo module's on the EDS at ``eds``."""
+    prof = tmp_path / "vendor_drive.yaml"
+    text = (config.config_path("drives") / "exo_module.yaml").read_text()
+    prof.write_text(re.sub(r"^eds_file: .*$", f"eds_file: {eds}", text, flags=re.M))
+    return edited(**{"modules.profile": [str(prof)] * 4})
+
+
 def edited_eds(tmp_path, section: str, key: str, value: str | None):
     """The package's EDS with ``key`` of ``[section]`` set to ``value`` (None: the section removed)."""
     text = config.config_path("exo_module.eds").read_text()
@@ -82,13 +90,13 @@ EDS_CASES = [   # (what, section, key, value, the line after "vendor.eds: ")
 def test_a_bad_eds_is_refused_in_one_line(tmp_path, what, section, key, value, line):
     path = edited_eds(tmp_path, section, key, value)
     with pytest.raises(ValueError) as exc:
-        config.from_dict(edited(eds_file=str(path)), "can_driver.yaml")
+        config.from_dict(with_eds(tmp_path, path), "can_driver.yaml")
     assert str(exc.value).startswith("vendor.eds: " + line), str(exc.value)
 
 
 def test_a_missing_or_unreadable_eds_is_refused(tmp_path):
     with pytest.raises(ValueError, match="eds_file .*nowhere.eds: no such file"):
-        config.from_dict(edited(eds_file=str(tmp_path / "nowhere.eds")), "can_driver.yaml")
+        config.from_dict(with_eds(tmp_path, tmp_path / "nowhere.eds"), "can_driver.yaml")
     (tmp_path / "junk.eds").write_text("this is not an EDS\n")
     with pytest.raises(ValueError, match="junk.eds: not an EDS canopen can read"):
-        config.from_dict(edited(eds_file=str(tmp_path / "junk.eds")), "can_driver.yaml")
+        config.from_dict(with_eds(tmp_path, tmp_path / "junk.eds"), "can_driver.yaml")

@@ -39,7 +39,8 @@ def test_update_sees_this_syncs_feedback_and_its_commands_go_out_before_the_next
     drv.update = update
     enabled(drv)
     time.sleep(1.0)
-    drv.close()
+    stopped = time.time()
+    drv.close()   # the orderly stop's cycles (zero torque to disabled modules) come after ``stopped``
     # after the boot and the CiA 402 walk: every module's TPDO1 of the SYNC in most cycles (the
     # rest missed the read window: this VM's thread wake-ups; 0.89-1.0 measured)
     steady = [f for _, f in seen[-300:]]
@@ -48,6 +49,8 @@ def test_update_sees_this_syncs_feedback_and_its_commands_go_out_before_the_next
     ids = [m.node_id for m in drv.cfg.modules]
     cycles, cur = [], None
     for t, cob, data in log:
+        if t > stopped:
+            break
         if cob == 0x080:
             if cur is not None:
                 cycles.append(cur)

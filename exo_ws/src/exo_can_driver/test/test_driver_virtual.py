@@ -100,7 +100,7 @@ def test_host_silence_stops_the_motors(rig):
     enabled(drv, emu)
     drv.set_command("left_hip_motor", torque=15.0)
     assert wait_for(lambda: emu.snapshot()["left_hip_motor"]["torque_Nm"] > 14.0)
-    drv.close()  # no more SYNC, RPDO or host heartbeat
+    drv.close(orderly=False)  # as a host that dies: no more SYNC, RPDO or host heartbeat
     t0 = time.monotonic()
     assert wait_for(lambda: all(v["state"] == cia402.FAULT for v in emu.snapshot().values()), 1.5)
     assert time.monotonic() - t0 < 1.0  # within the configured host-heartbeat timeout + margin
@@ -180,20 +180,27 @@ def test_feedback_processed_late_is_stale(rig):
 
 
 def test_an_sdo_abort_names_the_module_the_object_and_the_code_in_words(rig):
+    """One module refuses a write: the init fails with the module, the object (index:sub and its
+    EDS name) and the abort code in words, every other module configured and named with its state,
+    none enabled."""
     drv, emu = rig
     write = emu._on_write
 
-    def refuse_command_timeout(mod, index, subindex, od, data):
-        if index == 0x2001 and mod.cfg.name == "right_knee_motor":
+    def refuse_max_torque(mod, index, subindex, od, data):
+        if index == 0x6072 and mod.cfg.name == "left_hip_motor":
             raise canopen.SdoAbortedError(0x06090030)
         return write(mod, index=index, subindex=subindex, od=od, data=data)
 
-    emu._on_write = refuse_command_timeout
+    emu._on_write = refuse_max_torque
     with pytest.raises(driver.DriverError) as exc:
         drv.init()
     text = str(exc.value)
-    assert text.startswith("right_knee_motor (node 4): the module refused the SDO write of 0x2001 (command timeout)")
-    assert "abort code 0x06090030: Value range of parameter exceeded" in text
+    assert ("left_hip_motor: failed: left_hip_motor (node 1): SDO write of 0x6072:00 (Max torque) refused "
+            "(abort code 0x06090030: Value range of parameter exceeded)") in text, text
+    for name in ("left_knee_motor", "right_hip_motor", "right_knee_motor"):   # configured, started, named
+        assert f"{name} SWITCH ON DISABLED" in text, text
+        assert drv.state[name].boot == "SWITCH ON DISABLED" and drv.state[name].stamp
+    assert drv.state["left_hip_motor"].fault.startswith("left_hip_motor (node 1): SDO write of 0x6072:00")
     assert all(s.cia402 != "OPERATION ENABLED" for s in drv.state.values())   # nothing enabled
 
 
@@ -204,5 +211,5 @@ def test_a_module_of_another_identity_is_refused_before_anything_is_configured(r
                                                       and mod.cfg.name == "left_hip_motor"
                                                       else read(mod, index=index, subindex=subindex, od=od))
     with pytest.raises(driver.DriverError, match=r"left_hip_motor \(node 1\): identity 0x1018 product code is "
-                                                 r"0x00004711, exo_module.eds says 0x00004558"):
+                                                 r"0x00004711, drive profile exo_module says 0x00004558"):
         drv.init()

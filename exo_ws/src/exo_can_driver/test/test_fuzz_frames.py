@@ -35,8 +35,11 @@ def test_fuzzed_frames_are_counted_and_never_break_a_receive_path(rig):
         for kind, ident, data in fs:
             injector.send(message(kind, ident, data))
         time.sleep(0.05)   # ~25 SYNC periods at the file's 500 Hz
-        want_malformed = sum(1 for kind, ident, data in fs if kind in ("std", "suite")
-                             and ident in net.expected_length and len(data) != net.expected_length[ident])
+        # a fixed-length service of another length, or a PDO shorter than its map (a longer one is
+        # cut to its mapped bytes, CiA 301, and counted as padded)
+        want_malformed = sum(1 for kind, ident, data in fs if kind in ("std", "suite") and (
+            (ident in net.expected_length and len(data) != net.expected_length[ident])
+            or (ident in net.pdo_length and len(data) < net.pdo_length[ident])))
         want_foreign = foreign(fs)
         assert (net.callback_errors, emu.network.callback_errors) == before[4:6], "a receive path raised"
         assert (drv.cycle_errors, drv.update_errors) == before[6:8], "the cycle raised"

@@ -184,10 +184,11 @@ def test_the_transitions_boot_enable_disable_and_release_the_modules(rig_factory
     g.node.driver.set_command("left_hip_motor", torque=20.0)   # valid until replaced
     assert wait_for(lambda: g.emu.snapshot()["left_hip_motor"]["torque_Nm"] > 15.0, 2.0)
 
-    # deactivate = disable: torque off, the modules stay configured (SWITCHED ON, operational)
+    # deactivate = disable operation + shutdown: torque off, the modules stay configured (READY TO
+    # SWITCH ON, operational: their states still read)
     assert g.change_state(Transition.TRANSITION_DEACTIVATE)
     assert g.get_state() == "inactive"
-    assert set(g.modules().values()) == {cia402.SWITCHED_ON}
+    assert set(g.modules().values()) == {cia402.READY}
     assert set(g.modules("nmt").values()) == {"OPERATIONAL"}
     assert wait_for(lambda: g.emu.snapshot()["left_hip_motor"]["torque_Nm"] == pytest.approx(0.0, abs=0.05), 1.0)
 
@@ -207,7 +208,9 @@ def test_the_transitions_boot_enable_disable_and_release_the_modules(rig_factory
     assert g.get_state() == "finalized"
     assert g.node.driver is None and g.syncs_on_wire() == 0
     time.sleep(2 * TOLERANT["heartbeat_timeout_s"])
-    assert set(g.modules().values()) == {cia402.SWITCHED_ON}
+    # the orderly stop: disable operation, shutdown, NMT pre-operational (no PDO, no fault)
+    assert set(g.modules().values()) == {cia402.READY}
+    assert {v["nmt"] for v in g.emu.snapshot().values()} == {"PRE-OPERATIONAL"}
     assert set(g.modules("error_code").values()) == {0}
     r = g.trigger("init")
     assert not r.success and "finalized" in r.message

@@ -21,7 +21,20 @@ plain floats, the TPDO encoders built at NMT start; see benchmarks/emulator_sync
 Faults to inject (``Fault``): overcurrent (EMCY 0x2310 -> FAULT), overtemperature (temperature
 ramps past 80 degC -> EMCY 0x4310 -> FAULT), heartbeat_stop (the module stops its heartbeat),
 pdo_silence (no more TPDOs), statusword_fault (internal fault: EMCY 0x5530 -> FAULT), bad_frame
-(TPDO1 sent with 5 instead of 8 bytes on every SYNC).
+(TPDO1 sent with 5 instead of 8 bytes on every SYNC), reboot, warning (a device-specific warning,
+EMCY 0xFF01 with error register 0x80, the drive stays enabled; its error reset EMCY 0x0000
+WARNING_S later).
+
+Drive options (``OPTIONS``, per module): what real CiA 402 drives do that our module does not --
+the variations the driver must handle (issue 18): slow_boot (the boot-up comes SLOW_BOOT_S after an
+NMT reset; a reset meanwhile starts the boot again; no SDO answer while booting), power_up_fault
+(the drive boots in FAULT: EMCY 0x3210, statusword 0x0008; a fault reset clears it), stuck_fault
+(the same, and a fault reset does not clear it), fixed_mapping (every PDO mapping write aborted
+with 0x06040043), readonly_heartbeat_consumer (0x1016 writes aborted with 0x06010002), csp_only
+(0x6060 writes taken, but the drive stays in CSP: 0x6061 reads 8), padded_tpdo (every TPDO padded to
+8 bytes). The module's drive profile (modules.profile: its EDS) says which objects it has: the
+cia402_servo profile has no manufacturer objects and a fixed TPDO mapping. The RPDO event timer
+(0x1400:5, CiA 301 deadline monitoring) faults the drive with EMCY 0x8250 like the command watchdog.
 """
 from __future__ import annotations
 
@@ -47,7 +60,12 @@ EMCY = {"overcurrent": (emcy.OVERCURRENT, 0x03), "overtemperature": (emcy.OVERTE
         "heartbeat_lost": (emcy.HEARTBEAT_LOST, 0x11), "command_timeout": (emcy.RPDO_TIMEOUT, 0x11),
         "statusword_fault": (emcy.DEVICE_INTERNAL, 0x01)}
 FAULT_KINDS = ("overcurrent", "overtemperature", "heartbeat_stop", "pdo_silence", "statusword_fault",
-               "bad_frame", "reboot")   # reboot: a power glitch -- boot-up frame, configuration lost
+               "bad_frame", "reboot", "warning")   # reboot: a power glitch -- boot-up frame, configuration lost
+OPTIONS = ("slow_boot", "power_up_fault", "stuck_fault", "fixed_mapping", "readonly_heartbeat_consumer",
+           "csp_only", "padded_tpdo")
+SLOW_BOOT_S = 2.5   # slow_boot: from NMT reset to the boot-up message (s)
+WARNING_S = 0.5     # warning: from the warning EMCY to the drive's error reset (s)
+MAPPING_OBJECTS = (0x1600, 0x1A00, 0x1A01)
 OVERTEMP_C = 80.0
 IDLE_AFTER_S = 0.25
 CW_INDEX, SW_INDEX = 0x6040, 0x6041
@@ -67,13 +85,17 @@ _SAMPLE = {
 }
 
 
-def _encoder(codec: PdoCodec, mod: "_Module"):
-    """f() -> the PDO's bytes with the module's values now: the samplers looked up once, here."""
+def _encoder(codec: PdoCodec, mod: "_Module", pad: bool = False):
+    """f() -> the PDO's bytes with the module's values now: the samplers looked up once, here;
+    ``pad``: zeros up to 8 bytes (a drive that always sends whole frames)."""
     try:
         fns = tuple(_SAMPLE[i] for i in codec.indices)
     except KeyError as exc:
         raise ValueError(f"module {mod.cfg.name}: object 0x{exc.args[0]:04X} cannot be mapped to a TPDO here") from None
     pack = codec.struct.pack
+    if pad and codec.size < 8:
+        tail = bytes(8 - codec.size)
+        return lambda: pack(*[f(mod) for f in fns]) + tail
     return lambda: pack(*[f(mod) for f in fns])
 
 
@@ -86,6 +108,14 @@ class Fault:
     def __post_init__(self):
         if self.kind not in FAULT_KINDS:
             raise ValueError(f"unknown fault {self.kind!r}; one of {FAULT_KINDS}")
+
+
+def check_options(options: dict) -> None:
+    """ValueError (one line) for an option not in OPTIONS."""
+    for module, opts in options.items():
+        bad = [o for o in opts if o not in OPTIONS]
+        if bad:
+            raise ValueError(f"module {module}: unknown drive option {bad[0]!r}; one of {OPTIONS}")
 
 
 @dataclass
@@ -108,6 +138,10 @@ class _Module:
     tpdo_on: bool = True
     bad_frames: bool = False
     faults: list = field(default_factory=list)
+    options: frozenset = frozenset()   # OPTIONS of this drive
+    booting_until: float | None = None   # slow_boot: monotonic time of the boot-up to come
+    resets: int = 0                    # NMT resets received
+    warning_until: float | None = None   # warning: monotonic time of the error reset to come
     sync_count: int = 0
     codecs: tuple = ()  # PdoCodec of RPDO1, TPDO1, TPDO2 (set at NMT start from the configured maps)
     tpdo1: tuple = ()   # (COB-ID, encoder) of TPDO1 (set at NMT start)
@@ -115,7 +149,8 @@ class _Module:
     # configuration the host writes by SDO, cached (read on every SYNC and watchdog tick)
     mode: int = 10
     host_hb_timeout_s: float = 0.0
-    command_timeout_s: float = 0.0
+    command_timeout_s: float = 0.0     # 0x2001 (our firmware's command watchdog), s
+    rpdo_deadline_s: float = 0.0       # 0x1400:5 (RPDO event timer: deadline monitoring), s
     sync_period_s: float = 0.002
 
 
@@ -123,7 +158,10 @@ class ModuleEmulator:
     """All emulated modules of one python-can bus (``bus``), sharing one leg plant per leg."""
 
     def __init__(self, bus, config: BusConfig, module_names=None, faults=(), seed: int = 0,
-                 bus_index: int = 0):
+                 bus_index: int = 0, options: dict | None = None):
+        """``options``: module name -> drive options (OPTIONS) of that module."""
+        options = options or {}
+        check_options(options)
         self.cfg = config
         self.network = GuardedNetwork(bus, config.bitrate)
         self._lock = threading.RLock()
@@ -137,18 +175,17 @@ class ModuleEmulator:
                                         seed=seed + (leg == "right"))
         self.modules = {}
         for m in mods:
-            node = canopen.LocalNode(m.node_id, str(config.eds))
+            node = canopen.LocalNode(m.node_id, str(m.profile.eds))
             self.network.add_node(node)
             mod = _Module(m, node, self.plants[m.leg], 0 if m.joint == "hip" else 1)
             mod.faults = [f for f in faults if f.module == m.name]
+            mod.options = frozenset(options.get(m.name, ()))
             node.add_write_callback(lambda mod=mod, **kw: self._on_write(mod, **kw))
             node.add_read_callback(lambda mod=mod, **kw: self._on_read(mod, **kw))
             self.modules[m.node_id] = mod
         self.network.subscribe(0x000, self._on_nmt)
         self.network.subscribe(0x080, self._on_sync)
         self.network.subscribe(0x700 + config.host_node_id, self._on_host_heartbeat)
-        for mod in self.modules.values():  # RPDO1 is 8 bytes; shorter ones are dropped, not decoded
-            self.network.expected_length[0x200 + mod.cfg.node_id] = 8
         # the per-SYNC loops, resolved once: modules in node-id order; per leg plant its hip and
         # knee module (None where that module is not on this bus: it then produces no torque)
         self._mods = tuple(self.modules[k] for k in sorted(self.modules))
@@ -173,8 +210,24 @@ class ModuleEmulator:
         self.network.notifier.stop(1.0)
 
     def _boot(self, mod: _Module):
-        """Reset: object dictionary back to defaults, boot-up message, PRE-OPERATIONAL."""
+        """Reset: object dictionary back to defaults, boot-up message, PRE-OPERATIONAL; with
+        slow_boot the boot-up comes SLOW_BOOT_S later (``_watch``) and the SDO server is silent till then."""
         with self._lock:
+            if "slow_boot" in mod.options:
+                # canopen's NMT slave took the reset already (INITIALISING: no PDO); no heartbeat
+                # and no SDO answer until the boot-up
+                mod.node.nmt.stop_heartbeat()
+                mod.operational_since = None
+                self.network.unsubscribe(mod.node.sdo.rx_cobid)
+                mod.booting_until = time.monotonic() + SLOW_BOOT_S
+                return
+            self._boot_up(mod)
+
+    def _boot_up(self, mod: _Module):
+        with self._lock:
+            if mod.booting_until is not None:
+                mod.booting_until = None
+                self.network.subscribe(mod.node.sdo.rx_cobid, mod.node.sdo.on_request)
             mod.node.nmt.stop_heartbeat()
             mod.node.data_store.clear()
             mod.node.rpdo.read(from_od=True)
@@ -187,12 +240,17 @@ class ModuleEmulator:
             mod.tpdo_on = True
             mod.bad_frames = False
             od = mod.node.object_dictionary
-            mod.mode = od[0x6060].default
-            mod.command_timeout_s = od[0x2001].default / 1000.0
+            mod.mode = 8 if "csp_only" in mod.options else od[0x6060].default
+            mod.command_timeout_s = od[0x2001].default / 1000.0 if 0x2001 in od else 0.0
+            mod.rpdo_deadline_s = 0.0
             mod.sync_period_s = od[0x1006].default * 1e-6
             mod.host_hb_timeout_s = 0.0
+            mod.warning_until = None
             mod.node.nmt.send_command(0x81)   # -> INITIALISING, sends the boot-up frame
             mod.node.nmt.send_command(0x80)   # -> PRE-OPERATIONAL, starts the heartbeat (0x1017)
+            if mod.options & {"power_up_fault", "stuck_fault"}:
+                self._emcy(mod, emcy.DC_LINK_OVERVOLTAGE, 0x05)   # generic + voltage
+                mod.state, mod.error_code = cia402.FAULT, emcy.DC_LINK_OVERVOLTAGE
 
     def _on_nmt(self, can_id, data, timestamp):
         if len(data) != 2:
@@ -201,7 +259,13 @@ class ModuleEmulator:
         targets = self.modules.values() if node_id == 0 else [self.modules[node_id]] if node_id in self.modules else []
         for mod in targets:
             if cmd in (0x81, 0x82):
+                mod.resets += 1
                 self._boot(mod)
+            elif mod.booting_until is not None:
+                continue   # still booting: NMT commands other than a reset are not taken yet
+            elif cmd == 0x80:
+                mod.node.nmt.state = "PRE-OPERATIONAL"   # PDOs stop; SDO and heartbeat go on
+                mod.operational_since = None
             elif cmd == 0x01:
                 with self._lock:
                     # the host may have remapped the PDOs by SDO: use what is in the dictionary now
@@ -215,9 +279,12 @@ class ModuleEmulator:
                     mod.codecs = (PdoCodec(mod.node.rpdo[1]), PdoCodec(mod.node.tpdo[1]),
                                   PdoCodec(mod.node.tpdo[2]) if mod.node.tpdo[2].enabled else None)
                     t1, t2 = mod.node.tpdo[1], mod.node.tpdo[2]
-                    mod.tpdo1 = (t1.cob_id, _encoder(mod.codecs[1], mod))
+                    pad = "padded_tpdo" in mod.options
+                    mod.tpdo1 = (t1.cob_id, _encoder(mod.codecs[1], mod, pad))
                     mod.tpdo2 = (None if mod.codecs[2] is None else
-                                 (t2.cob_id, _encoder(mod.codecs[2], mod), max(1, t2.trans_type or 1)))
+                                 (t2.cob_id, _encoder(mod.codecs[2], mod, pad), max(1, t2.trans_type or 1)))
+                    # the mapped length; a shorter RPDO is dropped, not decoded (a longer one is cut)
+                    self.network.pdo_length[mod.node.rpdo[1].cob_id] = mod.codecs[0].size
                     mod.node.rpdo[1].add_callback(lambda pdo, mod=mod: self._on_rpdo(mod, pdo))
                     now = time.monotonic()
                     mod.operational_since = now
@@ -229,11 +296,17 @@ class ModuleEmulator:
         return None if f is None else f(mod)
 
     def _on_write(self, mod: _Module, index, subindex, od, data):
+        if "fixed_mapping" in mod.options and index in MAPPING_OBJECTS:
+            raise canopen.SdoAbortedError(0x06040043)   # general parameter incompatibility
+        if "readonly_heartbeat_consumer" in mod.options and index == 0x1016:
+            raise canopen.SdoAbortedError(0x06010002)   # attempt to write a read only object
         value = od.decode_raw(data)
         if index == CW_INDEX:  # controlword by SDO
             self._apply_controlword(mod, value)
         elif index == 0x6060:
-            mod.mode = value
+            mod.mode = 8 if "csp_only" in mod.options else value
+        elif index == 0x1400 and subindex == 5:
+            mod.rpdo_deadline_s = value / 1000.0
         elif index == 0x1016 and subindex == 1:
             node = (value >> 16) & 0x7F
             mod.host_hb_timeout_s = (value & 0xFFFF) / 1000.0 if node == self.cfg.host_node_id else 0.0
@@ -270,7 +343,11 @@ class ModuleEmulator:
         if new != mod.state:
             log.info("module %s: %s -> %s (cw 0x%04X)", mod.cfg.name, mod.state, new, cw)
             if new == cia402.SWITCH_ON_DISABLED and mod.state == cia402.FAULT:
+                if "stuck_fault" in mod.options:
+                    mod.last_cw = cw
+                    return   # the fault stays whatever the host does
                 mod.error_code = 0
+                self._emcy(mod, 0, 0)   # CiA 301: the error reset, once no error is left
             if new == cia402.ENABLED:  # hold position where it is: no jump on enable
                 mod.cmd_position = mod.plant.module_angles()[mod.index]
                 mod.cmd_torque = 0.0
@@ -284,10 +361,13 @@ class ModuleEmulator:
         mod.state = cia402.FAULT
         mod.error_code = code
         mod.cmd_torque = 0.0
+        self._emcy(mod, code, register)
+
+    def _emcy(self, mod: _Module, code: int, register: int):
         try:
             mod.node.emcy.send(code, register)
-        except (can.CanError, OSError) as exc:   # bus down: the module faults all the same
-            log.warning("module %s: EMCY not sent: %s", mod.cfg.name, exc)
+        except (can.CanError, OSError) as exc:   # bus down: the module faults (or warns) all the same
+            log.warning("module %s: EMCY 0x%04X not sent: %s", mod.cfg.name, code, exc)
 
     # --------------------------------------------------------------------- cyclic
     def _on_sync(self, can_id, data, timestamp):
@@ -355,6 +435,11 @@ class ModuleEmulator:
             now = time.monotonic()
             with self._lock:
                 for mod in self.modules.values():
+                    if mod.booting_until is not None and now >= mod.booting_until:
+                        self._boot_up(mod)
+                    if mod.warning_until is not None and now >= mod.warning_until:
+                        mod.warning_until = None
+                        self._emcy(mod, 0, 0)   # the warning is gone: error reset
                     self._check_faults(mod, now)
                 # no SYNC for IDLE_AFTER_S (host silent or stopped): time goes on for the plant, which
                 # then moves under gravity and whatever torque the drives still produce (none once
@@ -378,6 +463,8 @@ class ModuleEmulator:
                 self._fault(mod, "heartbeat_lost")
             elif mod.command_timeout_s and now - mod.last_rpdo > mod.command_timeout_s:
                 self._fault(mod, "command_timeout")
+            elif mod.rpdo_deadline_s and now - mod.last_rpdo > mod.rpdo_deadline_s:
+                self._fault(mod, "command_timeout")   # CiA 301 deadline monitoring: EMCY 0x8250
             elif mod.temperature_c > OVERTEMP_C:
                 self._fault(mod, "overtemperature")
 
@@ -397,6 +484,9 @@ class ModuleEmulator:
             mod.bad_frames = True
         elif kind == "reboot":
             self._boot(mod)   # the plant (the leg) keeps its position: only the module restarted
+        elif kind == "warning":
+            self._emcy(mod, emcy.WARNING_DEVICE, 0x80)   # manufacturer-specific bit only: not a fault
+            mod.warning_until = time.monotonic() + WARNING_S
 
     def inject(self, module: str, kind: str):
         """Inject a fault now (the emulator node's service)."""

@@ -3,7 +3,8 @@
 Parameters: the package's can_driver.yaml (bus, node ids, scaling), plus ``seed`` (plant noise),
 ``emulate`` (module names; empty = all of the parameter file), ``faults`` (list of
 "module:kind:at_s", at_s seconds after the module went OPERATIONAL; kinds: see emulator.FAULT_KINDS),
-``bus_index`` and ``inject`` (set at run time to "module:kind" to inject a fault now, e.g.
+``drive_options`` ("module:option": the variations of real drives, emulator.OPTIONS), ``bus_index``
+and ``inject`` (set at run time to "module:kind" to inject a fault now, e.g.
 ``ros2 param set /exo/module_emulator inject right_knee_motor:overcurrent``); node_parameters.EMULATOR
 describes them. Every one but ``inject`` is read at start (read-only).
 Publishes /diagnostics (the emulated modules' own view: state, output torque, angle, temperature).
@@ -21,7 +22,7 @@ from exo_can_driver.bus_open import BusOpenError, open_bus
 from exo_can_driver.ros_shell import bus_config, declare_bus_parameters
 
 from .emulator import ModuleEmulator
-from .node_parameters import EMULATOR, parse_fault, parse_inject
+from .node_parameters import EMULATOR, parse_fault, parse_inject, parse_options
 
 
 class ModuleEmulatorNode(Node):
@@ -45,7 +46,7 @@ class ModuleEmulatorNode(Node):
         except BusOpenError as exc:
             raise SystemExit(f"module_emulator: {exc}") from None
         self.emu = ModuleEmulator(self.bus, self.cfg, names, faults, seed=self.get_parameter("seed").value,
-                                  bus_index=b)
+                                  bus_index=b, options=parse_options(prm.values["drive_options"]))
         self.diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS, 10)
         self.create_timer(0.2, self.publish_diagnostics)
         prm.on_change(self.on_parameter)

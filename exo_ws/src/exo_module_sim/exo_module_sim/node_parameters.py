@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from exo_common.param_spec import Rule, Spec
 
-from .emulator import FAULT_KINDS, Fault
+from .emulator import FAULT_KINDS, OPTIONS, Fault, check_options
 
 
 def parse_fault(text: str) -> Fault:
@@ -26,6 +26,21 @@ def parse_inject(text: str) -> tuple[str, str]:
     except ValueError as exc:
         raise ValueError(f"inject {text!r}: expected 'module:kind' ({exc})") from None
     return module, kind
+
+
+def parse_options(texts) -> dict:
+    """['module:option', ...] -> {module: [option, ...]} (ValueError, one line, for what is not one)."""
+    out: dict = {}
+    for t in texts:
+        if not t:
+            continue
+        try:
+            module, option = t.split(":")
+        except ValueError:
+            raise ValueError(f"drive option {t!r}: expected 'module:option'") from None
+        out.setdefault(module, []).append(option)
+    check_options(out)
+    return out
 
 
 def _check_faults(texts) -> None:
@@ -48,6 +63,9 @@ EMULATOR = (
     Spec("faults", [""], f"faults to inject, 'module:kind:at_s' with at_s s after the module went OPERATIONAL "
                          f"(kind: {_KINDS}); [''] = none", Rule(check=_check_faults)),
     Spec("inject", "", INJECT_TEXT, Rule(check=_check_inject, settable=True)),
+    Spec("drive_options", [""], f"what real drives do that our module does not, 'module:option' (option: "
+                                f"{', '.join(OPTIONS)}; emulator.py says what each does); [''] = none",
+         Rule(check=parse_options)),
     Spec("bus_index", 0, "the channel (index into channels) this emulator serves", Rule(low=0)),
 )
 

@@ -16,13 +16,14 @@
     command_timeout_s: 0.05       # a module with no RPDO for this long quick-stops (0x2001)
     tpdo2_divider: 10             # TPDO2 (torque 0x6077, temperature, error code) every 10th SYNC
     mode: CST                     # CST (cyclic synchronous torque) | CSP (cyclic synchronous position)
-    eds_file: exo_module.eds      # in this package's config/
     # the driver node (can_driver_node) only:
     autostart: false              # init + enable the modules once the node runs (else ~/init, ~/enable)
     stale_command_s: 0.02         # a motor command older than this (from the motor states it used) is not
                                   # applied: zero torque from the next SYNC (loop delay margin ~40 ms)
     state_change_timeout_s: 1.0   # a CiA 402 state walk (~/enable, ~/disable, autostart) taking longer fails
     sdo_timeout_s: 0.3            # how long the SDO client waits for each answer of a module (init, reads)
+    boot_timeout_s: 5.0           # how long init waits for each module's boot-up after its NMT reset (no reset
+                                  # again while a drive still boots: a retry waits on)
     diagnostics_period_s: 0.5     # /diagnostics
     can_log: ""                   # every frame sent and received to this file: .log (candump) or .asc; "" = none
     realtime:                     # the cycle thread (realtime.py; README "The control cycle" has what each did)
@@ -40,3 +41,4 @@
       gear_ratio: [100.0, 100.0, 100.0, 100.0]           # motor rev per output rev
       rated_torque_Nm: [60.0, 120.0, 60.0, 120.0]        # at the output shaft (0x6076)
       max_torque_Nm: [90.0, 180.0, 90.0, 180.0]          # torque limit (0x6072 = 1500 per mille)
+      profile: [exo_module, exo_module, exo_module, exo_module]   # drive profile: config/drives/<name>.yaml or a path
