@@ -12,7 +12,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("exo_can_driver/config/*")),
+        ("share/" + package_name + "/config", glob("exo_can_driver/config/*.*")),
+        ("share/" + package_name + "/config/drives", glob("exo_can_driver/config/drives/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

@@ -123,6 +123,9 @@ class CanDriverNode(LifecycleNode):
         self.host = None
         self.driver: CanDriver | None = None   # configured: the modules' driver; unconfigured: None
         self._failure = ""          # the last failed transition's reason, "" after a successful one
+        self._boot: dict = {}            # per module: the last init's outcome (driver.ModuleState.boot)
+        self._boot_errors: dict = {}     # per module that failed the last init: why (ERROR on /diagnostics)
+        self._still_booting: set = set()   # NMT reset sent, no boot-up yet: the next init does not reset them
         self._diagnostics_due = False
         self.names = [m.name for m in self.cfg.modules]
         self.rejected = 0
@@ -173,7 +176,11 @@ class CanDriverNode(LifecycleNode):
         if ok:
             ok, msg = self.step("enable")
         if ok:
-            self.get_logger().info("modules initialised and enabled (active)")
+            states = {n: st.cia402 for n, st in self.driver.state.items()} if self.driver else {}
+            self.get_logger().info("modules initialised and enabled (active): "
+                                   + ", ".join(f"{n} {s}" + ("" if self._boot.get(n) == cia402.SWITCH_ON_DISABLED
+                                                            else f" (boot: {self._boot.get(n)})")
+                                               for n, s in states.items()))
         elif self._autostart_tries > 0:
             self.get_logger().warn(f"autostart: {msg}; retrying ({self._autostart_tries} tries left)")
             self._autostart_timer = self.create_timer(1.0, self._autostart)
@@ -267,10 +274,16 @@ class CanDriverNode(LifecycleNode):
             self._faults_published = ()
             self.driver = drv
             try:
-                drv.init()
+                self._boot = drv.init(booting=self._still_booting)
             except DriverError as exc:
+                # kept for /diagnostics (an ERROR per failed module) and the retry (no second NMT
+                # reset for a drive still booting)
+                self._boot = {n: st.boot for n, st in drv.state.items()}
+                self._boot_errors = {n: st.fault for n, st in drv.state.items() if st.boot.startswith("failed")}
+                self._still_booting = drv.booting()
                 self._release()
                 return str(exc)
+            self._boot_errors, self._still_booting = {}, set()
             return None
         return self._transition("configure", body)
 
@@ -449,7 +462,10 @@ class CanDriverNode(LifecycleNode):
         arr.status.append(diagnostic_status(contract.DRIVER_LIFECYCLE_STATUS, contract.CAN_DRIVER, level, message, (
             ("state", state), ("last_failure", self._failure),
             ("monitor_up", self.monitor is not None and self.monitor.up))))   # what autostart waits for
-        if self.driver is None:   # released: no module or bus to report on
+        if self.driver is None:   # released: no module or bus to report on but why a boot failed
+            for name, why in self._boot_errors.items():
+                arr.status.append(diagnostic_status(contract.driver_status(name), "boot", diagnostics.ERROR, why,
+                                                    (("boot", self._boot.get(name, "")), ("fault", why))))
             self.diag_pub.publish(arr)
             return
         now = time.monotonic()
@@ -465,12 +481,14 @@ class CanDriverNode(LifecycleNode):
                 if hb_age > self.cfg.module_timeout_s else (diagnostics.OK, ""),
                 (diagnostics.WARN, f"{missing:.0f} of {syncs:.0f} feedback frames missing")
                 if missing > max(2, diagnostics.FRAMES_MISSING_WARN * syncs) else (diagnostics.OK, ""),
+                (diagnostics.WARN, st.warning) if st.warning else (diagnostics.OK, ""),
                 (diagnostics.WARN, "") if st.cia402 != cia402.ENABLED else (diagnostics.OK, ""))
             arr.status.append(diagnostic_status(
                 contract.driver_status(name), f"node {st.node_id}", level,
                 st.fault if level == diagnostics.ERROR else st.cia402 + (f" ({why})" if why else ""), (
                     ("nmt", st.nmt), ("cia402", st.cia402), ("statusword", f"0x{st.statusword:04X}"),
                     ("error_code", f"0x{st.error_code:04X}"), ("last_emcy", st.last_emcy), ("fault", st.fault),
+                    ("warning", st.warning), ("boot", st.boot),
                     ("heartbeat_age_s", f"{hb_age:.3f}" if st.heartbeat_stamp else "never"),
                     ("temperature_c", f"{st.temperature_c:.1f}"), ("position_rad", f"{st.position:.5f}"),
                     ("velocity_rad_s", f"{st.velocity:.4f}"), ("torque_Nm", f"{st.torque:.3f}"),
@@ -503,6 +521,7 @@ class CanDriverNode(LifecycleNode):
                 f"load {100 * b['load']:.1f} % (budget {100 * b['budget_load']:.1f} %)" + (f"; {why}" if why else ""), (
                     ("frames_per_s", f"{b['frames_per_s']:.0f}"), ("load", f"{b['load']:.4f}"),
                     ("budget_load", f"{b['budget_load']:.4f}"), ("malformed_frames", b["malformed_frames"]),
+                    ("padded_frames", b["padded_frames"]),   # longer than their map: the mapped bytes used
                     ("foreign_frames", b["foreign_frames"]), ("callback_errors", b["callback_errors"]),
                     ("error_frames", b["error_frames"]), ("last_error_frame", b["last_error_frame"]),
                     ("bus_off", b["bus_off"]), ("send_errors", b["send_errors"]),
@@ -524,7 +543,7 @@ class CanDriverNode(LifecycleNode):
         self.cycle.flush_log()   # a killed driver loses at most one diagnostics period of log
 
     def destroy_node(self):
-        """Release (no disable walk: the modules' watchdogs stop the motors), then the node."""
+        """Release (the driver's orderly stop: disable, shutdown, NMT pre-operational), then the node."""
         self.io.close()
         self.driver = None
         if self.cycle is not None:

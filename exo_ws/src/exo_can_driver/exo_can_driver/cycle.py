@@ -68,8 +68,8 @@ class Cycle:
         self.monitor.publish()
 
     def release(self) -> None:
-        """Stop the cycle, close the buses, then the bus source's (the modules' own watchdogs stop
-        the motors once SYNC and the host heartbeat are gone). Harmless when nothing is open."""
+        """The driver's orderly stop (disable, shutdown, NMT pre-operational), then stop the cycle,
+        close the buses, then the bus source's. Harmless when nothing is open."""
         drv, self.driver = self.driver, None
         if drv is not None:
             drv.close(stop_log=False)

@@ -63,7 +63,6 @@ logging.getLogger("canopen.profiles.p402").setLevel(logging.ERROR)
 MODES = cia402.MODES
 READ_SLICE_S = 2e-4   # the read step waits for frames in slices of this (s)
 STOP_TIMEOUT_S = 0.5   # the orderly stop's bound for each of its two controlword steps (s)
-FRESH_S = 0.1          # a module whose TPDO1 is younger than this answers controlwords (the stop waits for it)
 __all__ = ["CanDriver", "DriverError", "Feedback", "ModuleState"]
 
 
@@ -212,14 +211,20 @@ class CanDriver:
             for m, node in entry.modules:
                 yield entry, m, node
 
-    def init(self, boot_timeout: float | None = None) -> dict:
+    def booting(self) -> set:
+        """The modules reset by the last init that have not booted yet (for the next driver's init)."""
+        return set(self._booting)
+
+    def init(self, boot_timeout: float | None = None, booting=()) -> dict:
         """NMT reset, wait for the boot-ups (``boot_timeout`` s, default the file's boot_timeout_s;
         a module still booting from an earlier reset is not reset again, it is waited for), configure
         every module by SDO (drive_setup), NMT start, SYNC and the host heartbeat; a module found in
         FAULT gets one fault reset. -> per module its state or why it failed (also ``state[n].boot``).
         DriverError naming every module and its state when one fails, unless every module's profile
-        allows a partial start (the failed ones then keep their fault and are never enabled)."""
+        allows a partial start (the failed ones then keep their fault and are never enabled).
+        ``booting``: modules an earlier driver reset that had not booted yet (not reset again)."""
         boot_timeout = self.cfg.boot_timeout_s if boot_timeout is None else boot_timeout
+        self._booting |= {n for n in booting if n in self.state}
         self.stop_cycle()
         self._rebooted.clear()   # every module is configured below
         for entry, m, node in self._nodes():
@@ -742,13 +747,13 @@ class CanDriver:
     def stop_modules(self, timeout: float = STOP_TIMEOUT_S) -> dict:
         """The orderly stop (while the cycle still runs: the controlwords go in RPDO1): disable
         operation on every enabled module, then shutdown, each step waited for up to ``timeout`` s,
-        then NMT pre-operational (no more PDOs). Modules that answer no more (no TPDO1 for FRESH_S)
-        are not waited for. -> per module the state it reached."""
+        then NMT pre-operational (no more PDOs). Modules that answer no more (feedback stale) are
+        not waited for; a quick-stopped one stays so (no torque). -> per module the state it reached."""
         running = self._thread is not None
         live = [n for n in self.names if running and self.state[n].stamp
-                and time.monotonic() - self.state[n].stamp < FRESH_S]
-        for cw, done in ((0x0007, (cia402.SWITCHED_ON, cia402.READY, cia402.SWITCH_ON_DISABLED, cia402.FAULT)),
-                         (0x0006, (cia402.READY, cia402.SWITCH_ON_DISABLED, cia402.FAULT))):
+                and time.monotonic() - self.state[n].stamp < self.cfg.feedback_timeout_s]
+        stopped = (cia402.READY, cia402.SWITCH_ON_DISABLED, cia402.FAULT, cia402.QUICK_STOP)
+        for cw, done in ((0x0007, (cia402.SWITCHED_ON, *stopped)), (0x0006, stopped)):
             for n in live:
                 if self.state[n].cia402 not in done:
                     self._node(n).rpdo[1][0x6040].raw = cw

@@ -217,7 +217,7 @@ def test_the_transitions_boot_enable_disable_and_release_the_modules(rig_factory
 
 
 def test_a_configure_that_fails_ends_unconfigured_with_the_reason(rig_factory):
-    g = rig_factory(present=[n for n in ALL if n != "right_knee_motor"])   # one module not answering
+    g = rig_factory(present=[n for n in ALL if n != "right_knee_motor"], boot_timeout_s=1.0)   # one not answering
     t = time.monotonic()
     assert not g.change_state(Transition.TRANSITION_CONFIGURE)
     assert g.get_state() == "unconfigured"
@@ -227,6 +227,10 @@ def test_a_configure_that_fails_ends_unconfigured_with_the_reason(rig_factory):
     assert "configure failed" in st.message and "right_knee_motor" in st.message and "no boot-up" in st.message
     values = {kv.key: kv.value for kv in st.values}
     assert values["state"] == "unconfigured" and "right_knee_motor" in values["last_failure"]
+    # the module that failed: ERROR with why, though the driver released the buses
+    knee = contract.driver_status("right_knee_motor")
+    assert wait_for(lambda: knee in g.diag and g.diag[knee].level == bytes([ERROR]))
+    assert g.diag[knee].message.startswith("no boot-up within 1.0 s after NMT reset"), g.diag[knee].message
     # the Trigger services say the same: ~/init fails with the reason, ~/enable is refused
     r = g.trigger("init")
     assert not r.success and "right_knee_motor" in r.message

@@ -1,0 +1,118 @@
+"""Hardware-in-the-loop: the driver node against drives that behave as real CiA 402 drives do, not
+as our module (issue 18) -- the module emulator as its own process with the variation
+(``drive_options``, the warning fault, the cia402_servo drive profile) over vcan0. One test per
+case; exo_can_driver/test/test_drive_variations.py has the same cases on the virtual bus."""
+import signal
+
+from graph import ALL, BUS, boot, drv, drv_state, emu, message
+
+from exo_can_driver import config
+from exo_common import contract
+
+SERVO = ["-p", "modules.profile:=[" + ",".join(["cia402_servo"] * 4) + "]"]
+
+
+def options(*pairs):
+    return ["-p", "drive_options:=[" + ",".join(f'"{m}:{o}"' for m, o in pairs) + "]"]   # quoted: YAML
+
+
+def monitor_up(g):
+    assert g.wait(lambda: g.diag_value(contract.DRIVER_LIFECYCLE_STATUS, "monitor_up") == "True", 120.0)
+
+
+def all_enabled(g):
+    assert g.wait(lambda: all(drv_state(g, n) == "OPERATION ENABLED" for n in ALL), 10.0), \
+        {n: drv_state(g, n) for n in ALL}
+    assert g.wait(lambda: all(message(g, emu(n)) == "OPERATION ENABLED" for n in ALL), 10.0)
+
+
+def test_slow_boot(graph_factory):
+    g = graph_factory(emulator_args=options(("left_hip_motor", "slow_boot")))
+    boot(g)   # the boot-up 2.5 s after the reset, within boot_timeout_s
+    all_enabled(g)
+
+
+def test_power_up_in_fault_gets_one_fault_reset(graph_factory):
+    g = graph_factory(emulator_args=options(("right_knee_motor", "power_up_fault")))
+    boot(g)
+    all_enabled(g)
+
+
+def test_a_fault_that_stays_is_reported_per_module(graph_factory):
+    g = graph_factory(emulator_args=options(("right_knee_motor", "stuck_fault")))
+    monitor_up(g)
+    r = g.call("init")
+    assert not r.success
+    assert "right_knee_motor: failed: in FAULT at boot" in r.message and "left_hip_motor SWITCH ON DISABLED" in r.message
+    assert g.wait(lambda: g.diag[drv("right_knee_motor")].level == b"\x02", 10.0)
+    assert "in FAULT at boot" in message(g, drv("right_knee_motor"))
+    assert all(message(g, emu(n)) != "OPERATION ENABLED" for n in ALL)
+
+
+def test_a_warning_emcy_warns_and_torque_goes_on(graph_factory):
+    g = graph_factory()
+    boot(g)
+    g.inject("left_hip_motor", "warning")
+    assert g.wait(lambda: "0xFF01" in g.diag_value(drv("left_hip_motor"), "warning"), 8.0)
+    assert g.diag[drv("left_hip_motor")].level == b"\x01" and drv_state(g, "left_hip_motor") == "OPERATION ENABLED"
+    assert g.wait(lambda: g.diag_value(drv("left_hip_motor"), "warning") == "", 8.0)   # EMCY 0x0000
+    assert g.diag_value(drv("left_hip_motor"), "fault") == ""
+
+
+def test_padded_pdos(graph_factory):
+    g = graph_factory(emulator_args=options(*[(n, "padded_tpdo") for n in ALL]))
+    boot(g)
+    all_enabled(g)
+    assert g.wait(lambda: int(g.diag_value(BUS, "padded_frames")) > 0, 8.0)
+    assert g.diag_value(BUS, "malformed_frames") == "0"
+
+
+def test_fixed_mapping(graph_factory):
+    g = graph_factory(emulator_args=options(*[(n, "fixed_mapping") for n in ALL]))
+    boot(g)
+    all_enabled(g)
+
+
+def test_a_standard_servo_with_a_read_only_heartbeat_consumer(graph_factory):
+    g = graph_factory(emulator_args=SERVO + options(*[(n, "readonly_heartbeat_consumer") for n in ALL]),
+                      driver_args=SERVO)
+    boot(g)
+    all_enabled(g)
+    assert g.diag_value(drv("left_hip_motor"), "temperature_c") == "nan"   # the servo reports none
+
+
+def test_a_drive_without_host_silence_protection_is_refused(graph_factory, tmp_path):
+    text = (config.config_path("drives") / "exo_module.yaml").read_text()
+    prof = tmp_path / "hb_only.yaml"
+    prof.write_text(text.replace("eds_file: exo_module.eds", f"eds_file: {config.config_path('exo_module.eds')}")
+                    .replace("host_silence: [rpdo_event_timer, heartbeat_consumer, 0x2001]",
+                             "host_silence: [heartbeat_consumer]"))
+    profiles = ["-p", f"modules.profile:=[{prof},{prof},{prof},{prof}]"]
+    g = graph_factory(emulator_args=profiles + options(("left_knee_motor", "readonly_heartbeat_consumer")),
+                      driver_args=profiles)
+    monitor_up(g)
+    r = g.call("init")
+    assert not r.success
+    assert "left_knee_motor: failed" in r.message and "the motors must stop when the host goes silent" in r.message
+    assert "SDO write of 0x1016:01 (Consumer heartbeat time 1) refused (abort code 0x06010002" in r.message
+
+
+def test_the_orderly_stop(graph_factory):
+    g = graph_factory()
+    boot(g)
+    proc, _ = g.procs["can_driver_node"]
+    proc.send_signal(signal.SIGINT)   # as ros2 run's Ctrl-C
+    assert g.wait(lambda: all(message(g, emu(n)) == "READY TO SWITCH ON" for n in ALL), 10.0), \
+        {n: message(g, emu(n)) for n in ALL}
+    assert g.wait(lambda: all(g.diag_value(emu(n), "nmt") == "PRE-OPERATIONAL" for n in ALL), 5.0)
+    assert all(g.diag_value(emu(n), "error_code") == "0" for n in ALL)   # no watchdog tripped
+
+
+def test_a_mode_the_drive_did_not_take_is_refused(graph_factory):
+    g = graph_factory(emulator_args=options(("left_knee_motor", "csp_only")))
+    monitor_up(g)
+    assert g.call("init").success
+    r = g.call("enable")
+    assert not r.success
+    assert "left_knee_motor: not enabled: modes of operation display 0x6061 reads 8 (CSP)" in r.message
+    assert message(g, emu("left_knee_motor")) != "OPERATION ENABLED"
