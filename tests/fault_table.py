@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ["configuration", "bad input", "graph integrity", "stale stream", "module fault", "CAN traffic", "recorder", "soak", "soak (long)"]
+ORDER = ["configuration", "bad input", "graph integrity", "stale stream", "module fault", "drive variation", "CAN traffic", "recorder", "soak", "soak (long)"]
 LONG_SOAK = ROOT / "docs" / "long-soak.jsonl"
 
 
