@@ -185,6 +185,7 @@ class CanDriver:
         self._need = [0] * len(self.names)        # per module: bit mask of the TPDOs it sends every SYNC
         self._got = [0] * len(self.names)         # ... of those received for SYNC ``_got_sync``
         self._got_sync = [0] * len(self.names)
+        self._absent: tuple = ()                  # modules not configured by the last init (partial start)
         self._all_fed = threading.Event()         # every module's TPDO1 of this SYNC is in
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -269,6 +270,7 @@ class CanDriver:
                     log.warning("%s was in FAULT at boot (%s): fault reset -> %s", n, before, self.state[n].cia402)
                 else:
                     errors[n] = self.state[n].fault = f"in FAULT at boot ({before}); one fault reset did not clear it"
+        self._absent = tuple(i for i, n in enumerate(self.names) if n in errors and not self._need[i])
         report = {}
         for n in self.names:
             st = self.state[n]
@@ -363,6 +365,8 @@ class CanDriver:
     def _cycle(self, now: float):
         """read -> update -> write of one SYNC period."""
         self.syncs += 1
+        for i in self._absent:   # a module that sends no TPDO (a partial start) does not hold up the read
+            self._fed_at[i] = self.syncs
         fb = self.feedback
         self._all_fed.clear()
         t_sync = time.monotonic()   # the sampling instant: the SYNC's send begins
@@ -384,11 +388,11 @@ class CanDriver:
         for i, name in enumerate(self.names):
             st = self.state[name]
             fb.position[i], fb.velocity[i], fb.torque[i] = st.position, st.velocity, st.torque
-            fb.fresh[i] = self._fed_at[i] == self.syncs
+            fb.fresh[i] = self._fed_at[i] == self.syncs and i not in self._absent
             if st.fault:
                 faults = f"{faults}; {name}: {st.fault}" if faults else f"{name}: {st.fault}"
         fb.fault = faults
-        self.feedback_late += len(self.names) - int(fb.fresh.sum())
+        self.feedback_late += len(self.names) - len(self._absent) - int(fb.fresh.sum())
         # update: the controller, in this thread
         commanded = False
         if self.update is not None:
@@ -410,6 +414,8 @@ class CanDriver:
         for entry in self.buses:
             try:
                 for m, node in entry.modules:
+                    if m.name not in self._codecs:
+                        continue   # never configured (its init failed, a partial start): nothing to send
                     try:
                         self._send_rpdo(m, node)
                     except (struct.error, ValueError, KeyError) as exc:   # never stop the cycle

@@ -69,6 +69,11 @@ def test_a_partial_start_where_the_profile_allows_it(rig):
     drv.enable()
     assert [n for n in ALL if drv.state[n].cia402 == cia402.ENABLED] == list(ALL[:3])
     assert emu.snapshot()["right_knee_motor"]["state"] == cia402.FAULT
+    drv.set_command("left_hip_motor", torque=12.0)   # the three walk; the cycle waits for no TPDO of the fourth
+    assert wait_for(lambda: emu.snapshot()["left_hip_motor"]["torque_Nm"] > 10.0)
+    late = drv.feedback_late
+    time.sleep(0.5)
+    assert drv.feedback_late - late < 0.1 * 0.5 / drv.cfg.sync_period_s * 3, drv.cycle_timing()
 
 
 @pytest.mark.faults([Fault("left_hip_motor", "warning", 0.2)])
