@@ -25,7 +25,7 @@ log = logging.getLogger(__name__)
 MAPPING_REFUSED = (0x06010002, 0x06040041, 0x06040043, 0x06040047, 0x08000020, 0x08000022)
 #: the RPDO1 objects the driver writes (controlword, target torque, target position)
 RPDO_WRITTEN = (dp.CONTROLWORD, dp.TARGET_TORQUE, dp.TARGET_POSITION)
-PDO_NOT_VALID = 0x80000000
+PDO_NOT_VALID, RTR_NOT_ALLOWED = 0x80000000, 0x40000000   # COB-ID bits 31, 30 (CiA 301)
 
 
 class DriverError(RuntimeError):
@@ -114,8 +114,11 @@ def _configure(m, node, cfg, trail: SdoTrail) -> Setup:
     sdo[0x6060].raw = MODES[cfg.mode]
     sdo[0x1006].raw = int(round(cfg.sync_period_s * 1e6))
     sdo[0x1017].raw = int(round(cfg.module_heartbeat_s * 1000))
-    notes = _host_silence(m, node, cfg, trail)
+    notes = []
     rpdo = _map(m, node, cfg, trail, node.rpdo[1], "RPDO1", prof.rpdo_mapping, notes)
+    if rpdo is None:
+        raise DriverError(f"{m.name} (node {m.node_id}): the drive maps nothing into RPDO1 and refused its mapping; "
+                          "the driver has no way to command it")
     missing = [i for i in prof.need_rpdo(cfg.mode) if i not in rpdo.indices]
     foreign = [i for i in rpdo.indices if i not in RPDO_WRITTEN]
     if missing or foreign:
@@ -132,6 +135,8 @@ def _configure(m, node, cfg, trail: SdoTrail) -> Setup:
     if lacking:
         raise DriverError(f"{m.name} (node {m.node_id}): the TPDOs map {', '.join(_list(c.indices) for c in tpdos.values())}"
                           f": {_list(lacking)} missing, which the cycle reads every SYNC")
+    # after the maps: canopen's save() writes the RPDO's event timer as it read it from the EDS
+    notes += _host_silence(m, node, cfg, trail)
     return Setup(rpdo, {n: (c, any(i in c.indices for i in prof.need_tpdo())) for n, c in tpdos.items()}, notes)
 
 
@@ -197,9 +202,12 @@ def _map(m, node, cfg, trail, pdo_map, name, policy, notes) -> PdoCodec | None:
     if name.startswith("TPDO") and not any(i in [v.index for v in pdo_map.map] for i in m.profile.need_tpdo()):
         ttype = cfg.tpdo2_divider
     com = pdo_map.com_record
-    com[1].raw = pdo_map.cob_id | PDO_NOT_VALID   # CiA 301: the transmission type changes while invalid
-    com[2].raw = ttype
-    com[1].raw = pdo_map.cob_id
+    cob_id = pdo_map.cob_id | (0 if pdo_map.rtr_allowed else RTR_NOT_ALLOWED)
+    if pdo_map.trans_type != ttype or not pdo_map.enabled:
+        com[1].raw = cob_id | PDO_NOT_VALID   # CiA 301: the transmission type changes while invalid
+        if pdo_map.trans_type != ttype:
+            com[2].raw = ttype
+        com[1].raw = cob_id
     pdo_map.trans_type, pdo_map.enabled = ttype, True
     pdo_map.subscribe()
     log.info("%s: %s as the drive maps it: %s", m.name, name, _list(v.index for v in pdo_map.map))

@@ -149,6 +149,8 @@ class CanDriver:
         self._faults: list[dict] = []
         self._booted: dict[str, threading.Event] = {}
         self._booting: set[str] = set()    # NMT reset sent, boot-up not seen yet: never reset again meanwhile
+        self._inherited: set[str] = set()  # of those, reset by an earlier driver (its boot-up may have gone unseen)
+        self._enabled: set[str] = set()    # walked to OPERATION ENABLED by this host (leaving it unasked = fault)
         self._trail: dict[str, SdoTrail] = {}
         self.setup_notes: dict[str, list] = {}   # per module: what its configuration had to work around
         self._rebooted: set[str] = set()   # modules that sent a boot-up after init: configuration lost
@@ -182,9 +184,10 @@ class CanDriver:
         self._index = {n: i for i, n in enumerate(self.names)}
         self.feedback = Feedback(self.names)
         self._fed_at = [0] * len(self.names)      # per module: the SYNC count at which all its cyclic TPDOs were in
-        self._need = [0] * len(self.names)        # per module: bit mask of the TPDOs it sends every SYNC
-        self._got = [0] * len(self.names)         # ... of those received for SYNC ``_got_sync``
-        self._got_sync = [0] * len(self.names)
+        # per module: the TPDOs it sends every SYNC, and the SYNC count each last came in (one store
+        # per frame: the Notifier and the cycle thread may both dispatch frames, on the virtual bus)
+        self._need: list[tuple] = [()] * len(self.names)
+        self._tpdo_at: list[dict] = [{} for _ in self.names]
         self._absent: tuple = ()                  # modules not configured by the last init (partial start)
         self._all_fed = threading.Event()         # every module's TPDO1 of this SYNC is in
         self._thread: threading.Thread | None = None
@@ -225,7 +228,9 @@ class CanDriver:
         allows a partial start (the failed ones then keep their fault and are never enabled).
         ``booting``: modules an earlier driver reset that had not booted yet (not reset again)."""
         boot_timeout = self.cfg.boot_timeout_s if boot_timeout is None else boot_timeout
-        self._booting |= {n for n in booting if n in self.state}
+        self._inherited = {n for n in booting if n in self.state} - self._booting
+        self._booting |= self._inherited
+        self._enabled.clear()
         self.stop_cycle()
         self._rebooted.clear()   # every module is configured below
         for entry, m, node in self._nodes():
@@ -307,7 +312,8 @@ class CanDriver:
                 pdo.callbacks.remove(node.on_TPDOs_update_callback)
         self._codecs[m.name] = (setup.rpdo, setup.tpdos)
         i = self._index[m.name]
-        self._need[i] = sum(1 << n for n, (_, cyclic) in setup.tpdos.items() if cyclic)
+        self._need[i] = tuple(n for n, (_, cyclic) in setup.tpdos.items() if cyclic)
+        self._tpdo_at[i] = {n: 0 for n in self._need[i]}
         for codec, _ in setup.tpdos.values():   # shorter is malformed; longer: the mapped bytes (CiA 301)
             node.network.pdo_length[codec.cob_id] = codec.size
         self._rpdo_values[m.name] = {k: 0 for k in setup.rpdo.indices}
@@ -534,24 +540,38 @@ class CanDriver:
         if drive_profile.ERROR_CODE in vals:
             st.error_code = vals[drive_profile.ERROR_CODE]
         if cyclic:
-            i = self._index[m.name]
-            if self._got_sync[i] != self.syncs:
-                self._got_sync[i], self._got[i] = self.syncs, 0
-            self._got[i] |= 1 << n
-            if self._got[i] == self._need[i]:
-                self._fed_at[i] = self.syncs
-                if min(self._fed_at) == self.syncs:   # the last module of this SYNC: the read step may go on
+            i, k = self._index[m.name], self.syncs
+            at = self._tpdo_at[i]
+            at[n] = k
+            if all(at[c] == k for c in self._need[i]):
+                self._fed_at[i] = k
+                if min(self._fed_at) == k:   # the last module of this SYNC: the read step may go on
                     self._all_fed.set()
-        if sw is not None and st.cia402 == cia402.FAULT and not st.fault:
+        if sw is None or st.fault:
+            return
+        if st.cia402 == cia402.FAULT:
             st.warning = ""   # the EMCY that came first is now the fault's
             self._set_fault(m, st.error_code, f"{m.name} reports FAULT (statusword 0x{st.statusword:04X})"
                             + (f", last EMCY: {st.last_emcy}" if st.last_emcy else ""))
+        elif m.name in self._enabled and st.cia402 not in (cia402.ENABLED, "UNKNOWN"):
+            # a drive that stopped by itself (its own quick stop or disable reaction): the joint is limp
+            self._enabled.discard(m.name)
+            self._set_fault(m, st.error_code, f"{m.name} left OPERATION ENABLED by itself (now {st.cia402}, "
+                            f"statusword 0x{st.statusword:04X})" + (f", last EMCY: {st.last_emcy}" if st.last_emcy else ""))
 
     def _on_heartbeat(self, m: ModuleConfig, nmt_state: int):
         st = self.state[m.name]
         st.heartbeat_stamp = time.monotonic()
         st.nmt = canopen.nmt.NMT_STATES.get(nmt_state, f"0x{nmt_state:02X}")
+        if nmt_state != 0 and m.name in self._inherited:
+            # reset by an earlier driver, its boot-up sent while no driver listened: a heartbeat of
+            # any state says it has booted (a drive this driver reset waits for its own boot-up: a
+            # heartbeat from before the reset may still be on its way)
+            self._inherited.discard(m.name)
+            self._booting.discard(m.name)
+            self._booted[m.name].set()
         if nmt_state == 0:
+            self._inherited.discard(m.name)
             self._booting.discard(m.name)
             if self._booted[m.name].is_set() and m.name in self._codecs:
                 # a boot-up nobody asked for (power glitch, watchdog reset): the module lost its
@@ -567,9 +587,10 @@ class CanDriver:
         /diagnostics, torque goes on) until the drive's error reset, EMCY 0x0000."""
         st = self.state[m.name]
         if err.code == 0:
-            if st.warning:
-                log.warning("%s: error reset (EMCY 0x0000): %s cleared", m.name, st.warning)
-            st.warning = ""
+            if err.register == 0:   # CiA 301: the register of an error reset still holds the errors left
+                if st.warning:
+                    log.warning("%s: error reset (EMCY 0x0000): %s cleared", m.name, st.warning)
+                st.warning = ""
             return
         st.error_code = err.code
         st.last_emcy = emcy.describe(err.code, err.register, err.get_desc())
@@ -602,6 +623,7 @@ class CanDriver:
     def _set_fault(self, m: ModuleConfig | None, code: int, text: str):
         with self._lock:
             if m is not None:
+                self._enabled.discard(m.name)   # not enabled by the host any more: recover() re-enables
                 self.state[m.name].fault = text
                 old = self._cmd[m.name]
                 self._cmd[m.name] = _Cmd(old.position, 0.0, old.valid_until)
@@ -664,7 +686,10 @@ class CanDriver:
                 names.remove(n)
         for n in names:
             self._cmd[n] = _Cmd(self.state[n].position, 0.0, self._cmd[n].valid_until)
-        self._walk(names, cia402.ENABLED, timeout)
+        try:
+            self._walk(names, cia402.ENABLED, timeout)
+        finally:
+            self._enabled |= {n for n in names if self.state[n].cia402 == cia402.ENABLED}
         if refused:
             raise DriverError("; ".join(refused))
 
@@ -687,12 +712,14 @@ class CanDriver:
         """Disable operation, then shutdown (CiA 402 READY TO SWITCH ON: no torque, the power stage
         off) every enabled module; the modules stay configured and NMT operational (inactive: their
         states are still read)."""
+        self._enabled.clear()
         self._walk([n for n, s in self.state.items() if s.cia402 in (cia402.ENABLED, cia402.QUICK_STOP,
                                                                        cia402.SWITCHED_ON)],
                    cia402.READY, timeout)
 
     def halt(self):
         """Quick stop every enabled module (zero torque in the module)."""
+        self._enabled.clear()
         with self._lock:
             for name, node in ((m.name, n) for _, m, n in self._nodes()):
                 node.rpdo[1][0x6040].raw = 0x0002
@@ -709,7 +736,9 @@ class CanDriver:
         while time.monotonic() < deadline and not all(
                 s.frame_time > asked for n, s in self.state.items() if n not in self._rebooted):
             time.sleep(self.cfg.sync_period_s)
-        faulted = [n for n, s in self.state.items() if s.fault or s.cia402 == cia402.FAULT]
+        # a module whose boot failed stays out until the next init (it may lack its configuration)
+        faulted = [n for n, s in self.state.items() if (s.fault or s.cia402 == cia402.FAULT)
+                   and not s.boot.startswith("failed")]
         log.warning("recover: %s", ", ".join(f"{n} {self.state[n].cia402} ({self.state[n].fault or 'no fault'}, "
                                              f"TPDO1 {time.monotonic() - self.state[n].stamp:.3f} s old)"
                                              for n in faulted) or "nothing to recover")
@@ -753,12 +782,18 @@ class CanDriver:
     def stop_modules(self, timeout: float = STOP_TIMEOUT_S) -> dict:
         """The orderly stop (while the cycle still runs: the controlwords go in RPDO1): disable
         operation on every enabled module, then shutdown, each step waited for up to ``timeout`` s,
-        then NMT pre-operational (no more PDOs). Modules that answer no more (feedback stale) are
-        not waited for; a quick-stopped one stays so (no torque). -> per module the state it reached."""
+        then NMT pre-operational (no more PDOs) for each module whose statusword confirmed the stop
+        (a quick-stopped one gets disable voltage: quick stop active may hold power). Modules that
+        answer no more (feedback stale) or did not confirm stay operational: their watchdogs stop
+        them when the host goes silent. -> per module the state it reached."""
+        self._enabled.clear()
         running = self._thread is not None
         live = [n for n in self.names if running and self.state[n].stamp
                 and time.monotonic() - self.state[n].stamp < self.cfg.feedback_timeout_s]
-        stopped = (cia402.READY, cia402.SWITCH_ON_DISABLED, cia402.FAULT, cia402.QUICK_STOP)
+        stopped = (cia402.READY, cia402.SWITCH_ON_DISABLED, cia402.FAULT)
+        for n in live:
+            if self.state[n].cia402 == cia402.QUICK_STOP:
+                self._node(n).rpdo[1][0x6040].raw = 0x0000   # disable voltage (transition 12)
         for cw, done in ((0x0007, (cia402.SWITCHED_ON, *stopped)), (0x0006, stopped)):
             for n in live:
                 if self.state[n].cia402 not in done:
@@ -767,9 +802,9 @@ class CanDriver:
             while time.monotonic() < deadline and any(self.state[n].cia402 not in done for n in live):
                 time.sleep(self.cfg.sync_period_s)
         reached = {n: self.state[n].cia402 for n in live}
-        for entry, m, node in self._nodes():
-            if m.name in self._codecs:
-                node.nmt.state = "PRE-OPERATIONAL"
+        for n, state in reached.items():
+            if state in stopped:
+                self._node(n).nmt.state = "PRE-OPERATIONAL"
         if live:
             log.info("stop: %s; NMT pre-operational", ", ".join(f"{n} {s}" for n, s in reached.items()))
         return reached

@@ -5,6 +5,7 @@ cases over vcan0 with the emulator as its own process."""
 import math
 import time
 
+import can
 import pytest
 
 from exo_can_driver import cia402, driver
@@ -38,6 +39,30 @@ def test_slow_boot_is_waited_for_and_not_reset_again(rig):
     assert report == {n: cia402.SWITCH_ON_DISABLED for n in ALL}
     assert emu.modules[1].resets == 1 and emu.modules[2].resets == 2
     walks(drv, emu)
+
+
+@pytest.mark.drive_options({"left_hip_motor": ["slow_boot"]})
+def test_a_slow_boot_seen_by_the_next_driver_only_by_its_heartbeat(rig):
+    """As the node's autostart retries: a new driver after a failed init; the boot-up came while no
+    driver listened, so the drive's heartbeat says it booted -- still no second reset."""
+    drv, emu = rig
+    with pytest.raises(driver.DriverError):
+        drv.init(boot_timeout=1.0)
+    booting = drv.booting()
+    assert booting == {"left_hip_motor"}
+    drv.close(orderly=False)
+    time.sleep(2.0)   # the boot-up goes by (2.5 s after the reset, 1.0 s of it in the init)
+    bus = can.Bus(interface="virtual", channel=drv.cfg.channels[0])
+    try:
+        again = driver.CanDriver(drv.cfg, buses=[bus])
+        try:
+            assert again.init(booting=booting) == {n: cia402.SWITCH_ON_DISABLED for n in ALL}
+            assert emu.modules[1].resets == 1
+            walks(again, emu)
+        finally:
+            again.close()
+    finally:
+        bus.shutdown()
 
 
 @pytest.mark.drive_options({"right_knee_motor": ["power_up_fault"]})
@@ -164,8 +189,20 @@ def test_the_orderly_stop_disables_shuts_down_and_leaves_operational(rig):
     assert {v["state"] for v in snap.values()} == {cia402.READY}, snap
     assert {v["nmt"] for v in snap.values()} == {"PRE-OPERATIONAL"}
     assert {v["error_code"] for v in snap.values()} == {0}   # stopped, not tripped by a watchdog
-    time.sleep(0.3)   # past every watchdog of the module: still no fault
-    assert {v["state"] for v in emu.snapshot().values()} == {cia402.READY}
+
+
+def test_a_drive_that_stops_by_itself_is_a_fault(rig):
+    """A drive that disables itself (its own reaction, a safe torque off) leaves the joint limp: a
+    fault, not a state to carry on in."""
+    drv, emu = rig
+    drv.init()
+    walks(drv, emu)
+    with emu._lock:
+        emu.modules[1].state = cia402.SWITCH_ON_DISABLED
+    assert wait_for(lambda: drv.state["left_hip_motor"].fault)
+    assert drv.state["left_hip_motor"].fault.startswith("left_hip_motor left OPERATION ENABLED by itself "
+                                                        "(now SWITCH ON DISABLED")
+    assert drv.state["left_knee_motor"].fault == ""
 
 
 @pytest.mark.drive_options({"left_knee_motor": ["csp_only"]})

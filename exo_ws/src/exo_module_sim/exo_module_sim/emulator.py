@@ -451,6 +451,10 @@ class ModuleEmulator:
                     self._plant_t = time.time()
 
     def _check_faults(self, mod: _Module, now: float):
+        # CiA 301: the heartbeat consumer runs in pre-operational too (an enabled drive sent there
+        # still stops when the host goes silent); the PDO watchdogs only where PDOs run
+        if mod.state == cia402.ENABLED and mod.host_hb_timeout_s and now - mod.last_host_hb > mod.host_hb_timeout_s:
+            self._fault(mod, "heartbeat_lost")
         if mod.operational_since is None:
             return
         t = now - mod.operational_since
@@ -459,9 +463,7 @@ class ModuleEmulator:
                 mod.faults.remove(f)
                 self._inject(mod, f.kind)
         if mod.state == cia402.ENABLED:
-            if mod.host_hb_timeout_s and now - mod.last_host_hb > mod.host_hb_timeout_s:
-                self._fault(mod, "heartbeat_lost")
-            elif mod.command_timeout_s and now - mod.last_rpdo > mod.command_timeout_s:
+            if mod.command_timeout_s and now - mod.last_rpdo > mod.command_timeout_s:
                 self._fault(mod, "command_timeout")
             elif mod.rpdo_deadline_s and now - mod.last_rpdo > mod.rpdo_deadline_s:
                 self._fault(mod, "command_timeout")   # CiA 301 deadline monitoring: EMCY 0x8250
