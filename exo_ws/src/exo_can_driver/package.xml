@@ -16,6 +16,7 @@
   <exec_depend>python3-can</exec_depend>
   <exec_depend>canopen-pip</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>exo_module_sim</test_depend>

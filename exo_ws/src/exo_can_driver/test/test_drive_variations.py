@@ -30,6 +30,14 @@ def walks(drv, emu, module="left_hip_motor", torque=12.0):
     assert len(drv.faults()) == before, drv.faults()
 
 
+def every_feedback_in(drv, over_s: float = 0.5) -> bool:
+    """Over ``over_s`` of steady cycling: at most 10 % of the module-cycles missed the read window
+    (this VM's stalls; a TPDO the read did not wait for would miss it in every cycle)."""
+    late, syncs = drv.feedback_late, drv.syncs
+    time.sleep(over_s)
+    return drv.feedback_late - late <= 0.1 * 4 * (drv.syncs - syncs) and drv.syncs - syncs > 10
+
+
 @pytest.mark.drive_options({"left_hip_motor": ["slow_boot"]})
 def test_slow_boot_is_waited_for_and_not_reset_again(rig):
     drv, emu = rig
@@ -134,7 +142,7 @@ def test_a_drive_that_refuses_remapping_runs_on_its_fixed_mapping(rig):
     notes = drv.setup_notes["left_hip_motor"]
     assert any("0x1600:0" in n and "0x06040043" in n and "the drive's own RPDO1 mapping" in n for n in notes), notes
     walks(drv, emu)
-    assert drv.cycle_timing()["feedback_late"] < 0.1 * drv.syncs * 4
+    assert every_feedback_in(drv)
 
 
 @pytest.mark.profiles("cia402_servo")
@@ -148,7 +156,7 @@ def test_a_standard_servo_without_manufacturer_objects(rig):
     assert math.isnan(st.temperature_c)
     assert wait_for(lambda: st.velocity > 0.2)
     assert st.velocity == pytest.approx(emu.snapshot()["left_hip_motor"]["speed_rad_s"], abs=0.3)
-    assert drv.cycle_timing()["feedback_late"] < 0.1 * drv.syncs * 4   # TPDO1 + TPDO2 in every cycle's read
+    assert every_feedback_in(drv)   # TPDO1 + TPDO2 of every module in (nearly) every cycle's read
     # a host that hangs while its heartbeat goes on: the RPDO deadline (0x1400:5) stops the drive
     drv.stop_cycle()
     assert wait_for(lambda: emu.snapshot()["left_hip_motor"]["state"] == cia402.FAULT, 1.0)
