@@ -39,7 +39,7 @@ from exo_panel import access
 
 from . import bag_plot
 from .bringup import BIN, Graph, effective_rate_hz, have_vcan, node_commands, ros_args, ros_env, watch_hint
-from .graph_probe import Collector, start_walking, wait
+from .graph_probe import Collector, joint_series, reference_points, start_walking, wait
 
 
 TRACKING_BOUND_DEG = 8.0   # RMS per joint after the ramp-in, this VM's stalls included (docs/testing.md)
@@ -62,18 +62,18 @@ def verdict(s: dict) -> list[str]:
 
 
 def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) -> dict:
-    ref, js_all = c.ref, c.js
+    # one pass over each topic's messages, decoded one at a time (a long walk's, decoded at once,
+    # took the demo's process past the one-CPU guest's memory)
+    ref = reference_points((m for _, m in c.stream("ref")), len(c.joints))
     ref_t = np.array([r[0] for r in ref])
     ref_q = np.array([r[1] for r in ref])
-    js = [r for r in js_all if t_from <= r[0] <= t_to]
-    if not js or ref_t.size < 2:
+    js_t, js = joint_series(c.stream("js"), ("position", "effort"), t_from, t_to)
+    if not js_t.size or ref_t.size < 2:
         raise RuntimeError("no joint states or references were recorded during the walk")
-    js_t = np.array([r[0] for r in js])
-    q = np.array([r[1] for r in js])
+    q, tau_j = js["position"], js["effort"]
     ref_at = np.stack([np.interp(js_t, ref_t, ref_q[:, i]) for i in range(len(c.joints))], axis=1)
     err = np.rad2deg(q - ref_at)
-    tau_j = np.array([r[2] for r in js])
-    tau_m = np.array([r[1] for r in c.ms if t_from <= r[0] <= t_to])
+    tau_m = joint_series(c.stream("ms"), ("effort",), t_from, t_to)[1]["effort"]
     out = {"strides": strides, "bus": bus,
            "tracking_rms_deg": {j: float(np.sqrt(np.mean(err[:, i] ** 2))) for i, j in enumerate(c.joints)},
            "tracking_max_deg": {j: float(np.abs(err[:, i]).max()) for i, j in enumerate(c.joints)},

@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import threading
 import time
+from array import array
+
+import numpy as np
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -38,6 +41,23 @@ def reference_points(chunks, n_joints: int) -> list[tuple[float, list[float]]]:
                 t = t0 + pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
                 points[round(t, 6)] = list(pt.positions)
     return sorted(points.items())
+
+
+def joint_series(messages, fields: tuple[str, ...], t_from: float, t_to: float):
+    """(stamps, {field: values[n, joints]}) of the JointState ``messages`` ((receive time, message)
+    pairs) stamped within [t_from, t_to] (s since the epoch); a value a message lacks is NaN."""
+    stamps, values = array("d"), {f: array("d") for f in fields}
+    width = None
+    for _, m in messages:
+        s = stamp_s(m.header)
+        if not t_from <= s <= t_to:
+            continue
+        width = width or len(m.name)
+        stamps.append(s)
+        for f in fields:
+            seq = getattr(m, f)
+            values[f].extend(float(seq[i]) if i < len(seq) else float("nan") for i in range(width))
+    return (np.frombuffer(stamps), {f: np.frombuffer(v).reshape(-1, width or 1) for f, v in values.items()})
 
 
 class Collector:
@@ -86,6 +106,13 @@ class Collector:
         msg_type = self.HIGH_RATE[key][0]
         done.extend((t, deserialize_message(b, msg_type)) for t, b in raw[len(done):len(raw)])
         return done
+
+    def stream(self, key: str):
+        """(receive time s, message) of every ``key`` message so far, decoded one at a time and not
+        kept (for one pass over a long walk: decoded all at once, a message takes ~2.5 KB)."""
+        msg_type = self.HIGH_RATE[key][0]
+        for t, b in self.raw[key][:]:
+            yield t, deserialize_message(b, msg_type)
 
     @property
     def ref(self):
