@@ -173,8 +173,14 @@ def test_a_second_model_node_is_refused_and_named(walk, fault_record, tmp_path):
         assert "/exo/model_node" in named and "new since enable" in named, named
         assert p.controller() == "WALKING", controller_message(p)
     finally:
-        second.kill()
-        second.wait(10)
+        # stopped as a person stops it (Ctrl-C). A SIGKILLed DDS peer can stall the other processes'
+        # publishing for ~1.3 s (docs/known-issues.md), past this VM's 0.4 s reference horizon
+        second.send_signal(signal.SIGINT)
+        try:
+            second.wait(10)
+        except subprocess.TimeoutExpired:
+            second.kill()
+            second.wait(10)
     tracking = walking_again(p)
     fault_record("graph integrity", "a second model node started by mistake (1.2 m/s)", "model_node in the graph's namespace",
                  "its references refused, ERROR naming it new since enable, walk goes on", refused=foreign_refused(p) - refused0,
