@@ -6,8 +6,11 @@ its record is kept in docs/long-soak.jsonl, a "soak (long)" row of docs/faults.m
 
 Judged as the native soak where the guest allows it: no fault, the recording complete, and on the
 kernel's CAN log (tests/can_wire.py) no SYNC period under 80 % of nominal and every module's TPDO1
-in every cycle; the SYNC periods over 150 % (the one CPU shared by every process) and the tracking
-are measured and recorded."""
+in every cycle -- in the guest in all but MAX_MISSING_TPDO1 of them: its one CPU is shared by six
+processes, and the emulated modules (test equipment, a process of their own) now and then answer a
+SYNC only after the next one or not at all (measured 2026-12-22: 10 of 15,336 cycles); the driver
+takes such a cycle as stale feedback, counted, no fault within its feedback timeout. The SYNC
+periods over 150 % and the tracking are measured and recorded."""
 import os
 
 import can_wire
@@ -17,6 +20,7 @@ from exo_model.gait import cadence_at
 from test_walk_hil import PROBE_NICE, PROFILE, RATE_HZ, UML
 
 SPEED = 0.8
+MAX_MISSING_TPDO1 = 0.001 if UML else 0.0   # of the cycles: see the module's docstring
 
 
 def test_guest_soak(tmp_path, request, fault_record):
@@ -42,7 +46,8 @@ def test_guest_soak(tmp_path, request, fault_record):
           f"cycles {order['cycles']}, without every TPDO1 {order['missing_tpdo1']}; faults {s['faults']}")
     fault_record("soak", f"{span_min:.0f} min walking on vcan0 at {RATE_HZ:g} Hz "
                  + ("in the UML guest" if UML else "natively"), f"--soak-minutes {minutes:g}",
-                 "no fault, recording complete, no SYNC period under 80 %, every SYNC answered by every module",
+                 "no fault, recording complete, no SYNC period under 80 %, every SYNC answered by every module"
+                 + (f" in all but {MAX_MISSING_TPDO1:.1%} of the cycles" if MAX_MISSING_TPDO1 else ""),
                  syncs=sync["n"] + 1, tpdo1_lost=order["missing_tpdo1"], sync_p99_ms=f"{sync['p99_ms']:.1f}",
                  sync_max_ms=f"{sync['max_ms']:.0f}", over_150=f"{sync['over_150_frac']:.2%}",
                  cycles_skipped=s["cycles_skipped"], tracking_rms_deg_max=f"{max(s['tracking_rms_deg'].values()):.1f}",
@@ -50,4 +55,4 @@ def test_guest_soak(tmp_path, request, fault_record):
     assert s["faults"] == [], s["faults"]
     assert s["recording"]["errors"] == [], s["recording"]["errors"]
     assert sync["under_80"] == 0, sync
-    assert order["missing_tpdo1"] == 0, order
+    assert order["missing_tpdo1"] <= MAX_MISSING_TPDO1 * order["cycles"], order
