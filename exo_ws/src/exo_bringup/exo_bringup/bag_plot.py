@@ -98,7 +98,7 @@ class _Track:
                 np.frombuffer(self.v[field]).reshape(-1, max(1, len(self.names))))
 
     def thinned(self) -> str:
-        return f" (every {self.step}th of {self.n} messages)" if self.step > 1 else ""
+        return f" (1 message in {self.step} drawn, of {self.n})" if self.step > 1 else ""
 
 
 class _Diagnostics:

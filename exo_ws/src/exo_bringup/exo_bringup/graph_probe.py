@@ -9,7 +9,6 @@ import time
 from array import array
 
 import numpy as np
-
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
