@@ -16,7 +16,8 @@ SETTLE_S = 5.0
 DEFAULT_MINUTES = 2.0   # in ./scripts/test; --soak-minutes for the long one
 # bounds (this 2-core VM stalls whole processes for up to ~0.3 s now and then, measured)
 MAX_GROWTH_MB = 20.0        # resident memory growth of a process over the soak, after settling
-MAX_GROWTH_MB_PER_MIN = 2.0  # ... and its rate, for the long soak
+MAX_GROWTH_MB_PER_MIN = 2.0  # ... and its rate, for the long soak (from LONG_SOAK_MIN on; over the
+LONG_SOAK_MIN = 10.0         # short one the recorder's warm-up dominates: 4.1 MB in 2 min once, 9.7 in 60)
 MAX_MISSED_CYCLES = 0.05     # bus cycles skipped (a stall: late cycles are skipped, never made up) per cycle
 # on the CAN log: no SYNC period under 80 % of nominal ever (CiA 301 sync monitoring; issue 12),
 # and the share of periods over 150 % (a stall of the VM) bounded; every SYNC answered by every module
@@ -79,7 +80,9 @@ def test_soak(tmp_path, request, fault_record):
     assert wire["missing_tpdo1"] == 0, wire
     assert all(v <= MAX_MISSED_CYCLES * cycles for v in missed.values()), missed
     for n, g in growth.items():
-        assert g < MAX_GROWTH_MB and g / span_min < MAX_GROWTH_MB_PER_MIN, (n, f"{g:.1f} MB in {span_min:.1f} min")
+        assert g < MAX_GROWTH_MB, (n, f"{g:.1f} MB in {span_min:.1f} min")
+        if span_min >= LONG_SOAK_MIN:
+            assert g / span_min < MAX_GROWTH_MB_PER_MIN, (n, f"{g:.1f} MB in {span_min:.1f} min")
     fault_record("soak", f"{span_min:.0f} min walking at {RATE_HZ:.0f} Hz, full graph with recorder",
                  f"--soak-minutes {minutes:g}", "WALKING throughout, no fault, every SYNC answered "
                  f"by every module, no SYNC period under 80 %, over 150 % <= {MAX_OVER_150:.0%}, memory growth "
