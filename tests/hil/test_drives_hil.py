@@ -4,6 +4,7 @@ as our module (issue 18) -- the module emulator as its own process with the vari
 case; exo_can_driver/test/test_drive_variations.py has the same cases on the virtual bus."""
 import signal
 
+import pytest
 from graph import ALL, BUS, boot, drv, drv_state, emu, message
 
 from exo_can_driver import config
@@ -26,22 +27,20 @@ def all_enabled(g):
     assert g.wait(lambda: all(message(g, emu(n)) == "OPERATION ENABLED" for n in ALL), 10.0)
 
 
-def test_slow_boot(graph_factory, fault_record):
-    g = graph_factory(emulator_args=options(("left_hip_motor", "slow_boot")))
-    boot(g)   # the boot-up 2.5 s after the reset, within boot_timeout_s
-    all_enabled(g)
-    fault_record("drive variation", "boot-up 2.5 s after NMT reset (slow_boot)",
-                 "-p drive_options:=[left_hip_motor:slow_boot]",
-                 "waited for (boot_timeout_s 5 s), one reset; all four enabled")
-
-
-def test_power_up_in_fault_gets_one_fault_reset(graph_factory, fault_record):
-    g = graph_factory(emulator_args=options(("right_knee_motor", "power_up_fault")))
+@pytest.mark.parametrize("modules, option, fault, reaction", [
+    (["left_hip_motor"], "slow_boot", "boot-up 2.5 s after NMT reset (slow_boot)",
+     "waited for (boot_timeout_s 5 s), one reset; all four enabled"),
+    (["right_knee_motor"], "power_up_fault", "drive powered up in FAULT, EMCY 0x3210 (power_up_fault)",
+     "one fault reset at boot; all four enabled"),
+    (ALL, "fixed_mapping", "drive refuses PDO mapping writes (SDO abort 0x06040043)",
+     "runs on the drive's own mapping after reading and checking it; all four enabled"),
+], ids=["slow_boot", "power_up_fault", "fixed_mapping"])
+def test_a_drive_variation_the_boot_copes_with(graph_factory, fault_record, modules, option, fault, reaction):
+    g = graph_factory(emulator_args=options(*[(n, option) for n in modules]))
     boot(g)
     all_enabled(g)
-    fault_record("drive variation", "drive powered up in FAULT, EMCY 0x3210 (power_up_fault)",
-                 "-p drive_options:=[right_knee_motor:power_up_fault]",
-                 "one fault reset at boot; all four enabled")
+    which = modules[0] if len(modules) == 1 else "*"
+    fault_record("drive variation", fault, f"-p drive_options:=[{which}:{option}]", reaction)
 
 
 def test_a_fault_that_stays_is_reported_per_module(graph_factory, fault_record):
@@ -80,15 +79,6 @@ def test_padded_pdos(graph_factory, fault_record):
     fault_record("drive variation", "TPDOs padded to 8 bytes (TPDO2 maps 6)",
                  "-p drive_options:=[*:padded_tpdo]",
                  "mapped bytes used, counted as padded_frames; no malformed frame, no fault")
-
-
-def test_fixed_mapping(graph_factory, fault_record):
-    g = graph_factory(emulator_args=options(*[(n, "fixed_mapping") for n in ALL]))
-    boot(g)
-    all_enabled(g)
-    fault_record("drive variation", "drive refuses PDO mapping writes (SDO abort 0x06040043)",
-                 "-p drive_options:=[*:fixed_mapping]",
-                 "runs on the drive's own mapping after reading and checking it; all four enabled")
 
 
 def test_a_standard_servo_with_a_read_only_heartbeat_consumer(graph_factory, fault_record):

@@ -137,7 +137,13 @@ def _configure(m, node, cfg, trail: SdoTrail) -> Setup:
                           f": {_list(lacking)} missing, which the cycle reads every SYNC")
     # after the maps: canopen's save() writes the RPDO's event timer as it read it from the EDS
     notes += _host_silence(m, node, cfg, trail)
-    return Setup(rpdo, {n: (c, any(i in c.indices for i in prof.need_tpdo())) for n, c in tpdos.items()}, notes)
+    return Setup(rpdo, {n: (c, _every_sync(prof, c.indices)) for n, c in tpdos.items()}, notes)
+
+
+def _every_sync(prof, indices) -> bool:
+    """A TPDO carrying any of what the cycle reads every SYNC is sent every SYNC (else on the
+    divided SYNC: torque, error code, temperature)."""
+    return any(i in indices for i in prof.need_tpdo())
 
 
 def _list(indices) -> str:
@@ -179,7 +185,7 @@ def _map(m, node, cfg, trail, pdo_map, name, policy, notes) -> PdoCodec | None:
     the drive refused) with its transmission type set; -> its codec (None: the drive has no such PDO)."""
     objs = m.profile.pdos.get(name, ())
     if name.startswith("TPDO"):
-        ttype = 1 if not objs or any(i in objs for i in m.profile.need_tpdo()) else cfg.tpdo2_divider
+        ttype = 1 if not objs or _every_sync(m.profile, objs) else cfg.tpdo2_divider
     else:
         ttype = 1
     if policy == "remap" and objs:
@@ -199,7 +205,7 @@ def _map(m, node, cfg, trail, pdo_map, name, policy, notes) -> PdoCodec | None:
     pdo_map.read(from_od=False)   # the drive's map, by SDO
     if not len(pdo_map.map):
         return None
-    if name.startswith("TPDO") and not any(i in [v.index for v in pdo_map.map] for i in m.profile.need_tpdo()):
+    if name.startswith("TPDO") and not _every_sync(m.profile, [v.index for v in pdo_map.map]):
         ttype = cfg.tpdo2_divider
     com = pdo_map.com_record
     cob_id = pdo_map.cob_id | (0 if pdo_map.rtr_allowed else RTR_NOT_ALLOWED)

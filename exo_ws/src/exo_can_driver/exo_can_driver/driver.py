@@ -52,7 +52,7 @@ from . import cia402, drive_profile, emcy
 from .bus_open import BusOpenError, open_bus
 from .config import BusConfig, ModuleConfig, check_rate
 from .can_log import CanLog
-from .drive_setup import DriverError, SdoTrail, abort_words, configure, object_name
+from .drive_setup import DriverError, SdoTrail, configure, refused
 from .network import GuardedNetwork, worth_reporting
 from .sync_cycle import SyncSchedule
 
@@ -64,6 +64,11 @@ MODES = cia402.MODES
 READ_SLICE_S = 2e-4   # the read step waits for frames in slices of this (s)
 STOP_TIMEOUT_S = 0.5   # the orderly stop's bound for each of its two controlword steps (s)
 __all__ = ["CanDriver", "DriverError", "Feedback", "ModuleState"]
+
+
+def _last_emcy(st: "ModuleState") -> str:
+    """The tail of a fault text naming the module's last EMCY ("" when it sent none)."""
+    return f", last EMCY: {st.last_emcy}" if st.last_emcy else ""
 
 
 @dataclass
@@ -324,12 +329,6 @@ class CanDriver:
             pdo.add_callback(cb)
         self._tpdo_callbacks[m.name] = cbs
 
-    def _sdo_refusal(self, name: str, exc: canopen.SdoAbortedError) -> str:
-        m, node = self.cfg.module(name), self._node(name)
-        index, sub, verb = self._trail[name].last
-        return (f"{name} (node {m.node_id}): SDO {verb} of {object_name(node.object_dictionary, index, sub)} "
-                f"refused ({abort_words(exc)})")
-
     # ------------------------------------------------------------------ cyclic
     def start_cycle(self):
         if self._thread is None:
@@ -552,12 +551,12 @@ class CanDriver:
         if st.cia402 == cia402.FAULT:
             st.warning = ""   # the EMCY that came first is now the fault's
             self._set_fault(m, st.error_code, f"{m.name} reports FAULT (statusword 0x{st.statusword:04X})"
-                            + (f", last EMCY: {st.last_emcy}" if st.last_emcy else ""))
+                            + _last_emcy(st))
         elif m.name in self._enabled and st.cia402 not in (cia402.ENABLED, "UNKNOWN"):
             # a drive that stopped by itself (its own quick stop or disable reaction): the joint is limp
             self._enabled.discard(m.name)
             self._set_fault(m, st.error_code, f"{m.name} left OPERATION ENABLED by itself (now {st.cia402}, "
-                            f"statusword 0x{st.statusword:04X})" + (f", last EMCY: {st.last_emcy}" if st.last_emcy else ""))
+                            f"statusword 0x{st.statusword:04X})" + _last_emcy(st))
 
     def _on_heartbeat(self, m: ModuleConfig, nmt_state: int):
         st = self.state[m.name]
@@ -699,7 +698,7 @@ class CanDriver:
         try:
             got = self._node(name).sdo[0x6061].raw
         except canopen.SdoAbortedError as exc:
-            return f"not enabled: {self._sdo_refusal(name, exc)}"
+            return f"not enabled: {refused(self.cfg.module(name), self._node(name), self._trail[name], exc)}"
         except canopen.SdoCommunicationError as exc:
             return f"{name}: not enabled: no answer reading 0x6061 (modes of operation display): {exc}"
         if got != want:
