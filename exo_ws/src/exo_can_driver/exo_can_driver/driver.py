@@ -45,7 +45,7 @@ import can
 import canopen
 import numpy as np
 from can.interfaces.virtual import VirtualBus
-from canopen.profiles.p402 import BaseNode402
+from canopen.profiles.p402 import BaseNode402, State402
 from exo_common.periodic import spread_ms
 
 from . import cia402, drive_profile, emcy
@@ -156,6 +156,10 @@ class CanDriver:
         self._booting: set[str] = set()    # NMT reset sent, boot-up not seen yet: never reset again meanwhile
         self._inherited: set[str] = set()  # of those, reset by an earlier driver (its boot-up may have gone unseen)
         self._enabled: set[str] = set()    # walked to OPERATION ENABLED by this host (leaving it unasked = fault)
+        # halt() latches quick stop: every RPDO1 carries it, whatever a CiA 402 walk running in
+        # another thread writes, until the next enable, disable, recover or stop asks otherwise
+        self._halted = False
+        self._halts = 0
         self._trail: dict[str, SdoTrail] = {}
         self.setup_notes: dict[str, list] = {}   # per module: what its configuration had to work around
         self._rebooted: set[str] = set()   # modules that sent a boot-up after init: configuration lost
@@ -482,7 +486,9 @@ class CanDriver:
         codec = self._codecs[m.name][0]
         if len(node.rpdo[1].data) == codec.size:   # else: not ours; keep the last controlword
             values[0x6040] = codec.decode(node.rpdo[1].data)[0x6040]
-        live = st.cia402 == cia402.ENABLED and not st.fault
+        if self._halted:
+            values[0x6040] = State402.CW_QUICK_STOP
+        live = st.cia402 == cia402.ENABLED and not st.fault and not self._halted
         if live and self.syncs > cmd.valid_until:
             live = False
             self.expired_cycles += 1
@@ -675,7 +681,10 @@ class CanDriver:
     def enable(self, timeout: float = 1.0):
         """Walk every module without a fault to OPERATION ENABLED (holding its current position),
         each once its modes of operation display (0x6061, by SDO) confirms the mode set at boot;
-        DriverError naming the modules that did not confirm it (the others are walked)."""
+        DriverError naming the modules that did not confirm it (the others are walked), and
+        DriverError if a halt() came meanwhile (it wins: the modules stay quick-stopped)."""
+        with self._lock:
+            halts, self._halted = self._halts, False
         names = [n for n, s in self.state.items() if not s.fault]
         refused = []
         for n in list(names):
@@ -687,8 +696,16 @@ class CanDriver:
             self._cmd[n] = _Cmd(self.state[n].position, 0.0, self._cmd[n].valid_until)
         try:
             self._walk(names, cia402.ENABLED, timeout)
+        except DriverError as exc:
+            refused.append(str(exc))
         finally:
-            self._enabled |= {n for n in names if self.state[n].cia402 == cia402.ENABLED}
+            with self._lock:
+                halted = self._halts != halts
+                if not halted:
+                    self._enabled |= {n for n in names if self.state[n].cia402 == cia402.ENABLED}
+        if halted:
+            raise DriverError("a halt (quick stop) came during the enable: every module stays quick-stopped; "
+                              "enable again to resume")
         if refused:
             raise DriverError("; ".join(refused))
 
@@ -712,16 +729,21 @@ class CanDriver:
         off) every enabled module; the modules stay configured and NMT operational (inactive: their
         states are still read)."""
         self._enabled.clear()
+        self._halted = False   # READY TO SWITCH ON holds no torque either
         self._walk([n for n, s in self.state.items() if s.cia402 in (cia402.ENABLED, cia402.QUICK_STOP,
                                                                        cia402.SWITCHED_ON)],
                    cia402.READY, timeout)
 
     def halt(self):
-        """Quick stop every enabled module (zero torque in the module)."""
-        self._enabled.clear()
+        """Quick stop every module (zero torque in the module), latched: an enable walk running
+        meanwhile cannot undo it (its enable() raises); the next enable, disable, recover or stop
+        releases it."""
         with self._lock:
+            self._halts += 1
+            self._halted = True
+            self._enabled.clear()
             for name, node in ((m.name, n) for _, m, n in self._nodes()):
-                node.rpdo[1][0x6040].raw = 0x0002
+                node.rpdo[1][0x6040].raw = State402.CW_QUICK_STOP
 
     def recover(self, timeout: float = 1.5):
         """Fault reset and re-enable every faulted module; a module that rebooted is configured
@@ -731,6 +753,7 @@ class CanDriver:
         # by the frame's receive time, not by when it was processed: a thawed driver works through
         # frames queued before its freeze for a while (found: recover decided on those, 2 of 6 runs)
         asked = time.time()
+        self._halted = False   # the fault reset below goes in RPDO1
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and not all(
                 s.frame_time > asked for n, s in self.state.items() if n not in self._rebooted):
@@ -786,6 +809,7 @@ class CanDriver:
         answer no more (feedback stale) or did not confirm stay operational: their watchdogs stop
         them when the host goes silent. -> per module the state it reached."""
         self._enabled.clear()
+        self._halted = False   # every step below holds no torque
         running = self._thread is not None
         live = [n for n in self.names if running and self.state[n].stamp
                 and time.monotonic() - self.state[n].stamp < self.cfg.feedback_timeout_s]

@@ -73,6 +73,35 @@ def test_emcy_fault_then_recover_without_rehoming(rig):
     assert abs(drv.state["right_knee_motor"].position - before) < 0.3
 
 
+def test_a_halt_during_the_enable_walk_wins(rig, monkeypatch):
+    """An emergency stop (halt) while enable walks the modules, as ~/enable and /exo/estop called
+    at once: the modules walked after it must not be enabled, none is taken for having left
+    OPERATION ENABLED by itself (found: a fuzzed burst faulted all four, and no service call got
+    the graph walking again), and enable says the halt won."""
+    drv, emu = rig
+    drv.init()
+    drv.set_command("left_hip_motor", torque=15.0)
+    walk = drv._walk
+
+    def walk_with_a_halt_midway(names, target, timeout):
+        walk(names[:2], target, timeout)
+        drv.halt()
+        walk(names[2:], target, timeout)
+    monkeypatch.setattr(drv, "_walk", walk_with_a_halt_midway)
+    with pytest.raises(driver.DriverError, match="halt .* came during the enable"):
+        drv.enable(timeout=0.3)
+    # the first two quick-stopped, the others never left SWITCH ON DISABLED
+    assert wait_for(lambda: [v["state"] for v in emu.snapshot().values()]
+                    == [cia402.QUICK_STOP] * 2 + [cia402.SWITCH_ON_DISABLED] * 2), emu.snapshot()
+    time.sleep(0.2)
+    assert all(v["torque_Nm"] == 0.0 for v in emu.snapshot().values())
+    assert not drv.faults()
+    monkeypatch.undo()
+    drv.enable()   # asked again: the latch is released
+    assert all(s.cia402 == cia402.ENABLED for s in drv.state.values()) and not drv.faults()
+    assert wait_for(lambda: emu.snapshot()["left_hip_motor"]["torque_Nm"] == 0.0)   # the command went with the halt
+
+
 @pytest.mark.parametrize("kind,code", [("heartbeat_stop", 0x8130), ("pdo_silence", 0x8250),
                                        ("overtemperature", 0x4310), ("statusword_fault", 0x5530)])
 def test_module_faults_become_driver_faults(rig, kind, code):

@@ -65,7 +65,10 @@ class Rig:
         self.diag, self.diag_time, self.states = {}, {}, []
         self.client.create_subscription(DiagnosticArray, contract.DIAGNOSTICS, self._on_diag, 10)
         self.client.create_subscription(JointState, contract.MOTOR_STATES, self.states.append, 100)
-        self._clients = {}
+        # the lifecycle clients from the start, as `ros2 lifecycle` has them before its first call
+        self._clients = {contract.private(contract.CAN_DRIVER, name): self.client.create_client(srv, contract.private(
+            contract.CAN_DRIVER, name)) for name, srv in (("change_state", ChangeState), ("get_state", GetState),
+                                                          ("get_available_transitions", GetAvailableTransitions))}
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self.executor.add_node(self.client)
@@ -80,7 +83,12 @@ class Rig:
         cli = self._clients.get(name)
         if cli is None:
             cli = self._clients[name] = self.client.create_client(srv_type, name)
-        assert cli.wait_for_service(timeout_sec=10.0), f"{name} not available"
+        if not cli.wait_for_service(timeout_sec=10.0):
+            # what the graph held instead (a CI run once missed get_state right after error processing)
+            held = sorted(n for n, _ in self.client.get_service_names_and_types() if contract.CAN_DRIVER in n)
+            raise AssertionError(f"{name} not available within 10 s; the graph's {contract.CAN_DRIVER} services: "
+                                 f"{held}; nodes {self.client.get_node_names_and_namespaces()}; "
+                                 f"spin thread alive {self._spin.is_alive()}")
         fut = cli.call_async(request)
         assert wait_for(fut.done, timeout), f"{name}: no answer in {timeout} s"
         return fut.result()

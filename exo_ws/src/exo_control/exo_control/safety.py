@@ -3,6 +3,11 @@
     DISABLED --enable--> STANDING <--reference walking flag--> WALKING
     any --fault--> FAULT (latched)       any --estop--> ESTOP (latched)
     FAULT/ESTOP --reset (inputs healthy)--> DISABLED      STANDING/WALKING --disable--> DISABLED
+    ESTOP --reset (a problem remains)--> FAULT
+
+An emergency stop is left by reset only, which acknowledges it; a problem found then (a module
+that faulted during the stop) is a FAULT, which /exo/recover can clear -- an ESTOP that kept it
+could be left by nothing, as recover does not leave an ESTOP.
 
 Torque is commanded only in STANDING and WALKING. In DISABLED, FAULT and ESTOP the controller
 commands zero torque at the measured position (the driver and the modules' own watchdogs zero it
@@ -84,6 +89,10 @@ class SafetyStateMachine:
         if self.state not in (FAULT, ESTOP):
             return True, f"nothing to reset (state {self.state})"
         bad = self.problems(i)
+        if bad and self.state == ESTOP:
+            self._go(FAULT, "; ".join(bad))
+            return False, ("ESTOP acknowledged, now FAULT: " + "; ".join(bad)
+                           + "; /exo/recover fault-resets the modules")
         if bad:
             return False, "cannot reset, still: " + "; ".join(bad)
         self._go(DISABLED, "reset")

@@ -104,6 +104,18 @@ def test_state_machine_walk_through():
     assert sm.reset(healthy())[0] and sm.state == DISABLED
 
 
+def test_an_estop_with_a_fault_left_is_left_to_fault():
+    """A module faulted during the emergency stop: reset acknowledges the stop and latches the
+    fault (recover refuses an ESTOP; an ESTOP kept by reset would be left by nothing)."""
+    sm = SafetyStateMachine(0.1)
+    assert sm.enable(True, healthy())[0] and sm.estop()[0]
+    ok, msg = sm.reset(healthy(driver_fault="left_knee_motor: reports FAULT"))
+    assert not ok and sm.state == FAULT and not sm.torque_enabled
+    assert "left_knee_motor" in msg and "/exo/recover" in msg and "left_knee_motor" in sm.reason
+    assert not sm.reset(healthy(driver_fault="left_knee_motor: reports FAULT"))[0] and sm.state == FAULT
+    assert sm.reset(healthy())[0] and sm.state == DISABLED           # the fault cleared (recover)
+
+
 @pytest.mark.parametrize("bad,text", [(dict(reference_finite=False), "NaN"), (dict(state_finite=False), "NaN"),
                                       (dict(driver_fault="left_knee_motor: EMCY 0x2310"), "driver fault"),
                                       (dict(violations=("left_knee at -95.0 deg",)), "-95"),
