@@ -76,10 +76,14 @@ profiles:
     exo_control:
       state_timeout_s: 2.0
       reference_timeout_s: 2.0
-      # at 50 Hz the loop's delay is one period, 20 ms: the PD gains of the earlier guest runs (the
-      # feed-forward of the suspended-leg model carries the walk; kp 60/50 at 50 Hz ran a knee away)
-      kp_Nm_per_rad: [40.0, 25.0, 40.0, 25.0]
-      kd_Nms_per_rad: [4.0, 1.5, 4.0, 1.5]
+      # the loop's delay is a period plus the hold (the modules latch a command at the next SYNC):
+      # 60 ms at a slow guest's 25 Hz. Gains for 25-50 Hz from the simulated loop
+      # (benchmarks/rate_tracking.py --rates 22 25 50 --stalls 0.01): knees 6-7 deg RMS at 25 Hz,
+      # 4 at 50 Hz, peak knee speed 7.4 rad/s with 1 % of the SYNCs 2-3 periods late; below 25 Hz
+      # the knees begin to oscillate (22 Hz: 9-15 deg), as kd 5 does at 25 Hz. The knees' earlier
+      # 25 / 1.5 tracked 16-20 deg at 25 Hz (the guest soaks: 15-18 deg, a knee overspeed FAULT)
+      kp_Nm_per_rad: [40.0, 15.0, 40.0, 15.0]
+      kd_Nms_per_rad: [8.0, 3.0, 8.0, 3.0]
     exo_model:
       model_node:
         # 5 chunks/s instead of 50: the model, the controller's reception and the recorder do a
