@@ -336,6 +336,14 @@ def figures(s: Scan, out: Path, span: tuple[float, float] | None = None) -> list
     return made
 
 
+def _legend_or_note(ax, note: str):
+    """The axes' legend, or ``note`` in their middle when nothing was drawn (a short or partial bag)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes)
+
+
 def _timing(s: Scan, path) -> Path:
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     for topic, color in ((s.ref, "C0"), (s.ms, "C1")):
@@ -346,7 +354,7 @@ def _timing(s: Scan, path) -> Path:
                     label=f"{topic} inter-arrival{worst}")
     a1.set_ylabel("ms")
     a1.set_yscale("log")
-    a1.legend(fontsize=8)
+    _legend_or_note(a1, "fewer than two messages of the reference and the motor states")
     a1.set_title("Loop timing")
     for name, key, label in ((contract.CONTROLLER_STATUS, "period_p99_ms", "controller period p99"),
                              (contract.CONTROLLER_STATUS, "period_max_ms", "controller period max")):
@@ -359,7 +367,7 @@ def _timing(s: Scan, path) -> Path:
             a2.plot(t - s.t0, v, lw=1, label=f"measurement -> command p99 (bus {contract.bus_of_status(name)})")
     a2.set_ylabel("ms (last diagnostics window)")
     a2.set_xlabel("time (s)")
-    a2.legend(fontsize=8)
+    _legend_or_note(a2, "no controller or driver timing in this bag's /diagnostics")
     for a in (a1, a2):
         a.grid(alpha=0.3)
     fig.tight_layout()
