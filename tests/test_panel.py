@@ -177,3 +177,9 @@ def test_estop_stops_the_motors_within_100_ms_and_recording_stops_and_starts(pan
     WebDriverWait(b, 10).until(lambda d: "after_estop" in d.find_element(By.ID, "recording").text)
     assert "refused" not in click(b, "btn-reset")
     wait(lambda: p.controller() == "DISABLED", 5, "the controller reset")
+    # enabled after the E-STOP, the modules it quick-stopped are enabled again: no STANDING
+    # controller over limp legs (found: they stayed QUICK STOP ACTIVE under a STANDING controller)
+    assert "refused" not in click(b, "btn-enable")
+    wait(lambda: p.controller() == "STANDING", 10, "STANDING after reset and enable")
+    wait(lambda: all(p.value(contract.driver_status(m), "cia402") == "OPERATION ENABLED" for m in contract.MOTORS),
+         5, "the modules enabled again after the E-STOP")

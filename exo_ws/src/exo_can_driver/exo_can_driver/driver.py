@@ -746,14 +746,15 @@ class CanDriver:
                 node.rpdo[1][0x6040].raw = State402.CW_QUICK_STOP
 
     def recover(self, timeout: float = 1.5):
-        """Fault reset and re-enable every faulted module; a module that rebooted is configured
-        again by SDO and started first. Positions are kept (no homing)."""
+        """Fault reset and re-enable every faulted module, and every module after a halt(); a
+        module that rebooted is configured again by SDO and started first. Positions are kept
+        (no homing). -> the modules that were faulted."""
         # decide on fresh statuswords: after a host stall (a frozen driver, SIGSTOP) the cached one
         # can still say OPERATION ENABLED for a module that went to FAULT meanwhile -- and "fresh"
         # by the frame's receive time, not by when it was processed: a thawed driver works through
         # frames queued before its freeze for a while (found: recover decided on those, 2 of 6 runs)
         asked = time.time()
-        self._halted = False   # the fault reset below goes in RPDO1
+        was_halted, self._halted = self._halted, False   # the fault reset below goes in RPDO1
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and not all(
                 s.frame_time > asked for n, s in self.state.items() if n not in self._rebooted):
@@ -784,7 +785,7 @@ class CanDriver:
                 log.warning("recover: %s fault reset -> %s", name, self.state[name].cia402)
             st.fault = ""
             st.last_emcy = st.warning = ""
-        if faulted:
+        if faulted or was_halted:
             self.enable(timeout)
         return faulted
 

@@ -102,6 +102,20 @@ def test_a_halt_during_the_enable_walk_wins(rig, monkeypatch):
     assert wait_for(lambda: emu.snapshot()["left_hip_motor"]["torque_Nm"] == 0.0)   # the command went with the halt
 
 
+def test_recover_after_a_halt_enables_the_modules_again(rig):
+    """The composed controller's /exo/enable after an ESTOP recovers the driver: the quick stop
+    the halt latched is released and every module walked back to OPERATION ENABLED."""
+    drv, emu = rig
+    enabled(drv, emu)
+    drv.halt()
+    assert wait_for(lambda: all(v["state"] == cia402.QUICK_STOP for v in emu.snapshot().values()))
+    time.sleep(0.1)   # latched: the cycle keeps sending the quick stop
+    assert all(v["state"] == cia402.QUICK_STOP for v in emu.snapshot().values())
+    assert drv.recover() == []   # nothing had faulted
+    assert all(s.cia402 == cia402.ENABLED for s in drv.state.values()) and not drv.faults()
+    assert all(v["state"] == cia402.ENABLED for v in emu.snapshot().values())
+
+
 @pytest.mark.parametrize("kind,code", [("heartbeat_stop", 0x8130), ("pdo_silence", 0x8250),
                                        ("overtemperature", 0x4310), ("statusword_fault", 0x5530)])
 def test_module_faults_become_driver_faults(rig, kind, code):

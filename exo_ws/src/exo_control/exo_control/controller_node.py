@@ -63,6 +63,7 @@ class ControllerNode(Node):
         mp = {**model_params.load(), **{k: nested[k] for k in control_params.MODEL_KEYS}}
         cp = {k: v for k, v in nested.items() if k not in control_params.MODEL_KEYS}
         self.halt, self.recover = halt, recover
+        self._modules_halted = False   # by this node's ESTOP, until a recover enables them again
         if host is None:
             self.core = Controller(contract.JOINTS, mp, cp)
         else:   # reads, writes and calls of self.core go to the cycle process from here on
@@ -151,6 +152,17 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ services
     def on_enable(self, request, response):
+        if request.data and self._modules_halted and self.core.state not in (FAULT, ESTOP):
+            # the ESTOP quick-stopped the modules (latched in the driver): torque again needs them
+            # enabled, or the controller would stand over limp legs
+            try:
+                self.recover()
+            except RuntimeError as exc:   # DriverError
+                response.success = False
+                response.message = f"the modules the ESTOP quick-stopped were not enabled again: {exc}"
+                self.get_logger().error(response.message)
+                return response
+            self._modules_halted = False
         response.success, response.message = self.core.enable(request.data)
         if response.success and request.data:
             self._take_stream()
@@ -162,6 +174,7 @@ class ControllerNode(Node):
     def on_estop(self, request, response):
         response.success, response.message = self.core.estop()
         self.halt()   # the modules quick-stop too
+        self._modules_halted = True
         self.get_logger().error(response.message)
         return response
 
@@ -184,6 +197,7 @@ class ControllerNode(Node):
         except RuntimeError as exc:   # DriverError
             response.success, response.message = False, f"driver recover failed: {exc}"
             return response
+        self._modules_halted = False
         ok, msg = core.reset_and_enable()
         if ok:
             self._take_stream()
