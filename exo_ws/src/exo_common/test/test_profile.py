@@ -73,9 +73,11 @@ def test_only_keeps_the_named_parameters():
 
 
 def test_ros_args_are_ros_parameter_text():
-    args = profile.load("guest").ros_args("control_process")
+    guest = profile.load("guest")
+    args = guest.ros_args("control_process")
     assert args[::2] == ["-p"] * (len(args) // 2)
-    assert "kp_Nm_per_rad:=[40.0, 25.0, 40.0, 25.0]" in args and "realtime.priority:=0" in args
+    kp = guest.overrides["exo_control"]["kp_Nm_per_rad"]   # the profile's list, as ROS list text
+    assert f"kp_Nm_per_rad:=[{', '.join(str(float(v)) for v in kp)}]" in args and "realtime.priority:=0" in args
     assert profile.ros_args({"a": True, "b": [1, 2], "c": "x"}) == ["-p", "a:=true", "-p", "b:=[1, 2]", "-p", "c:=x"]
 
 
