@@ -72,8 +72,15 @@ class Rig:
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self.executor.add_node(self.client)
-        self._spin = threading.Thread(target=self.executor.spin, daemon=True)
+        self._stop = threading.Event()
+        self._spin = threading.Thread(target=self._spin_until_closed, daemon=True)
         self._spin.start()
+
+    def _spin_until_closed(self):
+        # not executor.spin(): shutdown(timeout) destroys the executor's guard conditions even when
+        # a callback (a transition) outlasts the timeout, and the spinning thread then raised on them
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
 
     def _on_diag(self, msg):
         for st in msg.status:
@@ -130,8 +137,9 @@ class Rig:
         return n
 
     def close(self):
+        self._stop.set()
+        self._spin.join(timeout=30.0)   # a transition in progress ends first (its walk is bounded)
         self.executor.shutdown(timeout_sec=2.0)
-        self._spin.join(timeout=2.0)
         self.node.destroy_node()
         self.client.destroy_node()
         rclpy.shutdown(context=self.ctx)
