@@ -815,9 +815,14 @@ class CanDriver:
         live = [n for n in self.names if running and self.state[n].stamp
                 and time.monotonic() - self.state[n].stamp < self.cfg.feedback_timeout_s]
         stopped = (cia402.READY, cia402.SWITCH_ON_DISABLED, cia402.FAULT)
-        for n in live:
-            if self.state[n].cia402 == cia402.QUICK_STOP:
-                self._node(n).rpdo[1][0x6040].raw = 0x0000   # disable voltage (transition 12)
+        quick = [n for n in live if self.state[n].cia402 == cia402.QUICK_STOP]
+        for n in quick:
+            self._node(n).rpdo[1][0x6040].raw = State402.CW_DISABLE_VOLTAGE   # transition 12
+        # waited for: the next step's controlword would replace it before a SYNC sent it (found:
+        # quick-stopped modules stayed QUICK STOP ACTIVE and NMT operational after the stop)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and any(self.state[n].cia402 == cia402.QUICK_STOP for n in quick):
+            time.sleep(self.cfg.sync_period_s)
         for cw, done in ((0x0007, (cia402.SWITCHED_ON, *stopped)), (0x0006, stopped)):
             for n in live:
                 if self.state[n].cia402 not in done:

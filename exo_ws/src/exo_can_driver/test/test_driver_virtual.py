@@ -116,6 +116,19 @@ def test_recover_after_a_halt_enables_the_modules_again(rig):
     assert all(v["state"] == cia402.ENABLED for v in emu.snapshot().values())
 
 
+def test_the_orderly_stop_takes_quick_stopped_modules_to_switch_on_disabled(rig):
+    """CiA 402 transition 12 (disable voltage) for a module in QUICK STOP ACTIVE, which may hold
+    power, then NMT pre-operational; the others by disable operation and shutdown."""
+    drv, emu = rig
+    enabled(drv, emu)
+    drv.halt()
+    assert wait_for(lambda: all(v["state"] == cia402.QUICK_STOP for v in emu.snapshot().values()))
+    reached = drv.stop_modules()
+    assert set(reached.values()) == {cia402.SWITCH_ON_DISABLED}, reached
+    assert wait_for(lambda: all(v["state"] == cia402.SWITCH_ON_DISABLED and v["nmt"] == "PRE-OPERATIONAL"
+                                for v in emu.snapshot().values())), emu.snapshot()
+
+
 @pytest.mark.parametrize("kind,code", [("heartbeat_stop", 0x8130), ("pdo_silence", 0x8250),
                                        ("overtemperature", 0x4310), ("statusword_fault", 0x5530)])
 def test_module_faults_become_driver_faults(rig, kind, code):

@@ -304,10 +304,12 @@ def test_an_error_in_a_transition_halts_and_releases(rig_factory, monkeypatch):
     monkeypatch.setattr(g.node.driver, "enable", enable_then_bug)
     t = time.monotonic()
     assert not g.change_state(Transition.TRANSITION_ACTIVATE)
-    # error processing: the enabled modules quick-stopped (zero torque), then the buses released
+    # error processing: the enabled modules quick-stopped (zero torque), then the release's orderly
+    # stop: disable voltage (quick stop active may hold power) and NMT pre-operational, buses released
     assert g.get_state() == "unconfigured"
     assert g.node.driver is None and g.syncs_on_wire() == 0
-    assert set(g.modules().values()) == {cia402.QUICK_STOP}
+    assert set(g.modules().values()) == {cia402.SWITCH_ON_DISABLED}
+    assert set(g.modules("nmt").values()) == {"PRE-OPERATIONAL"}
     assert all(v["torque_Nm"] == pytest.approx(0.0, abs=0.05) for v in g.emu.snapshot().values())
     st = g.lifecycle_status(t)
     assert st.level == bytes([ERROR]) and "KeyError" in st.message
