@@ -816,19 +816,17 @@ class CanDriver:
                 and time.monotonic() - self.state[n].stamp < self.cfg.feedback_timeout_s]
         stopped = (cia402.READY, cia402.SWITCH_ON_DISABLED, cia402.FAULT)
         quick = [n for n in live if self.state[n].cia402 == cia402.QUICK_STOP]
-        for n in quick:
-            self._node(n).rpdo[1][0x6040].raw = State402.CW_DISABLE_VOLTAGE   # transition 12
-        # waited for: the next step's controlword would replace it before a SYNC sent it (found:
-        # quick-stopped modules stayed QUICK STOP ACTIVE and NMT operational after the stop)
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline and any(self.state[n].cia402 == cia402.QUICK_STOP for n in quick):
-            time.sleep(self.cfg.sync_period_s)
-        for cw, done in ((0x0007, (cia402.SWITCHED_ON, *stopped)), (0x0006, stopped)):
-            for n in live:
-                if self.state[n].cia402 not in done:
+        # each step waited for: the next one's controlword would replace it before a SYNC sent it
+        # (found: quick-stopped modules stayed QUICK STOP ACTIVE and NMT operational after the stop)
+        steps = ((State402.CW_DISABLE_VOLTAGE, quick, lambda s: s != cia402.QUICK_STOP),   # transition 12
+                 (State402.CW_SWITCH_ON, live, lambda s: s in (cia402.SWITCHED_ON, *stopped)),
+                 (State402.CW_SHUTDOWN, live, lambda s: s in stopped))
+        for cw, who, done in steps:
+            for n in who:
+                if not done(self.state[n].cia402):
                     self._node(n).rpdo[1][0x6040].raw = cw
             deadline = time.monotonic() + timeout
-            while time.monotonic() < deadline and any(self.state[n].cia402 not in done for n in live):
+            while time.monotonic() < deadline and not all(done(self.state[n].cia402) for n in who):
                 time.sleep(self.cfg.sync_period_s)
         reached = {n: self.state[n].cia402 for n in live}
         for n, state in reached.items():
