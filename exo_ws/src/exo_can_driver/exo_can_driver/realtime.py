@@ -11,14 +11,18 @@ Each measure is a setting of ``realtime.*`` in config/can_driver.yaml, because e
   normal. Why: the cycle thread waits for the GIL whenever another thread of the process holds it;
   a holder at normal priority preempted by other processes (the model, the recorder) keeps the
   GIL -- and the cycle -- waiting for as long (priority inversion through the GIL).
-- ``mlockall``: lock the process's pages (no page fault on the cycle); refused -> reported.
+- ``mlockall``: lock the process's pages (no page fault on the cycle); refused -> reported. With
+  it every mapping made later is faulted in and locked when it is made, so the process's first
+  BLAS call (OpenBLAS maps its work buffer, 32 MB here) is made before it (``warm_up``).
 - ``cpus``: CPU affinity of the cycle thread ([-1] = any: a ROS parameter list cannot be empty).
 - ``switch_interval_s``: sys.setswitchinterval, how long another Python thread may hold the GIL
   while the cycle thread waits for it (CPython's default 5 ms is 2.5 periods at 500 Hz); 0 = keep.
-- ``gc``: "freeze" = gc.freeze() once started (the start-up objects leave the collector's
-  generations, so a collection in the cycle has little to traverse); "default" = CPython's. The
-  thresholds stay CPython's: many short collections, each far below a period (a generation-0
-  threshold raised to 50,000 made rare collections of several ms, and skipped cycles with them).
+- ``gc``: "freeze" = a full collection and gc.freeze() when the cycle thread starts, before its
+  first SYNC (the start-up objects leave the collector's generations, so a collection in the
+  cycle has little to traverse: without it the walk's first full collection held SYNC 21-30 ms on
+  the wire); "default" = CPython's. The thresholds stay CPython's: many short collections, each
+  far below a period (a generation-0 threshold raised to 50,000 made rare collections of several
+  ms, and skipped cycles with them).
 """
 from __future__ import annotations
 
@@ -28,6 +32,8 @@ import os
 import sys
 import threading
 from dataclasses import dataclass
+
+import numpy as np
 
 from exo_common.periodic import FIFO_PRIORITIES, set_fifo
 
@@ -78,6 +84,7 @@ def apply_to_process(s: Settings) -> dict:
             except OSError:   # a thread that ended meanwhile; a refusal showed on the calling thread
                 pass
     if s.mlockall:
+        warm_up()
         libc = ctypes.CDLL(None, use_errno=True)
         if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) == 0:
             out["mlockall"] = "locked"
@@ -90,6 +97,16 @@ def _other_threads() -> list[int]:
     """The process's threads (Linux task ids) but the calling one."""
     me = threading.get_native_id()
     return [int(t) for t in os.listdir("/proc/self/task") if int(t) != me]
+
+
+def warm_up() -> None:
+    """The process's first BLAS call, made now: OpenBLAS maps its work buffer (one for the process,
+    which every thread's later calls reuse) at the first call, and under mlockall(MCL_FUTURE) the
+    kernel faults in and locks every page of it there (measured: 13-17 ms in a bare process; in
+    the simulated walk's cycle process 30-86 ms without SYNC at the controller's first np.dot, the
+    walk's first reference chunk)."""
+    a = np.ones((4, 8))
+    np.dot(a, a.T)
 
 
 def apply_to_thread(s: Settings) -> dict:
@@ -109,6 +126,7 @@ def apply_to_thread(s: Settings) -> dict:
         sys.setswitchinterval(s.switch_interval_s)
     out["switch_interval_s"] = f"{sys.getswitchinterval():g}"
     if s.gc == "freeze":
+        gc.unfreeze()   # what an earlier driver froze and left since goes with this collection
         gc.collect()
         gc.freeze()
     out["gc"] = s.gc

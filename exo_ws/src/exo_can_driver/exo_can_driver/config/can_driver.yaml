@@ -32,7 +32,7 @@
       mlockall: true              # lock the process's memory (no page faults on the cycle)
       cpus: [-1]                  # CPU affinity of the cycle thread; [-1] = any
       switch_interval_s: 0.0005   # sys.setswitchinterval: the longest GIL hold by another thread (s); 0 = CPython's 5 ms
-      gc: default                 # freeze = gc.freeze() after start-up (did not help here); default = CPython's
+      gc: freeze                  # freeze = a full collection and gc.freeze() before the first SYNC; default = CPython's
     modules:
       names: [left_hip_motor, left_knee_motor, right_hip_motor, right_knee_motor]   # <leg>_<joint>_motor
       node_ids: [1, 2, 3, 4]                             # CANopen node id of each module

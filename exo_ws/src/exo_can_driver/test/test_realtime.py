@@ -1,0 +1,76 @@
+"""The cycle process's real-time set-up (realtime.py) as the bus cycle meets it."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+# In a process of its own: mlockall would lock the whole test process's memory.
+PROBE = r"""
+import json, threading
+import numpy as np
+from exo_can_driver import realtime
+
+def locked_mb():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmLck:"):
+            return int(line.split()[1]) / 1024.0
+
+report = realtime.apply_to_process(realtime.Settings(mlockall=True))
+grew = []
+
+def cycle_thread():   # the cycle's first BLAS call, as the controller's trajectory sample makes it
+    before = locked_mb()
+    np.dot(np.ones((4, 8)), np.ones((8, 4)), out=np.empty((4, 4)))
+    grew.append(locked_mb() - before)
+
+t = threading.Thread(target=cycle_thread)
+t.start()
+t.join()
+print(json.dumps({"mlockall": report["mlockall"], "grew_mb": grew[0]}))
+"""
+
+
+def test_the_first_blas_call_after_mlockall_maps_nothing_new():
+    """Under mlockall(MCL_FUTURE) OpenBLAS's work buffer, mapped at the process's first BLAS call,
+    is faulted in and locked at that call: 30-86 ms without SYNC at the walk's first reference
+    chunk before the set-up made that call itself."""
+    out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    if r["mlockall"] != "locked":
+        pytest.skip(f"mlockall not permitted here ({r['mlockall']}): nothing to measure")
+    assert r["grew_mb"] < 4.0, f"the cycle thread's first np.dot locked {r['grew_mb']:.0f} MB more memory"
+
+
+GC_PROBE = r"""
+import gc, json, weakref
+from exo_can_driver import realtime
+
+class Node:
+    pass
+
+def cyclic():
+    a, b = Node(), Node()
+    a.peer, b.peer = b, a
+    return a
+
+s = realtime.Settings(gc="freeze")
+old = cyclic()
+gone = weakref.ref(old)
+realtime.apply_to_thread(s)   # the first driver's cycle thread: ``old`` is alive, frozen with the rest
+frozen = gc.get_freeze_count()
+del old                       # the first driver released: garbage, but frozen
+realtime.apply_to_thread(s)   # the next driver's cycle thread
+print(json.dumps({"frozen": frozen, "collected": gone() is None}))
+"""
+
+
+def test_gc_freeze_at_each_cycle_start_lets_go_of_what_an_earlier_driver_left():
+    """realtime.gc freeze: the start-up objects are frozen before the first SYNC, and a driver
+    made again (a configure after a cleanup) does not keep the earlier one's garbage frozen."""
+    out = subprocess.run([sys.executable, "-c", GC_PROBE], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    assert r["frozen"] > 1000, "gc.freeze froze nothing at the cycle thread's start"
+    assert r["collected"], "the earlier driver's garbage stayed in the frozen generation (a leak per configure)"
