@@ -1,6 +1,8 @@
 """Shared by the cross-package tests: the fault record of each fault-injection test (written to
 .venv/test-results/faults.jsonl with the test's outcome; tests/fault_table.py makes docs/faults.md
-of it), the tests' helper modules on the import path, and the soak's --soak-minutes flag."""
+of it), the tests' helper modules on the import path, the soak's --soak-minutes flag, and the
+Fast DDS shared-memory files of killed processes removed at the session's start and end
+(tests/fastdds_shm.py)."""
 import json
 import os
 import subprocess
@@ -12,6 +14,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))   # tests/rig.py (importlib import mode)
+import fastdds_shm  # noqa: E402
 FAULT_LOG = Path(os.environ.get("EXO_FAULT_LOG", ROOT / ".venv" / "test-results" / "faults.jsonl"))
 # the records of the last long soaks (run by hand: 60 min natively, 10 min in the UML guest, with
 # --soak-minutes): kept in the repository, rows of docs/faults.md
@@ -24,6 +27,20 @@ def pytest_addoption(parser):
     parser.addoption("--soak-minutes", type=float, default=None,
                      help="duration of tests/test_soak.py (default 2; the long soak: 60) and of "
                      "tests/hil/test_soak_hil.py (run only when given; the guest's long soak: 10)")
+
+
+def _clean_shm(config, when: str) -> None:
+    removed = fastdds_shm.clean()
+    if removed["segments"] or removed["ports"]:
+        config.get_terminal_writer().line(f"[{when}] {fastdds_shm.summary(removed)}")
+
+
+def pytest_sessionstart(session):
+    _clean_shm(session.config, "session start")
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _clean_shm(session.config, "session end")
 
 
 @pytest.hookimpl(hookwrapper=True)
