@@ -38,8 +38,6 @@ from exo_module_sim.in_process import InProcessModules
 from exo_common.object_host import Host, HostGone
 from exo_common.ros_io import run_nodes
 
-EXECUTOR_ENV = "EXO_EXECUTOR"   # "single" (default) | "events": the executor of this process's ROS side
-
 
 def build(host: Host):
     # emulate_modules:=true (the simulated walk without vcan): the emulated modules in the cycle process
@@ -56,7 +54,7 @@ def main(args=None):
     os.environ.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS")
     host = Host("cycle")   # started first: it imports its modules while this process starts rclpy
     try:
-        run_nodes(lambda: build(host), args, executor=os.environ.get(EXECUTOR_ENV, "single"))
+        run_nodes(lambda: build(host), args)
     except HostGone as exc:   # the cycle gone: found by a call to it, or by the driver node's check
         raise SystemExit(f"control_process: {exc}; the modules' watchdogs have taken the torque off. "
                          "Start the control process again") from None

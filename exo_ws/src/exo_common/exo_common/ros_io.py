@@ -101,9 +101,10 @@ def check_overrides(nodes) -> None:
                          "`ros2 param list` on a running node shows its parameters")
 
 
-def run_nodes(build, args=None, executor: str = "single"):
-    """rclpy.init, ``build()`` -> the nodes of this process (composed in one executor: "single" =
-    rclpy's SingleThreadedExecutor, "events" = rclpy.experimental.EventsExecutor), spin, clean
+def run_nodes(build, args=None):
+    """rclpy.init, ``build()`` -> the nodes of this process (composed in one SingleThreadedExecutor;
+    rclpy.experimental.EventsExecutor was tried: the control process's spin never ran its timers,
+    docs/known-issues.md), spin, clean
     shutdown on Ctrl-C/SIGTERM; returns the nodes (destroyed in the order ``build`` gave them, so
     a node whose threads use a later node's publishers stops them first). A node refusing its
     parameters ends the process by SystemExit with one line (exo_common.parameters); so does a
@@ -116,11 +117,7 @@ def run_nodes(build, args=None, executor: str = "single"):
     try:
         nodes = list(build())
         check_overrides(nodes)
-        if executor == "events":
-            from rclpy.experimental import EventsExecutor
-            ex = EventsExecutor()
-        else:
-            ex = rclpy.executors.SingleThreadedExecutor()
+        ex = rclpy.executors.SingleThreadedExecutor()
         for n in nodes:
             ex.add_node(n)
         ex.spin()
