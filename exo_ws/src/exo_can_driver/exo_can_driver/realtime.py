@@ -103,7 +103,7 @@ def warm_up() -> None:
     """The process's first BLAS call, made now: OpenBLAS maps its work buffer (one for the process,
     which every thread's later calls reuse) at the first call, and under mlockall(MCL_FUTURE) the
     kernel faults in and locks every page of it there (measured: 13-17 ms in a bare process; in
-    the simulated walk's cycle process 30-86 ms without SYNC at the controller's first np.dot, the
+    the simulated walk's cycle process 45-86 ms without SYNC at the controller's first np.dot, the
     walk's first reference chunk)."""
     a = np.ones((4, 8))
     np.dot(a, a.T)

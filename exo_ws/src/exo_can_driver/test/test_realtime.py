@@ -33,7 +33,7 @@ print(json.dumps({"mlockall": report["mlockall"], "grew_mb": grew[0]}))
 
 def test_the_first_blas_call_after_mlockall_maps_nothing_new():
     """Under mlockall(MCL_FUTURE) OpenBLAS's work buffer, mapped at the process's first BLAS call,
-    is faulted in and locked at that call: 30-86 ms without SYNC at the walk's first reference
+    is faulted in and locked at that call: 45-86 ms without SYNC at the walk's first reference
     chunk before the set-up made that call itself."""
     out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
