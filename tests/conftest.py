@@ -32,7 +32,8 @@ def pytest_addoption(parser):
 def _clean_shm(config, when: str) -> None:
     removed = fastdds_shm.clean()
     if removed["segments"] or removed["ports"]:
-        config.get_terminal_writer().line(f"[{when}] {fastdds_shm.summary(removed)}")
+        # the terminal reporter starts a line of its own (the progress line may be open)
+        config.pluginmanager.get_plugin("terminalreporter").write_line(f"[{when}] {fastdds_shm.summary(removed)}")
 
 
 def pytest_sessionstart(session):
