@@ -7,7 +7,6 @@ import time
 from pathlib import Path
 
 import fastdds_shm
-import pytest
 
 HOLD = r"""
 import fcntl, sys, time
@@ -57,7 +56,6 @@ def _shm_files() -> set:
     return {f for f in os.listdir(fastdds_shm.SHM_DIR) if f.startswith(("fastrtps_", "sem.fastrtps_"))}
 
 
-@pytest.mark.skipif(not fastdds_shm.SHM_DIR.is_dir(), reason="no /dev/shm on this machine")
 def test_a_live_participants_files_stay_and_a_killed_ones_go():
     """Against Fast DDS itself (rmw_fastrtps_cpp): the names and locks the cleaner relies on."""
     before = _shm_files()

@@ -3,31 +3,28 @@ import json
 import subprocess
 import sys
 
-import pytest
-
 # In a process of its own: mlockall would lock the whole test process's memory.
 PROBE = r"""
 import json, threading
 import numpy as np
 from exo_can_driver import realtime
 
-def locked_mb():
-    for line in open("/proc/self/status"):
-        if line.startswith("VmLck:"):
-            return int(line.split()[1]) / 1024.0
+def status_mb():   # mapped (VmSize) and locked (VmLck) memory, MB
+    v = {l.split(":")[0]: int(l.split()[1]) / 1024.0 for l in open("/proc/self/status") if l.startswith(("VmSize", "VmLck"))}
+    return v["VmSize"], v["VmLck"]
 
 report = realtime.apply_to_process(realtime.Settings(mlockall=True))
 grew = []
 
 def cycle_thread():   # the cycle's first BLAS call, as the controller's trajectory sample makes it
-    before = locked_mb()
+    before = status_mb()
     np.dot(np.ones((4, 8)), np.ones((8, 4)), out=np.empty((4, 4)))
-    grew.append(locked_mb() - before)
+    grew.extend(b - a for a, b in zip(before, status_mb()))
 
 t = threading.Thread(target=cycle_thread)
 t.start()
 t.join()
-print(json.dumps({"mlockall": report["mlockall"], "grew_mb": grew[0]}))
+print(json.dumps({"mlockall": report["mlockall"], "mapped_mb": grew[0], "locked_mb": grew[1]}))
 """
 
 
@@ -38,9 +35,9 @@ def test_the_first_blas_call_after_mlockall_maps_nothing_new():
     out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout.strip().splitlines()[-1])
-    if r["mlockall"] != "locked":
-        pytest.skip(f"mlockall not permitted here ({r['mlockall']}): nothing to measure")
-    assert r["grew_mb"] < 4.0, f"the cycle thread's first np.dot locked {r['grew_mb']:.0f} MB more memory"
+    # the buffer is mapped whether or not mlockall was permitted (root here; refused elsewhere)
+    assert r["mapped_mb"] < 4.0, f"the cycle thread's first np.dot mapped {r['mapped_mb']:.0f} MB (mlockall {r['mlockall']})"
+    assert r["locked_mb"] < 4.0, f"the cycle thread's first np.dot locked {r['locked_mb']:.0f} MB more memory"
 
 
 GC_PROBE = r"""
