@@ -88,6 +88,10 @@ def worker(buses: int) -> None:
         c0, w0 = time.process_time(), time.perf_counter()
         for _ in range(k):
             drv._cycle(time.monotonic())
+            # the GIL to the other threads once a cycle, as the cycle thread's sleep until its next
+            # deadline gives it: back to back without it, the modules' heartbeat threads got it so
+            # seldom (CPython's 5 ms switch interval, a dozen threads) that their heartbeats timed out
+            time.sleep(0)
             if core.state not in ("STANDING", "WALKING"):
                 raise SystemExit(f"cycle_cost: controller {core.state}: {core.sm.reason}")
         c1, w1 = time.process_time(), time.perf_counter()

@@ -5,7 +5,8 @@
     position/velocity targets = the reference mapped to the motor side (used by modules in CSP)
 
 The reference is clipped to the Table 1 assist ranges first (limits.Limits); the motor torque is
-clipped to the per-module limits. Units: rad, rad/s, N m; arrays in the joint order.
+clipped to the per-module limits. Units: rad, rad/s, N m; values in the joint order (any
+sequence in; the cycle computes in plain floats, joint_map's ``*_floats``, and returns arrays).
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .joint_map import JointMap
+from .joint_map import JointMap, as_floats
 from .limits import Limits
 
 
@@ -42,14 +43,18 @@ class ControlLaw:
         n = len(joint_map.joints)
         if self.kp.shape != (n,) or self.kd.shape != (n,):
             raise ValueError(f"kp and kd need {n} entries (one per joint {joint_map.joints})")
+        self._kp, self._kd = self.kp.tolist(), self.kd.tolist()
 
-    def joint_torque(self, q_ref, qd_ref, tau_ff, q, qd):
-        return np.asarray(tau_ff, dtype=float) + self.kp * (q_ref - q) + self.kd * (qd_ref - qd)
+    def joint_torque(self, q_ref, qd_ref, tau_ff, q, qd) -> list:
+        """tau_ff + kp (q_ref - q) + kd (qd_ref - qd) per joint (N m, a list)."""
+        return [f + kp * (r - x) + kd * (rd - xd) for f, kp, r, x, kd, rd, xd in
+                zip(as_floats(tau_ff), self._kp, as_floats(q_ref), as_floats(q), self._kd,
+                    as_floats(qd_ref), as_floats(qd))]
 
     def compute(self, q_ref, qd_ref, tau_ff, q, qd) -> MotorCommand:
-        q_ref = self.limits.clip_reference(q_ref)
-        tau_j = self.joint_torque(q_ref, np.asarray(qd_ref, dtype=float), tau_ff, q, qd)
-        mpos, mvel, _ = self.map.to_motor(q_ref, qd_ref, np.zeros_like(q_ref))
-        _, _, mtau = self.map.to_motor(q, qd, tau_j)
+        q_ref, q = self.limits.clip_reference(q_ref), as_floats(q)
+        tau_j = self.joint_torque(q_ref, qd_ref, tau_ff, q, qd)
+        mpos, mvel, _ = self.map.motor_floats(q_ref, qd_ref, tau_j, at=q_ref)
+        _, _, mtau = self.map.motor_floats(q, qd, tau_j)
         torque, clipped = self.limits.clip_torque(mtau)
-        return MotorCommand(mpos, mvel, torque, clipped)
+        return MotorCommand(np.array(mpos), np.array(mvel), np.array(torque), np.array(clipped))

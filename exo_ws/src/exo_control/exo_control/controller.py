@@ -14,6 +14,7 @@ at the measured position. Units: rad, rad/s, N m; joint order = ``joints``, modu
 from __future__ import annotations
 
 import collections
+import math
 import threading
 import time
 
@@ -21,11 +22,15 @@ import numpy as np
 from exo_model.knee_linkage import KneeLinkage, KneeLinkageTable
 
 from .control_law import ControlLaw, soft_start_scale
-from .joint_map import JointMap
+from .joint_map import JointMap, as_floats
 from .limits import Limits
 from .safety import ESTOP, FAULT, Inputs, SafetyStateMachine
 
 REQUEST_TIMEOUT_S = 1.0   # a service request not taken by a running cycle in this time runs in the caller
+
+
+def _all_finite(values) -> bool:
+    return all(map(math.isfinite, values))
 
 
 class CycleOutput:
@@ -97,8 +102,9 @@ class Controller:
         ``state_stamp`` monotonic s of those motor states (the driver's cycle passes its own: a
         module whose feedback stays away is the driver's fault), ``driver_fault`` the driver's
         faults ("" none). Returns the commands (also in ``self.out``)."""
-        q, qd, tau = self.map.to_joint(motor_pos, motor_vel, motor_tau)
-        finite_state = bool(np.all(np.isfinite(q)) and np.all(np.isfinite(qd)))
+        motor_pos, motor_vel = as_floats(motor_pos), as_floats(motor_vel)
+        q, qd, tau = self.map.joint_floats(motor_pos, motor_vel, motor_tau)
+        finite_state = _all_finite(q) and _all_finite(qd)
         chunk = self.reference
         sample = chunk.sample(t_sync, self._sample) if chunk is not None else None
         nonfinite = self.nonfinite_references > self._nonfinite_seen
@@ -131,7 +137,7 @@ class Controller:
             out.position[:], out.velocity[:] = cmd.position, cmd.velocity
             out.torque[:] = cmd.torque * soft_start_scale(t_mono - self._active_since, self.soft_start_s)
         else:   # zero torque at the measured position
-            out.position[:] = np.where(np.isfinite(motor_pos), motor_pos, 0.0)
+            out.position[:] = [x if math.isfinite(x) else 0.0 for x in motor_pos]
             out.velocity[:] = 0.0
             out.torque[:] = 0.0
         out.q[:], out.qd[:], out.tau[:] = q, qd, tau

@@ -5,12 +5,16 @@
   knee's hard stop) by more than ``motion_margin`` -> a limit violation (the controller faults).
 - Motor side: torque clipped to ``torque_limit`` per module; speed above ``speed_limit`` for
   ``speed_filter_s`` -> a limit violation. Units: rad, rad/s, N m, s.
+
+The bus cycle checks them every period: the checks run on plain floats (joint_map.as_floats).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from exo_common.contract import motor_name
+
+from .joint_map import as_floats
 
 
 class Limits:
@@ -25,6 +29,11 @@ class Limits:
         self.margin = float(motion_margin)
         self.speed_filter_s = float(speed_filter_s)
         self._over_since: dict[str, float] = {}
+        # the same as floats per joint, for the cycle's checks
+        self._assist_f = [tuple(r) for r in self.assist.tolist()]
+        self._motion_f = [(lo - self.margin, hi + self.margin) for lo, hi in self.motion.tolist()]
+        self._torque_f = np.broadcast_to(self.torque_limit, (len(self.joints),)).tolist()
+        self._speed_f = np.broadcast_to(self.speed_limit, (len(self.joints),)).tolist()
 
     @classmethod
     def from_parameters(cls, model_p: dict, control_p: dict) -> "Limits":
@@ -35,30 +44,33 @@ class Limits:
                    control_p["speed_limit_rad_s"], np.deg2rad(control_p["motion_margin_deg"]),
                    control_p.get("speed_filter_s", 0.0))
 
-    def clip_reference(self, q_ref):
-        return np.clip(np.asarray(q_ref, dtype=float), self.assist[:, 0], self.assist[:, 1])
+    def clip_reference(self, q_ref) -> list:
+        """Joint angles clipped to the assist ranges (a list, joint order)."""
+        return [min(max(q, lo), hi) for q, (lo, hi) in zip(as_floats(q_ref), self._assist_f)]
 
     def clip_torque(self, torque):
-        t = np.asarray(torque, dtype=float)
-        clipped = np.abs(t) > self.torque_limit
-        return np.clip(t, -self.torque_limit, self.torque_limit), clipped
+        """(motor torques clipped to the limits, clipped per module): lists in the joint order."""
+        t = as_floats(torque)
+        return ([min(max(x, -lim), lim) for x, lim in zip(t, self._torque_f)],
+                [abs(x) > lim for x, lim in zip(t, self._torque_f)])
 
     def violations(self, q, motor_speed, now: float | None = None) -> list[str]:
         """Text of every limit the measured state violates (empty: none). An overspeed counts once
         it has lasted ``speed_filter_s`` (needs ``now``, s), as a drive's overspeed filter does: a
         single sample at a hard-stop impact is not a runaway."""
         out = []
-        q, v = np.asarray(q, dtype=float), np.asarray(motor_speed, dtype=float)
+        q, v = as_floats(q), as_floats(motor_speed)
         for i, j in enumerate(self.joints):
-            lo, hi = self.motion[i]
-            if not lo - self.margin <= q[i] <= hi + self.margin:
+            lo, hi = self._motion_f[i]
+            if not lo <= q[i] <= hi:
+                lo, hi = self.motion[i]
                 out.append(f"{j} at {np.rad2deg(q[i]):.1f} deg is outside its motion range "
                            f"{np.rad2deg(lo):.0f}..{np.rad2deg(hi):.0f} deg")
-            if abs(v[i]) > self.speed_limit[i]:
+            if abs(v[i]) > self._speed_f[i]:
                 since = self._over_since.setdefault(j, now)
                 if now is None or now - since >= self.speed_filter_s:
-                    out.append(f"{motor_name(j)} at {v[i]:.2f} rad/s exceeds its {self.speed_limit[i]:.1f} rad/s "
+                    out.append(f"{motor_name(j)} at {v[i]:.2f} rad/s exceeds its {self._speed_f[i]:.1f} rad/s "
                                f"limit for {0.0 if now is None else now - since:.3f} s")
-            else:
+            elif self._over_since:
                 self._over_since.pop(j, None)
         return out

@@ -269,29 +269,82 @@ def _angle_between(u, v):
 
 
 class KneeLinkageTable:
-    """The maps of a KneeLinkage as dense tables for scalar use in control loops: linear
-    interpolation over ``n`` knee angles spanning KNEE_DOMAIN (error ~1e-7 rad at the default
-    n; tested against the closed form). Inputs are clipped to the domain."""
+    """The maps of a KneeLinkage as dense tables for control loops: linear interpolation over ``n``
+    knee angles spanning KNEE_DOMAIN (error ~1e-7 rad at the default n; tested against the closed
+    form). Inputs are clipped to the domain. Each map takes a float (UniformTable: a few hundred ns,
+    what the bus cycle and the emulator's plant call per joint) or an array (np.interp over the
+    same table: the same values)."""
 
     def __init__(self, linkage: KneeLinkage, n: int = 4001):
         self.linkage = linkage
         self.grid = np.linspace(KNEE_DOMAIN[0], KNEE_DOMAIN[1], n)
-        self._motor = linkage.motor_angle(self.grid)
-        self._ratio = linkage.ratio(self.grid)
-        order = np.argsort(self._motor)
-        self._motor_sorted, self._knee_by_motor = self._motor[order], self.grid[order]
+        motor = linkage.motor_angle(self.grid)
+        if not (np.diff(motor) > 0).all():
+            raise ValueError("the knee linkage's motor angle is not monotonic over KNEE_DOMAIN: no inverse table")
+        # the inverse on a uniform grid of motor angles, so that it is indexed as the others are
+        motor_grid = np.linspace(motor[0], motor[-1], n)
+        self._motor = UniformTable(self.grid, motor)
+        self._ratio = UniformTable(self.grid, linkage.ratio(self.grid))
+        self._knee = UniformTable(motor_grid, np.interp(motor_grid, motor, self.grid))
 
     def motor_angle(self, knee_angle):
-        return np.interp(knee_angle, self.grid, self._motor)
+        return self._motor(knee_angle)
 
     def ratio(self, knee_angle):
-        return np.interp(knee_angle, self.grid, self._ratio)
+        return self._ratio(knee_angle)
 
     def knee_angle(self, motor_angle):
-        return np.interp(motor_angle, self._motor_sorted, self._knee_by_motor)
+        return self._knee(motor_angle)
 
     def motor_torque(self, knee_angle, knee_torque):
         return np.asarray(knee_torque, dtype=float) * self.ratio(knee_angle)
 
     def motor_speed(self, knee_angle, knee_speed):
         return np.asarray(knee_speed, dtype=float) / self.ratio(knee_angle)
+
+
+class UniformTable:
+    """y(x) by linear interpolation in a table over a uniform grid: x a float, or an array.
+
+    Returns what ``np.interp(x, grid, values)`` returns (the same formula -- slope of the segment
+    times the offset from its left end, plus its left value -- and the same clipping to the end
+    values outside the grid; tested to 1e-12), but finds the segment by arithmetic on the uniform
+    spacing instead of a binary search and costs a few hundred ns instead of numpy's few us per
+    scalar call. ``grid`` must be strictly increasing and uniform (np.linspace)."""
+
+    def __init__(self, grid, values):
+        x, y = np.asarray(grid, dtype=float), np.asarray(values, dtype=float)
+        if x.ndim != 1 or x.shape != y.shape or len(x) < 2:
+            raise ValueError(f"UniformTable needs 1-D grid and values of one length >= 2, got {x.shape}, {y.shape}")
+        dx = np.diff(x)
+        h = (x[-1] - x[0]) / (len(x) - 1)
+        if not (dx > 0).all() or np.abs(dx - h).max() > 1e-9 * h:
+            raise ValueError("UniformTable needs a strictly increasing, uniform grid")
+        self._grid, self._values = x, y
+        self._x, self._y = x.tolist(), y.tolist()
+        self._slope = (np.diff(y) / dx).tolist()   # np.interp's slope, per segment
+        self._x0, self._x1 = self._x[0], self._x[-1]
+        self._inv_h = 1.0 / h
+        self._last = len(x) - 2                    # index of the last segment
+
+    def __call__(self, x):
+        if not isinstance(x, float):   # an array (np.float64 is a float)
+            return np.interp(x, self._grid, self._values)
+        if x > self._x1:
+            return self._y[-1]
+        if x < self._x0:
+            return self._y[0]
+        if x != x:                                 # NaN in, NaN out (as np.interp)
+            return x
+        xs = self._x
+        j = min(int((x - self._x0) * self._inv_h), self._last)
+        # the grid is linspace's, not exact multiples of h: move to the segment with xs[j] <= x < xs[j+1]
+        if x < xs[j]:
+            j -= 1
+        elif x >= xs[j + 1] and j < self._last:
+            j += 1
+        if x == xs[j]:
+            return self._y[j]
+        if x == xs[j + 1]:
+            return self._y[j + 1]
+        return self._slope[j] * (x - xs[j]) + self._y[j]

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from exo_model.knee_linkage import KneeLinkage
+from exo_model.knee_linkage import KneeLinkage, KneeLinkageTable
 
 DEG = np.pi / 180
 MOTION = np.linspace(0.0, -90.0, 181) * DEG
@@ -57,6 +57,20 @@ def test_inverse_map_round_trip(lk):
     motor = lk.motor_angle(MOTION)
     assert lk.knee_angle(motor) == pytest.approx(MOTION, abs=1e-10)
     assert lk.knee_angle(motor[7]) == pytest.approx(MOTION[7], abs=1e-10)  # scalar input
+
+
+def test_table_matches_the_closed_form_for_floats_and_arrays(lk):
+    """The control loop's table (floats, per joint) against the closed form, and against its own
+    array path (np.interp): off-grid knee angles over the motion range, the inverse at their
+    motor angles."""
+    table = KneeLinkageTable(lk)
+    knee = np.random.default_rng(3).uniform(-90.0 * DEG, 0.0, 500)
+    motor = lk.motor_angle(knee)
+    for ours, exact, x in ((table.motor_angle, lk.motor_angle, knee), (table.ratio, lk.ratio, knee),
+                           (table.knee_angle, lk.knee_angle, motor)):
+        per_float = np.array([ours(float(v)) for v in x])
+        assert per_float == pytest.approx(exact(x), abs=1e-6)
+        assert np.abs(per_float - ours(x)).max() <= 1e-12
 
 
 def test_torque_map_conserves_power(lk):

@@ -13,8 +13,8 @@ Deterministic: the only randomness is torque-sensor noise from ``seed``.
 The plant runs at every SYNC for every module, in the process (and GIL) of whoever hosts the
 emulator -- in the simulated walk the driver's. So it computes in plain floats, not numpy: numpy's
 per-call overhead on scalars (~1-3 us per np.interp / np.array / np.clip) was most of its cost.
-The knee linkage's maps are interpolated by ``UniformTable`` (np.interp's result, without its
-overhead), and the module-side views (``module_angles``, ``module_speeds``) are computed once per
+The knee linkage's maps are exo_model's KneeLinkageTable, read with floats (np.interp's result,
+without its overhead), and the module-side views (``module_angles``, ``module_speeds``) are computed once per
 step and cached: the state changes only in ``step``.
 """
 from __future__ import annotations
@@ -45,50 +45,6 @@ class ModuleDrive:
         return self.rotor_inertia * self.gear_ratio**2
 
 
-class UniformTable:
-    """y(x) by linear interpolation in a table over a uniform grid, for scalar x.
-
-    Returns what ``np.interp(x, grid, values)`` returns (the same formula -- slope of the segment
-    times the offset from its left end, plus its left value -- and the same clipping to the end
-    values outside the grid; tested to 1e-12), but finds the segment by arithmetic on the uniform
-    spacing instead of a binary search and costs a few hundred ns instead of numpy's few us per
-    scalar call. ``grid`` must be strictly increasing and uniform (np.linspace)."""
-
-    def __init__(self, grid, values):
-        x, y = np.asarray(grid, dtype=float), np.asarray(values, dtype=float)
-        if x.ndim != 1 or x.shape != y.shape or len(x) < 2:
-            raise ValueError(f"UniformTable needs 1-D grid and values of one length >= 2, got {x.shape}, {y.shape}")
-        dx = np.diff(x)
-        h = (x[-1] - x[0]) / (len(x) - 1)
-        if not (dx > 0).all() or np.abs(dx - h).max() > 1e-9 * h:
-            raise ValueError("UniformTable needs a strictly increasing, uniform grid")
-        self._x, self._y = x.tolist(), y.tolist()
-        self._slope = (np.diff(y) / dx).tolist()   # np.interp's slope, per segment
-        self._x0, self._x1 = self._x[0], self._x[-1]
-        self._inv_h = 1.0 / h
-        self._last = len(x) - 2                    # index of the last segment
-
-    def __call__(self, x: float) -> float:
-        if x > self._x1:
-            return self._y[-1]
-        if x < self._x0:
-            return self._y[0]
-        if x != x:                                 # NaN in, NaN out (as np.interp)
-            return x
-        xs = self._x
-        j = min(int((x - self._x0) * self._inv_h), self._last)
-        # the grid is linspace's, not exact multiples of h: move to the segment with xs[j] <= x < xs[j+1]
-        if x < xs[j]:
-            j -= 1
-        elif x >= xs[j + 1] and j < self._last:
-            j += 1
-        if x == xs[j]:
-            return self._y[j]
-        if x == xs[j + 1]:
-            return self._y[j + 1]
-        return self._slope[j] * (x - xs[j]) + self._y[j]
-
-
 class LegPlant:
     """Hip and knee of one leg; ``step(dt, hip_cmd, knee_cmd)`` with module torque commands (N m).
 
@@ -113,8 +69,7 @@ class LegPlant:
         self._g0, self._g1 = float(g[0]), float(g[1])
         # the linkage maps as dense tables (the closed form costs ~100 us), read as plain floats
         self.table = KneeLinkageTable(self.linkage)
-        self._motor_angle = UniformTable(self.table.grid, self.table.motor_angle(self.table.grid))
-        self._ratio = UniformTable(self.table.grid, self.table.ratio(self.table.grid))
+        self._motor_angle, self._ratio = self.table.motor_angle, self.table.ratio
         self._lag_h = None                       # substep (s) the torque-lag factors are for
         self._noise = iter(())
         self._set_state(float(q0[0]), float(q0[1]), 0.0, 0.0, 0.0, 0.0)

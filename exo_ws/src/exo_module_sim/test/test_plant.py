@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from exo_module_sim.plant import LegPlant, ModuleDrive, UniformTable
+from exo_model.knee_linkage import UniformTable
+from exo_module_sim.plant import LegPlant, ModuleDrive
 from exo_model.knee_linkage import KNEE_DOMAIN
 
 
