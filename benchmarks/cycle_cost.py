@@ -4,7 +4,8 @@ What one SYNC period costs the cycle process when the emulated modules answer in
 demo: exo_module_sim.emulated_buses): SYNC, the modules' SYNC handling and TPDO1s, the driver's
 read, the controller's update (exo_control.controller.Controller on a reference chunk, through
 exo_control.cycle_update.CycleUpdate), the RPDO1s and the modules' RPDO handling with the plant's
-step. The monitoring relay (a process with rclpy) is not in it. The cycles run back to back in
+step, and the CAN log of every frame (its hand-over and its writer thread, as in the demo; the file
+in a temporary directory). The monitoring relay (a process with rclpy) is not in it. The cycles run back to back in
 this thread (``CanDriver._cycle``, the cycle thread's body, with the periodic thread stopped), so
 the figure is CPU, not waiting: process CPU time (every thread: the Notifiers, the emulator's
 watchdog) over the cycles, per cycle, and wall time per cycle.
@@ -41,6 +42,7 @@ def worker(buses: int) -> None:
 
     import numpy as np
     from exo_can_driver import config, driver
+    from exo_can_driver.can_log import CanLog
     from exo_common import contract, profile
     from exo_control import params as control_params
     from exo_control.controller import Controller
@@ -61,7 +63,9 @@ def worker(buses: int) -> None:
         p["modules"] = {**p["modules"], "bus": [0 if n.startswith("left") else 1 for n in p["modules"]["names"]]}
     cfg = config.from_dict(p)
     source = EmulatedModules()
-    drv = driver.CanDriver(cfg, buses=source.open(cfg))
+    log_dir = tempfile.TemporaryDirectory()
+    can_log = CanLog(Path(log_dir.name) / "can.log")
+    drv = driver.CanDriver(cfg, buses=source.open(cfg), can_log=can_log)
     joints = list(contract.JOINTS)
     core = Controller(joints, model_params.load(), control_params.load())
     upd = CycleUpdate(core, [m.name for m in cfg.modules])
@@ -98,6 +102,7 @@ def worker(buses: int) -> None:
         print(json.dumps({"cpu_us": (c1 - c0) / k * 1e6, "wall_us": (w1 - w0) / k * 1e6}), flush=True)
     drv.close()
     source.close()
+    log_dir.cleanup()
 
 
 def tree(rev: str, into: Path) -> Path:

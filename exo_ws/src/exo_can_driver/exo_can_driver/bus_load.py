@@ -23,6 +23,9 @@ def frame_bits(n_bytes: int, worst_case_stuffing: bool = True) -> int:
     return 8 * n_bytes + 47 + stuff
 
 
+_BITS = tuple(frame_bits(n) for n in range(9))   # worst-case bits of a frame by its data length
+
+
 @dataclass(frozen=True)
 class CyclicTraffic:
     """Frames of one bus per second for a control rate (Hz): per SYNC cycle one SYNC (0 bytes),
@@ -72,19 +75,22 @@ class BusLoadMeter(can.Listener):
 
     def _add(self, bits: int):
         b = int(time.monotonic() / self.BIN_S)
+        i = b % self.nbins
         with self._lock:
             if b != self._bin:
                 self._advance(b)
-            self._frames[b % self.nbins] += 1
-            self._bits[b % self.nbins] += bits
+            self._frames[i] += 1
+            self._bits[i] += bits
 
     def on_message_received(self, msg: can.Message) -> None:
         if msg.is_error_frame:   # the controller's report, not traffic (can_errors.ErrorFrames)
             return
-        self._add(frame_bits(min(len(msg.data), 8)))
+        self._add(_BITS[min(len(msg.data), 8)])
 
     def count_sent(self, n_bytes: int) -> None:
-        self._add(frame_bits(n_bytes))
+        if not 0 <= n_bytes <= 8:
+            raise ValueError("a classical CAN frame carries 0..8 data bytes")
+        self._add(_BITS[n_bytes])
 
     def rates(self) -> dict:
         """Over the last full window (the current, partial bin excluded)."""

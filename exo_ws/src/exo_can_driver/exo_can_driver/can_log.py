@@ -73,10 +73,15 @@ class CanLog(can.Listener):
              timestamp: float | None = None) -> None:
         """A frame this host put on ``channel``, handed to the bus at ``timestamp`` (s since the
         epoch, time.time(); None: now)."""
+        self.sent_message(can.Message(timestamp=time.time() if timestamp is None else timestamp,
+                                      arbitration_id=can_id, data=data, is_extended_id=False,
+                                      is_remote_frame=remote, is_rx=False, channel=channel))
+
+    def sent_message(self, msg: can.Message) -> None:
+        """A frame this host sent, as it was handed to the bus (``msg.timestamp``: then, s since the
+        epoch; ``is_rx`` False, ``channel`` the bus's name in the log); not changed afterwards."""
         if not self._closed:
-            self._queue.append(can.Message(timestamp=time.time() if timestamp is None else timestamp,
-                                           arbitration_id=can_id, data=data, is_extended_id=False,
-                                           is_remote_frame=remote, is_rx=False, channel=channel))
+            self._queue.append(msg)
 
     # ------------------------------------------------------------------ writing (one writer at a time)
     def _run(self):

@@ -94,13 +94,21 @@ class GuardedNetwork(canopen.Network):
             self.notifier.exception = None   # counted in self.receive; reception continues
 
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
+        """canopen's send (its documented override point), with the one frame object handed to the
+        CAN log as well: a frame each cycle per module, so no second copy for the log."""
+        if not self.bus:
+            raise RuntimeError("Not connected to CAN bus")
         # the log's time of a sent frame: when it was handed to the bus (the answer to it, received
         # by another thread, can be stamped before this send call has returned)
-        handed = time.time() if self.frame_log is not None else 0.0
-        super().send_message(can_id, data, remote)
-        self.meter.count_sent(len(data))
+        msg = can.Message(timestamp=time.time() if self.frame_log is not None else 0.0, arbitration_id=can_id,
+                          is_extended_id=can_id > 0x7FF, is_remote_frame=remote, data=data, is_rx=False,
+                          channel=self.channel_name)
+        with self.send_lock:
+            self.bus.send(msg)
+        self.check()
+        self.meter.count_sent(len(msg.data))
         if self.frame_log is not None:
-            self.frame_log.sent(self.channel_name, can_id, bytes(data), remote, timestamp=handed)
+            self.frame_log.sent_message(msg)
 
     def send_periodic(self, can_id: int, data: bytes, period: float, remote: bool = False):
         """canopen's periodic frame (the heartbeats); returns the task (``stop``, ``update``).
