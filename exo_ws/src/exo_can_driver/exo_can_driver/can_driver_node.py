@@ -540,7 +540,6 @@ class CanDriverNode(LifecycleNode):
                     ("can_log_frames", self.cycle.log_frames()),
                     *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(list(ages)).items()))))
         self.diag_pub.publish(arr)
-        self.cycle.flush_log()   # a killed driver loses at most one diagnostics period of log
 
     def destroy_node(self):
         """Release (the driver's orderly stop: disable, shutdown, NMT pre-operational), then the node."""

@@ -76,10 +76,6 @@ class Cycle:
             if self.bus_source is not None:
                 self.bus_source.close()
 
-    def flush_log(self) -> None:
-        if self.can_log is not None:
-            self.can_log.flush()
-
     def log_frames(self) -> int:
         return self.can_log.frames if self.can_log is not None else 0
 

@@ -1,7 +1,10 @@
 """The driver's CAN log: every frame of both directions, in a file python-can (and can-utils'
 canplayer, for .log) reads back, with epoch timestamps in time order (monotonic in file order)."""
 import random
+import signal
 import struct
+import subprocess
+import sys
 import threading
 import time
 
@@ -9,6 +12,7 @@ import can
 import pytest
 
 from exo_can_driver.can_log import CanLog
+from exo_common.polling import poll_until
 
 
 def run_and_read(rig, tmp_path, suffix):
@@ -105,3 +109,29 @@ def test_can_log_frame_later_than_its_window_is_written_in_order_and_counted(tmp
     assert log.late_frames == 1 and log.max_late_s == pytest.approx(0.5)
     with pytest.raises(ValueError, match="reorder_s"):
         CanLog(tmp_path / "x.log", reorder_s=-1.0)
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"   # a zombie has ended
+    except FileNotFoundError:
+        return False
+
+
+def test_can_log_keeps_every_frame_handed_over_when_its_owner_is_killed(tmp_path):
+    """The writer process drains the ring when its owner dies (SIGKILL: no stop(), no flush)."""
+    path, n = tmp_path / "killed.log", 5000
+    owner = ("import os, signal, sys\n"
+             "from exo_can_driver.can_log import CanLog\n"
+             "log = CanLog(sys.argv[1])\n"
+             f"for i in range({n}):\n"
+             "    log.sent('can0', 0x181, i.to_bytes(4, 'little'))\n"
+             "print(log._proc.pid, flush=True)\n"
+             "os.kill(os.getpid(), signal.SIGKILL)\n")
+    run = subprocess.run([sys.executable, "-c", owner, str(path)], capture_output=True, text=True, timeout=60)
+    assert run.returncode == -signal.SIGKILL, run.stderr
+    writer = int(run.stdout)
+    assert poll_until(lambda: not _running(writer), 10.0), "the writer outlived its owner"
+    frames = list(can.LogReader(path))
+    assert [int.from_bytes(f.data, "little") for f in frames] == list(range(n))
