@@ -4,10 +4,10 @@ What one SYNC period costs the cycle process when the emulated modules answer in
 demo: exo_module_sim.emulated_buses): SYNC, the modules' SYNC handling and TPDO1s, the driver's
 read, the controller's update (exo_control.controller.Controller on a reference chunk, through
 exo_control.cycle_update.CycleUpdate), the RPDO1s and the modules' RPDO handling with the plant's
-step, and the CAN log of every frame (its hand-over and its writer thread, as in the demo; the file
-in a temporary directory). The monitoring relay (a process with rclpy) is not in it. The cycles run back to back in
-this thread (``CanDriver._cycle``, the cycle thread's body, with the periodic thread stopped), so
-the figure is CPU, not waiting: process CPU time (every thread: the Notifiers, the emulator's
+step, and the CAN log's hand-over of every frame, as in the demo (the file in a temporary
+directory; its writer is a process of its own and not in the figure, as the monitoring relay is
+not). The cycles run back to back in this thread (``CanDriver._cycle``, the cycle thread's body,
+with the periodic thread stopped), so the figure is CPU, not waiting: process CPU time (every thread: the Notifiers, the emulator's
 watchdog) over the cycles, per cycle, and wall time per cycle.
 
 The baseline is the same cycle of another revision (default ``HEAD``: the committed code against

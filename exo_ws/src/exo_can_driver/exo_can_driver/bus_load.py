@@ -88,9 +88,7 @@ class BusLoadMeter(can.Listener):
         self._add(_BITS[min(len(msg.data), 8)])
 
     def count_sent(self, n_bytes: int) -> None:
-        if not 0 <= n_bytes <= 8:
-            raise ValueError("a classical CAN frame carries 0..8 data bytes")
-        self._add(_BITS[n_bytes])
+        self._add(_BITS[n_bytes] if 0 <= n_bytes <= 8 else frame_bits(n_bytes))   # the latter raises
 
     def rates(self) -> dict:
         """Over the last full window (the current, partial bin excluded)."""

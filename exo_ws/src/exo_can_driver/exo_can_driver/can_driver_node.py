@@ -537,7 +537,7 @@ class CanDriverNode(LifecycleNode):
                     ("monitor_dropped", self.monitor.dropped), ("monitor_behind", self.monitor.behind),
                     ("syncs", self.driver.syncs), ("commands_rejected", self.rejected),
                     ("commands_silent", self.commands_silent), ("expired_command_cycles", self.driver.expired_cycles),
-                    ("can_log_frames", self.cycle.log_frames()),
+                    ("can_log_frames", self.cycle.log_frames()), ("can_log_dropped", self.cycle.log_dropped()),
                     *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(list(ages)).items()))))
         self.diag_pub.publish(arr)
 

@@ -47,7 +47,6 @@ from exo_common.cycle_ring import CycleRing
 
 WRITE_S = 0.05       # s between the writer's rounds
 SLOTS = 1 << 16      # frames the ring holds
-PARENT_CHECK_S = 0.2
 # a record: timestamp, CAN id, flags, dlc, data length, channel index, 8 data bytes
 WIDTH = 14
 REMOTE, ERROR, EXTENDED, RX = 1, 2, 4, 8
@@ -94,9 +93,8 @@ class CanLog(can.Listener):
 
     def sent_message(self, msg: can.Message) -> None:
         """A frame this host sent, as it was handed to the bus (``msg.timestamp``: then, s since the
-        epoch; ``channel`` the bus's name in the log)."""
-        self._put(msg.timestamp, msg.arbitration_id, msg.is_remote_frame, msg.is_error_frame,
-                  msg.is_extended_id, False, msg.dlc, msg.data, msg.channel)
+        epoch; ``is_rx`` False; ``channel`` the bus's name in the log): logged as it is."""
+        self.on_message_received(msg)
 
     def _put(self, ts, can_id, remote, error, extended, rx, dlc, data, channel) -> None:
         flags = (REMOTE if remote else 0) | (ERROR if error else 0) | (EXTENDED if extended else 0) | (RX if rx else 0)
@@ -185,9 +183,8 @@ class CanLog(can.Listener):
 class _Writer:
     """The reorder window in front of python-can's writer (one thread: the writer process's)."""
 
-    def __init__(self, path: str, reorder_s: float):
+    def __init__(self, path: str):
         self.file = can.Logger(path)
-        self.reorder_s = reorder_s
         self.heap: list = []                # (timestamp, seq, message)
         self.seq = itertools.count()        # ties keep their hand-over order
         self.last = -math.inf               # timestamp of the last line written (s)
@@ -231,7 +228,7 @@ def main(argv=None):
     except OSError:
         pass
     ring = CycleRing(WIDTH, SLOTS, fd=ring_fd)
-    writer = _Writer(path, reorder_s)
+    writer = _Writer(path)
     names: dict = {-1: None}
     pending, ended = b"", False
     stdin = sys.stdin.fileno()

@@ -79,6 +79,10 @@ class Cycle:
     def log_frames(self) -> int:
         return self.can_log.frames if self.can_log is not None else 0
 
+    def log_dropped(self) -> int:
+        """Frames the CAN log's writer lost (it was more than its ring behind)."""
+        return self.can_log.dropped if self.can_log is not None else 0
+
     def close(self) -> None:
         """Release, the relay (after it published what the ring holds), the log; once."""
         if self.monitor is None:

@@ -54,7 +54,7 @@ class ControlLaw:
     def compute(self, q_ref, qd_ref, tau_ff, q, qd) -> MotorCommand:
         q_ref, q = self.limits.clip_reference(q_ref), as_floats(q)
         tau_j = self.joint_torque(q_ref, qd_ref, tau_ff, q, qd)
-        mpos, mvel, _ = self.map.motor_floats(q_ref, qd_ref, tau_j, at=q_ref)
+        mpos, mvel, _ = self.map.motor_floats(q_ref, qd_ref, tau_j)   # the targets: at the reference
         _, _, mtau = self.map.motor_floats(q, qd, tau_j)
         torque, clipped = self.limits.clip_torque(mtau)
         return MotorCommand(np.array(mpos), np.array(mvel), np.array(torque), np.array(clipped))
