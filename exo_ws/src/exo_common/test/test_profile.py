@@ -46,7 +46,7 @@ def test_the_control_process_gets_the_driver_and_controller_sets():
     got = params("simulation", "control_process", rate_hz=500.0)
     assert got["feedback_timeout_s"] == 0.5 and got["reference_timeout_s"] == 0.4
     assert "model_node.horizon_s" not in got and "horizon_s" not in got   # the model's
-    assert params("simulation", "model_node") == {"model_node.horizon_s": 0.4}   # its dotted ROS name
+    assert params("simulation", "model_node") == {}   # the file's horizon (the guest's: its dotted ROS name)
     assert "reference_timeout_s" not in params("simulation", "module_emulator")
 
 

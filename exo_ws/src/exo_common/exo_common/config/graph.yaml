@@ -38,9 +38,6 @@ profiles:
     exo_control:
       reference_timeout_s: 0.4
       state_timeout_s: 0.4
-    exo_model:
-      model_node:
-        horizon_s: 0.4        # the reference chunk's horizon: a gap longer than it is a FAULT
 
   # The one-CPU UML guest of the HIL tests (scripts/test-hil), the whole graph on vcan0: the
   # simulation's values, and these over them. Every process (model, control process, emulator,

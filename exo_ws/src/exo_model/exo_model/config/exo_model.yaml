@@ -69,7 +69,10 @@
       # /exo/reference is a trajectory chunk (exo_model.reference_stream): points every point_period_s
       # from now to now + horizon_s, sampled by the controller at its own rate (exo_control.trajectory)
       publish_rate_hz: 50.0        # /exo/reference and /exo/gait_state; at most 50 Hz (refused above)
-      horizon_s: 0.1               # a chunk covers this far ahead; >= 2 publish periods (refused below)
+      horizon_s: 0.4               # a chunk covers this far ahead; >= 2 publish periods (refused below). A
+                                   # gap in the stream longer than this is a FAULT: Fast DDS holds a
+                                   # publication 330-350 ms while it matches a new subscriber (measured,
+                                   # docs/known-issues.md), e.g. a recorder or a topic echo started mid-walk
       point_period_s: 0.01         # time between a chunk's points; a whole multiple of step_s
       step_s: 0.01                 # the walk's integration step (runs ahead of wall time by the horizon); each
                                    # step is a whole inverse dynamics: one per point (0.002 cost the model node
