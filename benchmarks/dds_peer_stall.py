@@ -10,7 +10,7 @@ loop held: its period otherwise, 20 ms), the stalls over 100 ms, and the largest
 baseline) and once with the environment under test, e.g.
 ``FASTRTPS_DEFAULT_PROFILES_FILE=profile.xml`` or ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``:
 
-    .venv/bin/python benchmarks/dds_peer_stall.py [--cycles 10] [--alive 2.0]
+    .venv/bin/python benchmarks/dds_peer_stall.py [--cycles 10] [--alive 2.0] [--profile realtime]
 """
 from __future__ import annotations
 
@@ -47,19 +47,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", type=int, default=10, help="starts and SIGKILLs of the subscriber process")
     ap.add_argument("--alive", type=float, default=2.0, help="s each subscriber process lives")
+    ap.add_argument("--profile", default="simulation", choices=graph_profile.names(),
+                    help="the graph profile (realtime: the exo computer's parameter files as they are)")
     args = ap.parse_args()
     env = ros_env()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     under_test = ", ".join(f"{k}={os.environ[k]}" for k in (
         "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_BUILTIN_TRANSPORTS", "RMW_FASTRTPS_PUBLICATION_MODE")
         if k in os.environ)
-    print(f"environment under test: {under_test or 'none (Fast DDS defaults)'}")
+    print(f"environment under test: {under_test or 'none (Fast DDS defaults)'}; graph profile {args.profile}")
     with tempfile.TemporaryDirectory() as logs:
-        graph = Graph(node_commands("virtual", 0.8, {}, profile="simulation"), env, Path(logs))
+        graph = Graph(node_commands("virtual", 0.8, {}, profile=args.profile), env, Path(logs))
         rclpy.init()
         c = Collector(contract.JOINTS, "dds_stall_probe")
         try:
-            start_walking(c, graph, record=False, start_timeout_s=graph_profile.load("simulation").start_timeout_s)
+            start_walking(c, graph, record=False, start_timeout_s=graph_profile.load(args.profile).start_timeout_s)
             time.sleep(2.0)
             faults0, t_start = len(c.transitions), time.time()
             for _ in range(args.cycles):

@@ -42,7 +42,7 @@ def walk(rate_hz: float, cp: dict, strides: int, speed: float = 0.8, graph_profi
     ``stalls``: the fraction of SYNC periods that last 2-3 periods instead of one (a busy host's
     late SYNCs, drawn from ``seed``)."""
     mp = model_params.load()
-    nodep = {**mp["model_node"], **profile.load(graph_profile).overrides.get("exo_model", {}).get("model_node", {})}
+    nodep = {**mp["model_node"], **{k.split(".", 1)[1]: v for k, v in profile.load(graph_profile).parameters("model_node").items()}}
     mp["model_node"] = {**nodep, "load": "suspended"}
     reference = WalkReference(mp, speed=speed)
     stream = ReferenceStream(reference, nodep["horizon_s"], nodep["point_period_s"], nodep["step_s"])

@@ -24,12 +24,14 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from exo_bringup.bringup import BIN, ros_env
 from exo_can_driver import config as can_config
 from exo_common import contract
+from exo_common.param_file import flatten
+from exo_model import params as model_params
 import can_wire
 from rig import JOINTS, MOTORS, PROFILE, RATE_HZ, TRACKING_RMS_DEG, stamp_s, wait, walking_graph, zero_torque_after
 
-# The graph's timeouts on this VM (the simulation graph profile, exo_common.profile): the reference
-# chunks' horizon (a gap longer than it faults the controller), 0.4 s there.
-REFERENCE_TIMEOUT_S = PROFILE.parameters("model_node")["model_node.horizon_s"]
+# The graph's timeouts on this VM (the simulation graph profile, exo_common.profile, over the
+# parameter file): the reference chunks' horizon (a gap longer than it faults the controller), 0.4 s.
+REFERENCE_TIMEOUT_S = {**flatten(model_params.load()), **PROFILE.parameters("model_node")}["model_node.horizon_s"]
 TOLERANCE_S = 0.5          # this VM stalls whole processes for up to ~0.3 s now and then (measured)
 # After a recovery the torque ramps in over soft_start_s (0.5 s) and takes up a leg that hung during
 # the fault: how far it hung depends on the gait phase. Measured over 0.5 s windows after 12
