@@ -32,6 +32,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import json
+import logging
 import math
 import os
 import select
@@ -44,6 +45,8 @@ from pathlib import Path
 
 import can
 from exo_common.cycle_ring import CycleRing
+
+log = logging.getLogger(__name__)
 
 WRITE_S = 0.05       # s between the writer's rounds
 SLOTS = 1 << 16      # frames the ring holds
@@ -72,6 +75,7 @@ class CanLog(can.Listener):
         self.max_late_s = 0.0
         self._written = None                # frames written, from the writer's report
         self._dropped = 0
+        self.failure = ""                   # why stop() found no writer to finish the file ("" = it did)
         self._flushes = itertools.count(1)
         cmd = [sys.executable, "-m", "exo_can_driver.can_log", str(path), repr(float(reorder_s)),
                str(self._ring.fd), str(os.getpid())]
@@ -168,6 +172,13 @@ class CanLog(can.Listener):
             report = self._answer(lambda a: "stats" in a, 30.0)["stats"]
             self._written, self._dropped = report["frames"], report["dropped"]
             self.late_frames, self.max_late_s = report["late_frames"], report["max_late_s"]
+        except RuntimeError as exc:
+            # the writer gone (killed): the file ends where it stopped. One line, and the caller's
+            # close goes on (the driver stops the cycle, its buses and the relay all the same)
+            self.failure = str(exc)
+            self._dropped = self._ring.dropped
+            self._written = self._handed - self._dropped   # handed over: how many reached the file is unknown
+            log.error("%s", exc)
         finally:
             try:
                 self._proc.wait(timeout=5)

@@ -1,5 +1,6 @@
 """The driver's CAN log: every frame of both directions, in a file python-can (and can-utils'
 canplayer, for .log) reads back, with epoch timestamps in time order (monotonic in file order)."""
+import logging
 import random
 import signal
 import struct
@@ -135,3 +136,19 @@ def test_can_log_keeps_every_frame_handed_over_when_its_owner_is_killed(tmp_path
     assert poll_until(lambda: not _running(writer), 10.0), "the writer outlived its owner"
     frames = list(can.LogReader(path))
     assert [int.from_bytes(f.data, "little") for f in frames] == list(range(n))
+
+
+def test_stop_after_the_writer_was_killed_says_so_in_one_line_and_returns(tmp_path, caplog):
+    """The writer process killed (a person's kill, the OOM killer): the driver's close still runs to
+    its end; stop() logs one error line naming the file and keeps the count of frames handed over."""
+    log = CanLog(tmp_path / "orphan.log")
+    for i in range(100):
+        log.sent("can0", 0x181, i.to_bytes(4, "little"))
+    log._proc.kill()
+    log._proc.wait()
+    with caplog.at_level(logging.ERROR, logger="exo_can_driver.can_log"):
+        log.stop()   # no exception
+    assert "did not answer" in log.failure and str(tmp_path / "orphan.log") in log.failure
+    assert [r.getMessage() for r in caplog.records] == [log.failure]
+    assert log.frames == 100 and log.dropped == 0
+    log.stop()   # once stopped, again: nothing
