@@ -73,6 +73,8 @@ def worker(buses: int) -> None:
     drv.init()
     drv.enable()
     drv.stop_cycle()   # from here the cycles run in this thread, back to back
+    for entry in drv.buses:   # what the cycle thread tells its buses while it runs (driver._run)
+        entry.network.bus.cycle_reads = True
     n = 41
 
     def reference(t0):

@@ -347,29 +347,40 @@ class CanDriver:
                 self._thread.join(2.0)
             self._thread = None
 
+    def _cycle_reads(self, on: bool):
+        """Tell the queue-based buses that the cycle thread takes their frames (``_read``): such a
+        bus may then have its Notifier look less often (exo_module_sim's DriverVirtualBus)."""
+        for entry in self.buses:
+            if entry.direct_read:
+                entry.network.bus.cycle_reads = on
+
     def _run(self):
         if self.on_thread_start is not None:
             self.on_thread_start()
-        self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
-        while not self._stop.is_set():
-            wait = sched.wake_at() - time.monotonic()
-            if wait > 0:
-                time.sleep(wait)   # not Event.wait: no lock shared with another thread here
-            now = time.monotonic()
-            self.phases["wake"].append(now - sched.wake_at())
-            if sched.late(now):
-                sched.skip(now)
-                continue
-            try:
-                self._cycle(now)
-            except Exception:  # noqa: BLE001 - the bus cycle must not end on a bug: log, count, go on
-                self.cycle_errors += 1
-                if worth_reporting(self.cycle_errors):
-                    log.exception("bus cycle failed (%d so far)", self.cycle_errors)
-                if sched.wake_at() <= now:   # it failed before its SYNC: that period is lost
+        self._cycle_reads(True)
+        try:
+            self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
+            while not self._stop.is_set():
+                wait = sched.wake_at() - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)   # not Event.wait: no lock shared with another thread here
+                now = time.monotonic()
+                self.phases["wake"].append(now - sched.wake_at())
+                if sched.late(now):
                     sched.skip(now)
-            if time.monotonic() > sched.wake_at():   # the schedule already holds the next cycle's start
-                self.overruns += 1
+                    continue
+                try:
+                    self._cycle(now)
+                except Exception:  # noqa: BLE001 - the bus cycle must not end on a bug: log, count, go on
+                    self.cycle_errors += 1
+                    if worth_reporting(self.cycle_errors):
+                        log.exception("bus cycle failed (%d so far)", self.cycle_errors)
+                    if sched.wake_at() <= now:   # it failed before its SYNC: that period is lost
+                        sched.skip(now)
+                if time.monotonic() > sched.wake_at():   # the schedule already holds the next cycle's start
+                    self.overruns += 1
+        finally:
+            self._cycle_reads(False)
 
     def _cycle(self, now: float):
         """read -> update -> write of one SYNC period."""

@@ -9,7 +9,7 @@ from exo_can_driver import config, driver
 from exo_common import profile
 from exo_module_sim import emulator
 from exo_can_driver.can_log import CanLog
-from exo_module_sim.inline_bus import attach_inline
+from exo_module_sim.inline_bus import DriverVirtualBus, attach_inline
 
 _channels = itertools.count()
 # the driver's timeouts of the simulation graph profile (this VM's stalls), as config.load overrides
@@ -45,10 +45,12 @@ def rig(request, tmp_path):
         prof = profile_file(tmp_path, profiles.args[0], **profiles.kwargs) if profiles.kwargs else profiles.args[0]
         extra["modules"] = {**config.raw()["modules"], "profile": [prof] * 4}
     cfg = config.load(interface="virtual", channels=[ch], **{**STALL_TOLERANT, **extra})
-    ebus, dbus = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
+    inline = request.node.get_closest_marker("inline") is not None   # as the demo's in-process modules
+    ebus = can.Bus(interface="virtual", channel=ch)
+    dbus = DriverVirtualBus(channel=ch) if inline else can.Bus(interface="virtual", channel=ch)
     options = request.node.get_closest_marker("drive_options")   # {module: [emulator.OPTIONS]}
     emu = emulator.ModuleEmulator(ebus, cfg, faults=faults, options=options.args[0] if options else None)
-    if request.node.get_closest_marker("inline"):   # as the demo's in-process modules (virtual_bus.py)
+    if inline:   # (exo_module_sim.emulated_buses)
         attach_inline(ebus, emu.network)
     log_marker = request.node.get_closest_marker("can_log")
     log = CanLog(tmp_path / f"bus{log_marker.args[0]}") if log_marker else None

@@ -93,3 +93,16 @@ def test_sync_on_the_wire_is_never_closer_than_0_8_periods(rig):
     assert t.size > 300 and np.diff(t).min() >= 0.8 * drv.cfg.sync_period_s - 1e-6
     timing = drv.cycle_timing()
     assert math.isfinite(timing["read_p50_ms"]) and timing["missed"] >= 0
+
+
+@pytest.mark.inline
+def test_the_cycle_tells_its_queue_buses_it_reads_them_while_it_runs(rig):
+    """While the cycle thread runs it takes its virtual bus's frames itself, and says so to the bus
+    (exo_module_sim's DriverVirtualBus then has its Notifier look every 2 ms); stopped, not."""
+    drv, _ = rig
+    bus = drv.buses[0].network.bus
+    assert not bus.cycle_reads
+    enabled(drv)
+    assert drv._thread is not None and bus.cycle_reads
+    drv.stop_cycle()
+    assert not bus.cycle_reads

@@ -10,19 +10,19 @@ the driver's cycle does (composed: the cycle process).
 from __future__ import annotations
 
 from .emulator import ModuleEmulator
-from .inline_bus import FastVirtualBus, attach_inline
+from .inline_bus import DriverVirtualBus, FastVirtualBus, attach_inline
 
 
 class EmulatedModules:
     def __init__(self, seed: int = 0):
         self.seed = int(seed)   # the plant's noise seed
         self.emulators: list[tuple[FastVirtualBus, ModuleEmulator]] = []
-        self._driver_buses: list[FastVirtualBus] = []
+        self._driver_buses: list[DriverVirtualBus] = []
 
-    def open(self, cfg) -> list[FastVirtualBus]:
+    def open(self, cfg) -> list[DriverVirtualBus]:
         """The driver's buses, one per ``cfg.channels`` entry, with the modules powered up on them."""
         self.close()
-        self._driver_buses = [FastVirtualBus(channel=ch) for ch in cfg.channels]
+        self._driver_buses = [DriverVirtualBus(channel=ch) for ch in cfg.channels]
         for b, ch in enumerate(cfg.channels):
             ebus = FastVirtualBus(channel=ch)
             emu = ModuleEmulator(ebus, cfg, seed=self.seed, bus_index=b)

@@ -61,3 +61,24 @@ class FastVirtualBus(VirtualBus):
                 bus_queue.put(copy, block=True, timeout=timeout)
             except queue.Full:
                 raise CanOperationError("Could not send message to one or more recipients") from None
+
+
+class DriverVirtualBus(FastVirtualBus):
+    """The driver's end of an emulated bus. While the driver's bus cycle takes the frames itself
+    (its read step, on a queue-based bus; the driver sets ``cycle_reads``), its Notifier's receive
+    looks every ``POLL_S`` instead of waking at each frame put in the queue: those wake-ups (~3 a
+    cycle: each module's TPDO1, the heartbeats) each asked for the GIL in the middle of the
+    cycle, which the cycle thread then had to give up (measured: the Notifier thread 1,400
+    wake-ups a second at 500 Hz). What the cycle does not take (EMCY, heartbeats, SDO answers
+    while the cycle runs) is dispatched within ``POLL_S`` (2 ms). Without the cycle (the set-up's
+    SDO exchanges) the receive blocks as python-can's does."""
+
+    POLL_S = 0.002
+    cycle_reads = False
+
+    def _recv_internal(self, timeout):
+        if self.cycle_reads and (timeout is None or timeout > self.POLL_S):
+            if self.queue.empty():   # a backlog goes without a pause
+                time.sleep(self.POLL_S)
+            timeout = 0.0
+        return super()._recv_internal(timeout)
