@@ -13,8 +13,9 @@ from rig import JOINTS, TRACKING_RMS_DEG, tracking_rms_deg, walking_graph
 WALK_S = 20.0
 ATTEMPTS = 3
 # A freeze of the whole machine this long (the stall monitor's, at SCHED_FIFO 99) is more than the
-# profile's watchdogs are meant to ride through: the modules' RPDO watchdog is 0.05 s. The exo computer does not freeze; this VM
-# does now and then (graph.yaml: 100-270 ms), and then faulting is the right reaction.
+# profile's watchdogs are meant to ride through: the modules' RPDO watchdog is 0.05 s. The exo
+# computer does not freeze; this VM does now and then (graph.yaml: 100-270 ms), and then faulting
+# is the right reaction.
 MACHINE_STALL_S = 0.05
 
 
