@@ -73,7 +73,7 @@ def worker(buses: int) -> None:
     drv.init()
     drv.enable()
     drv.stop_cycle()   # from here the cycles run in this thread, back to back
-    for entry in drv.buses:   # what the cycle thread tells its buses while it runs (driver._run)
+    for entry in drv.buses:   # what start_cycle tells its buses while the cycle runs
         entry.network.bus.cycle_reads = True
     n = 41
 

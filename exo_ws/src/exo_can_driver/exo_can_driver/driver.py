@@ -337,6 +337,7 @@ class CanDriver:
     def start_cycle(self):
         if self._thread is None:
             self._stop.clear()
+            self._cycle_reads(True)
             self._thread = threading.Thread(target=self._run, name="can-cycle", daemon=True)
             self._thread.start()
 
@@ -346,9 +347,10 @@ class CanDriver:
             if threading.current_thread() is not self._thread:
                 self._thread.join(2.0)
             self._thread = None
+            self._cycle_reads(False)
 
     def _cycle_reads(self, on: bool):
-        """Tell the queue-based buses that the cycle thread takes their frames (``_read``): such a
+        """Tell the queue-based buses whether a cycle thread takes their frames (``_read``): such a
         bus may then have its Notifier look less often (exo_module_sim's DriverVirtualBus)."""
         for entry in self.buses:
             if entry.direct_read:
@@ -357,30 +359,26 @@ class CanDriver:
     def _run(self):
         if self.on_thread_start is not None:
             self.on_thread_start()
-        self._cycle_reads(True)
-        try:
-            self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
-            while not self._stop.is_set():
-                wait = sched.wake_at() - time.monotonic()
-                if wait > 0:
-                    time.sleep(wait)   # not Event.wait: no lock shared with another thread here
-                now = time.monotonic()
-                self.phases["wake"].append(now - sched.wake_at())
-                if sched.late(now):
+        self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
+        while not self._stop.is_set():
+            wait = sched.wake_at() - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)   # not Event.wait: no lock shared with another thread here
+            now = time.monotonic()
+            self.phases["wake"].append(now - sched.wake_at())
+            if sched.late(now):
+                sched.skip(now)
+                continue
+            try:
+                self._cycle(now)
+            except Exception:  # noqa: BLE001 - the bus cycle must not end on a bug: log, count, go on
+                self.cycle_errors += 1
+                if worth_reporting(self.cycle_errors):
+                    log.exception("bus cycle failed (%d so far)", self.cycle_errors)
+                if sched.wake_at() <= now:   # it failed before its SYNC: that period is lost
                     sched.skip(now)
-                    continue
-                try:
-                    self._cycle(now)
-                except Exception:  # noqa: BLE001 - the bus cycle must not end on a bug: log, count, go on
-                    self.cycle_errors += 1
-                    if worth_reporting(self.cycle_errors):
-                        log.exception("bus cycle failed (%d so far)", self.cycle_errors)
-                    if sched.wake_at() <= now:   # it failed before its SYNC: that period is lost
-                        sched.skip(now)
-                if time.monotonic() > sched.wake_at():   # the schedule already holds the next cycle's start
-                    self.overruns += 1
-        finally:
-            self._cycle_reads(False)
+            if time.monotonic() > sched.wake_at():   # the schedule already holds the next cycle's start
+                self.overruns += 1
 
     def _cycle(self, now: float):
         """read -> update -> write of one SYNC period."""
