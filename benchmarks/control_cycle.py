@@ -20,8 +20,15 @@ joint. Printed only: the graph's CPU (summary.json ``cpu`` when the demo writes 
 here from /proc over the walk: the demo's descendants' CPU time / wall time), bus load, TPDO1 lag,
 timestamp order. For ``freeze`` only the SYNC periodicity is judged.
 
+``--alongside`` (a diagnostic, not a target): during each demo one stall monitor per CPU
+(tests/machine_stall.py, SCHED_FIFO 99 above the cycle's priority, pinned to its CPU, waking at the
+demo's rate) reports each of its wake-ups late by half a period or more; the table then says how
+many of the wire's SYNC periods over 150 % overlap such a stall of the machine on some CPU (the
+machine held every thread there, whatever our code did), and how many had none (the cycle was
+late on its own: its work, the GIL, its place in the scheduler).
+
     benchmarks/control_cycle.py --scenarios 500,load,freeze --strides 8 --json out/control_cycle.json \\
-        [--demo .venv/bin/exo-demo] [--priority 50] [--out out/control_cycle]
+        [--demo .venv/bin/exo-demo] [--priority 50] [--out out/control_cycle] [--alongside]
 """
 from __future__ import annotations
 
@@ -42,7 +49,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import can_wire  # noqa: E402
-import empty_loop  # noqa: E402
+from machine_stall import MachineStalls  # noqa: E402
 
 SCENARIOS = {   # name -> (rate Hz, buses, load, freezes)
     "500": (500.0, 1, False, False),
@@ -276,10 +283,16 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
     if buses > 1 and not has_buses:
         return {"name": name, "skipped": "this demo has no --buses option"}
     loads = busy_loops(2) if load else []
+    monitors = {}
     try:
         time.sleep(0.5 if load else 0.0)
+        if a.alongside:
+            monitors = {cpu: MachineStalls(threshold_s=1.5 / rate, period_s=1.0 / rate, cpu=cpu)
+                        for cpu in sorted(os.sched_getaffinity(0))}
         d = run_demo(a.demo, rate, buses, a.freeze_strides if freeze else a.strides, a.out / name, env,
                      (a.freezes, a.freeze_s, a.freeze_every) if freeze else None)
+        for m in monitors.values():
+            m.close()
         r = {"name": name, "rate_hz": rate, "buses": buses, "load": load, "freeze": freeze, "demo": d}
         log = a.out / name / "can.log"
         try:
@@ -287,14 +300,34 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
         except ValueError as exc:
             r["wire_error"] = str(exc)
             return r
+        if monitors:
+            r["alongside"] = alongside(log, r["wire"]["span"], rate, monitors)
         secs = r["wire"]["span"][1] - r["wire"]["span"][0]
         print(f"[control_cycle] {name}: baseline empty loop {rate:g} Hz, {secs:.1f} s"
               + (" under the same load" if load else ""), flush=True)
         r["baseline"] = run_baseline(rate, secs, a.priority)
     finally:
         stop(loads)
+        for m in monitors.values():
+            m.close()
     r["targets"] = judge(r)
     return r
+
+
+def alongside(log: Path, span, rate: float, monitors: dict) -> dict:
+    """The wire's SYNC periods over 150 % against the per-CPU stall monitors (``--alongside``)."""
+    long = can_wire.long_sync_periods(can_wire.read_log(log, keep=lambda f: f.can_id == can_wire.SYNC),
+                                      1.0 / rate, 1.5, span)
+    per_cpu = {cpu: m.stalls(*span) for cpu, m in monitors.items()}
+    out = {"policy": next(iter(monitors.values())).policy,
+           "cpu_stalls": {cpu: {"n": len(st), "max_ms": 1e3 * max((g for _, g in st), default=0.0)}
+                          for cpu, st in per_cpu.items()},
+           "wire": {}}
+    for ch, periods in long.items():
+        hit = [any(m.stalls(t, t + g) for m in monitors.values()) for t, g in periods]
+        out["wire"][ch] = {"over_150": len(periods), "with_machine_stall": sum(hit),
+                           "alone": [(round(t, 4), round(1e3 * g, 2)) for (t, g), h in zip(periods, hit) if not h]}
+    return out
 
 
 def run_baseline(rate: float, seconds: float, priority: int) -> dict:
@@ -428,6 +461,14 @@ def table(results: list[dict]) -> str:
         else:
             L.append(f"   CPU from summary.json: graph {sc['graph']:.2f} cores; "
                      + ", ".join(f"{k} {v:.2f}" for k, v in sc["per_process"].items()))
+        if r.get("alongside"):
+            al = r["alongside"]
+            cpus = ", ".join(f"cpu{c} {v['n']} (max {v['max_ms']:.1f} ms)" for c, v in al["cpu_stalls"].items())
+            L.append(f"   alongside ({al['policy']}, late by half a period or more): {cpus}")
+            for ch, v in al["wire"].items():
+                alone = ", ".join(f"{g:.1f} ms" for _, g in v["alone"][:12])
+                L.append(f"   [{ch}] SYNC periods over 150 %: {v['over_150']}, of them with a machine stall "
+                         f"on some CPU {v['with_machine_stall']}; without one: {alone or 'none'}")
         if d.get("freezes"):
             L.append("   freezes: " + ", ".join(f"{n} {v['count']} x {v['mean_s']:.3f} s" for n, v in d["freezes"].items()))
     return "\n".join(L)
@@ -447,6 +488,8 @@ def main(argv=None) -> int:
     ap.add_argument("--demo", default=str(ROOT / ".venv" / "bin" / "exo-demo"), help="the demo command")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "control_cycle")
     ap.add_argument("--json", type=Path, default=None, help="write every figure here")
+    ap.add_argument("--alongside", action="store_true",
+                    help="per-CPU stall monitors during each demo (a diagnostic: which long periods the machine made)")
     a = ap.parse_args(argv)
     names = [s.strip() for s in a.scenarios.split(",") if s.strip()]
     bad = [n for n in names if n not in SCENARIOS]

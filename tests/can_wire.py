@@ -184,6 +184,16 @@ def sync_periods(frames, nominal_s: float, span=None) -> dict[str, dict]:
             for c, fs in _by_channel(frames, span).items() if any(f.can_id == SYNC for f in fs)}
 
 
+def long_sync_periods(frames, nominal_s: float, factor: float = 1.5, span=None) -> dict[str, list[tuple[float, float]]]:
+    """channel -> (epoch s of the SYNC that began it, period s) of every SYNC period over
+    ``factor`` x ``nominal_s``: where on the wire the cycle was late."""
+    out = {}
+    for c, fs in _by_channel(frames, span).items():
+        t = [f.t for f in fs if f.can_id == SYNC]
+        out[c] = [(a, b - a) for a, b in zip(t, t[1:]) if b - a > factor * nominal_s]
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # the cycle: SYNC, TPDO1 of every module, RPDO1 of every module, next SYNC
 

@@ -98,6 +98,9 @@ def test_burst_after_a_stall(tmp_path):
     assert s["max_ms"] == pytest.approx(14.0, abs=1e-3)
     assert s["min_ms"] == pytest.approx(0.1, abs=1e-3)
     assert s["over_150_frac"] == pytest.approx(2 / s["n"])
+    long = cw.long_sync_periods(frames, P)["exo"]   # where: the stall's SYNC and the one after the burst
+    assert [(round((t - T0) / P, 3), round(g / P, 3)) for t, g in long] == [(9.0, 7.0), (16.2, 1.8)]
+    assert cw.long_sync_periods(frames, P, factor=3.0)["exo"] == long[:1]
 
 
 def test_period_stats_of_plain_times():

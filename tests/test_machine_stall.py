@@ -22,3 +22,9 @@ def test_a_freeze_of_the_monitor_shows_as_one_stall_of_its_length():
         start, gap = seen[0]
         assert 0.11 <= gap < 0.2 and t0 - 0.01 <= start <= t0 + 0.01, (start - t0, gap)
         assert m.stalls(t0 - 10, t0 - 0.3) == []   # none before: the quiet monitor sees no stall
+
+
+def test_the_monitor_runs_on_the_cpu_it_is_given():
+    cpu = max(os.sched_getaffinity(0))
+    with MachineStalls(threshold_s=0.003, period_s=0.002, cpu=cpu) as m:
+        assert os.sched_getaffinity(m._proc.pid) == {cpu}
