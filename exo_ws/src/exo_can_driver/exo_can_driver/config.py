@@ -21,7 +21,7 @@ from . import drive_profile
 from .bus_load import CyclicTraffic
 from .cia402 import MODES
 from .drive_profile import DriveProfile
-from .realtime import GC_MODES
+from .realtime import GC_MODES, GIL_HOLD_MAX
 from .units import Scaling
 
 PACKAGE = "exo_can_driver"
@@ -92,6 +92,7 @@ RULES = {
     "realtime.process_priority": _FIFO,
     "realtime.cpus": Rule(low=-1, note="CPU numbers, -1 = any"),
     "realtime.switch_interval_s": NON_NEGATIVE,
+    "realtime.gil_hold": Rule(low=0.0, high=GIL_HOLD_MAX, note="a fraction of the SYNC period, 0 = off"),
     "realtime.gc": Rule(choices=GC_MODES),
     "modules.node_ids": Rule(low=NODE_IDS[0], high=NODE_IDS[1], note="CANopen node ids"),
     "modules.bus": Rule(low=0, note="index into channels"),

@@ -54,6 +54,7 @@ class Cycle:
             raise
         drv.on_cycle = self._on_cycle
         drv.on_thread_start = lambda: self.realtime_report.update(realtime.apply_to_thread(self.realtime))
+        drv.gil_hold_s = self.realtime.gil_hold * self.cfg.sync_period_s
         if self.controller is not None:
             drv.update = self.controller.update
         self.driver = drv

@@ -48,7 +48,7 @@ from can.interfaces.virtual import VirtualBus
 from canopen.profiles.p402 import BaseNode402, State402
 from exo_common.periodic import spread_ms
 
-from . import cia402, drive_profile, emcy
+from . import cia402, drive_profile, emcy, realtime
 from .bus_open import BusOpenError, open_bus
 from .config import BusConfig, ModuleConfig, check_rate
 from .can_log import CanLog
@@ -217,6 +217,7 @@ class CanDriver:
         self.cycle_errors = 0     # cycles that raised (logged; the cycle goes on)
         self.on_cycle = None      # on_cycle(feedback, commanded: bool): after the write (monitoring)
         self.on_thread_start = None   # called first in the cycle thread (real-time set-up)
+        self.gil_hold_s = 0.0         # the end of each sleep before SYNC with the GIL held (realtime.py)
 
     # ------------------------------------------------------------------ boot
     def _nodes(self):
@@ -361,9 +362,8 @@ class CanDriver:
             self.on_thread_start()
         self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
         while not self._stop.is_set():
-            wait = sched.wake_at() - time.monotonic()
-            if wait > 0:
-                time.sleep(wait)   # not Event.wait: no lock shared with another thread here
+            # not Event.wait: no lock shared with another thread here
+            realtime.sleep_until(sched.wake_at(), self.gil_hold_s)
             now = time.monotonic()
             self.phases["wake"].append(now - sched.wake_at())
             if sched.late(now):

@@ -17,6 +17,12 @@ Each measure is a setting of ``realtime.*`` in config/can_driver.yaml, because e
 - ``cpus``: CPU affinity of the cycle thread ([-1] = any: a ROS parameter list cannot be empty).
 - ``switch_interval_s``: sys.setswitchinterval, how long another Python thread may hold the GIL
   while the cycle thread waits for it (CPython's default 5 ms is 2.5 periods at 500 Hz); 0 = keep.
+- ``gil_hold``: the last part of the cycle thread's sleep before each SYNC, as a fraction of the
+  SYNC period, slept holding the GIL (``sleep_until``). Why: a Python thread woken from a sleep
+  must take the GIL back, and if another thread of the process holds it, the cycle starts late by
+  as long (the wire's late SYNCs of a quiet walk: woken on time by the kernel, as a SCHED_FIFO 99
+  monitor on each CPU saw, then late by 0.5-4 ms). Taken that much earlier, the GIL is the cycle's
+  at its deadline; the process's other threads wait that long each period. 0 = off.
 - ``gc``: "freeze" = a full collection and gc.freeze() when the cycle thread starts, before its
   first SYNC (the start-up objects leave the collector's generations, so a collection in the
   cycle has little to traverse: without it the walk's first full collection held SYNC 21-30 ms on
@@ -31,6 +37,7 @@ import gc
 import os
 import sys
 import threading
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,9 +45,20 @@ import numpy as np
 from exo_common.periodic import FIFO_PRIORITIES, set_fifo
 
 PARAMETERS = ("realtime.priority", "realtime.process_priority", "realtime.mlockall", "realtime.cpus",
-              "realtime.switch_interval_s", "realtime.gc")
+              "realtime.switch_interval_s", "realtime.gil_hold", "realtime.gc")
+GIL_HOLD_MAX = 0.5   # of the SYNC period: the other threads (reference chunks, the Notifier) need the rest
 GC_MODES = ("default", "freeze")
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
+_CLOCK_MONOTONIC, _TIMER_ABSTIME, _EINTR = 1, 1, 4   # Linux time.h, errno.h
+
+
+class _Timespec(ctypes.Structure):
+    _fields_ = [("tv_sec", ctypes.c_long), ("tv_nsec", ctypes.c_long)]
+
+
+# PyDLL: its calls keep the GIL (ctypes.CDLL's release it)
+_libc_holding_gil = ctypes.PyDLL(None, use_errno=True)
+_libc_holding_gil.clock_nanosleep.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(_Timespec), ctypes.c_void_p]
 
 
 @dataclass(frozen=True)
@@ -50,13 +68,14 @@ class Settings:
     mlockall: bool = False
     cpus: tuple = ()
     switch_interval_s: float = 0.0
+    gil_hold: float = 0.0
     gc: str = "default"
 
     @classmethod
     def from_parameters(cls, p: dict) -> "Settings":
         s = cls(int(p.get("priority", 0)), int(p.get("process_priority", 0)), bool(p.get("mlockall", False)),
                 tuple(int(c) for c in (p.get("cpus") or ()) if int(c) >= 0), float(p.get("switch_interval_s", 0.0)),
-                str(p.get("gc", "default")))
+                float(p.get("gil_hold", 0.0)), str(p.get("gc", "default")))
         lo, hi = FIFO_PRIORITIES
         if not lo <= s.priority <= hi:
             raise ValueError(f"realtime.priority must be 0 (off) or 1..99 (SCHED_FIFO), got {s.priority}")
@@ -67,7 +86,27 @@ class Settings:
             raise ValueError(f"realtime.gc must be one of {', '.join(GC_MODES)}, got {s.gc!r}")
         if s.switch_interval_s < 0:
             raise ValueError(f"realtime.switch_interval_s must be >= 0, got {s.switch_interval_s}")
+        if not 0.0 <= s.gil_hold <= GIL_HOLD_MAX:
+            raise ValueError(f"realtime.gil_hold must be 0 (off) .. {GIL_HOLD_MAX:g} of the SYNC period, got {s.gil_hold}")
         return s
+
+
+def sleep_until(deadline: float, hold_s: float = 0.0) -> None:
+    """Sleep until ``deadline`` (time.monotonic s), its last ``hold_s`` holding the GIL (see
+    ``gil_hold`` above): the GIL is taken back at ``deadline - hold_s``, then clock_nanosleep to
+    the deadline (CLOCK_MONOTONIC, absolute: time.monotonic's clock) without releasing it."""
+    wait = deadline - time.monotonic()
+    if wait <= 0:
+        return
+    if hold_s <= 0:
+        time.sleep(wait)
+        return
+    if wait > hold_s:
+        time.sleep(wait - hold_s)
+    ns = int(deadline * 1e9)
+    ts = _Timespec(ns // 1_000_000_000, ns % 1_000_000_000)
+    while _libc_holding_gil.clock_nanosleep(_CLOCK_MONOTONIC, _TIMER_ABSTIME, ctypes.byref(ts), None) == _EINTR:
+        pass
 
 
 def apply_to_process(s: Settings) -> dict:
@@ -125,6 +164,7 @@ def apply_to_thread(s: Settings) -> dict:
     if s.switch_interval_s:
         sys.setswitchinterval(s.switch_interval_s)
     out["switch_interval_s"] = f"{sys.getswitchinterval():g}"
+    out["gil_hold"] = f"{s.gil_hold:g} of the period" if s.gil_hold else "off"
     if s.gc == "freeze":
         gc.unfreeze()   # what an earlier driver froze and left since goes with this collection
         gc.collect()

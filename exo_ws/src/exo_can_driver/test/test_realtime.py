@@ -71,3 +71,50 @@ def test_gc_freeze_at_each_cycle_start_lets_go_of_what_an_earlier_driver_left():
     r = json.loads(out.stdout.strip().splitlines()[-1])
     assert r["frozen"] > 1000, "gc.freeze froze nothing at the cycle thread's start"
     assert r["collected"], "the earlier driver's garbage stayed in the frozen generation (a leak per configure)"
+
+
+def _other_thread_stamps(sleep):
+    """time.monotonic() stamps a busy second thread took while this thread ran ``sleep()``."""
+    import threading
+    import time
+    stamps, stop = [], threading.Event()
+
+    def busy():
+        while not stop.is_set():
+            stamps.append(time.monotonic())
+    t = threading.Thread(target=busy)
+    t.start()
+    time.sleep(0.02)
+    try:
+        sleep()
+    finally:
+        stop.set()
+        t.join()
+    return stamps
+
+
+def test_sleep_until_holds_the_gil_for_its_last_part_only():
+    """realtime.gil_hold: the cycle thread has the GIL back hold_s before its deadline, so another
+    Python thread of the process runs during the sleep's first part and not in its last."""
+    import time
+    from exo_can_driver import realtime
+    marks = {}
+
+    def sleep():
+        marks["deadline"] = d = time.monotonic() + 0.08
+        realtime.sleep_until(d, hold_s=0.04)
+        marks["woke"] = time.monotonic()
+    stamps = _other_thread_stamps(sleep)
+    d = marks["deadline"]
+    assert d <= marks["woke"] < d + 0.01
+    assert any(d - 0.08 < s < d - 0.045 for s in stamps), "the other thread did not run in the sleep's first part"
+    held = [s for s in stamps if d - 0.035 < s < d - 0.002]
+    assert not held, f"the other thread ran {len(held)} times while the GIL was to be held"
+
+    def plain():   # hold 0: time.sleep, the GIL released throughout
+        marks["deadline"] = d = time.monotonic() + 0.05
+        realtime.sleep_until(d)
+        marks["woke"] = time.monotonic()
+    stamps = _other_thread_stamps(plain)
+    d = marks["deadline"]
+    assert marks["woke"] >= d and any(d - 0.02 < s < d - 0.002 for s in stamps)

@@ -32,6 +32,7 @@
       mlockall: true              # lock the process's memory (no page faults on the cycle)
       cpus: [-1]                  # CPU affinity of the cycle thread; [-1] = any
       switch_interval_s: 0.0005   # sys.setswitchinterval: the longest GIL hold by another thread (s); 0 = CPython's 5 ms
+      gil_hold: 0.15              # of the SYNC period: the end of the sleep before SYNC slept holding the GIL; 0 = off
       gc: freeze                  # freeze = a full collection and gc.freeze() before the first SYNC; default = CPython's
     modules:
       names: [left_hip_motor, left_knee_motor, right_hip_motor, right_knee_motor]   # <leg>_<joint>_motor

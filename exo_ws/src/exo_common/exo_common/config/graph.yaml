@@ -70,6 +70,8 @@ profiles:
       # driver runs at normal priority here
       realtime.priority: 0
       realtime.process_priority: 0
+      # measured on the 2-core VM's 500 Hz cycle only; here the cycle's lateness is the one CPU
+      realtime.gil_hold: 0.0
     exo_control:
       state_timeout_s: 2.0
       reference_timeout_s: 2.0
