@@ -79,6 +79,9 @@ class ControllerNode(Node):
         self.rejected_references = 0
         self.foreign_publishers = ""   # the reference topic's publishers when one was last refused
         self.gait_state_errors = 0   # /exo/gait_state messages without the fields (contract.GaitState)
+        # the walking flag as last handed to the core: composed, each hand-over is a call into the
+        # cycle process (its serve thread takes the GIL there), and the flag changes a few times a walk
+        self._walking_handed = None
         # on a thread of their own: /exo/recover blocks this node's executor for a while, and the
         # reference must keep coming meanwhile. Every chunk is looked at (a NaN one must fault even
         # if a valid one follows it)
@@ -128,10 +131,13 @@ class ControllerNode(Node):
 
     def on_gait_state(self, msg: Float64MultiArray):
         try:
-            self.core.walking = contract.GaitState.from_msg(msg).walking
+            walking = contract.GaitState.from_msg(msg).walking
         except contract.GaitStateError as exc:   # the walking flag stays as it was
             self.gait_state_errors += 1
             self.get_logger().error(f"gait state ignored: {exc}", throttle_duration_sec=1.0)
+            return
+        if walking != self._walking_handed:
+            self.core.walking = self._walking_handed = walking
 
     def _reference_publishers(self) -> dict[str, str]:
         """endpoint GID (hex) -> node of every publisher on the reference topic (the graph's view)."""

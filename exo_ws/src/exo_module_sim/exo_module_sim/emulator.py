@@ -333,10 +333,12 @@ class ModuleEmulator:
             self._plant_t = t + period
 
     def _on_host_heartbeat(self, can_id, data, timestamp):
+        # no lock: one float per module, which the watchdog reads. On the demo's bus this runs in
+        # the host's heartbeat task (the sender's thread), and a faulthandler dump of a 500 Hz walk's
+        # late cycle found the cycle thread blocked on this lock in its RPDO write, this one waiting too
         now = time.monotonic()
-        with self._lock:
-            for mod in self.modules.values():
-                mod.last_host_hb = now
+        for mod in self._mods:
+            mod.last_host_hb = now
 
     def _apply_controlword(self, mod: _Module, cw: int):
         new = cia402.next_state(mod.state, cw, mod.last_cw)
