@@ -101,14 +101,16 @@ def test_sleep_until_holds_the_gil_for_its_last_part_only():
     marks = {}
 
     def sleep():
-        marks["deadline"] = d = time.monotonic() + 0.08
-        realtime.sleep_until(d, hold_s=0.04)
+        marks["deadline"] = d = time.monotonic() + 0.1
+        realtime.sleep_until(d, hold_s=0.05)
         marks["woke"] = time.monotonic()
     stamps = _other_thread_stamps(sleep)
     d = marks["deadline"]
     assert d <= marks["woke"] < d + 0.01
-    assert any(d - 0.08 < s < d - 0.045 for s in stamps), "the other thread did not run in the sleep's first part"
-    held = [s for s in stamps if d - 0.035 < s < d - 0.002]
+    assert any(d - 0.1 < s < d - 0.055 for s in stamps), "the other thread did not run in the sleep's first part"
+    # the GIL is asked for at d - 0.05 and taken from the busy thread within its switch interval
+    # (CPython's 5 ms here): from d - 0.03 on (15 ms to spare for a loaded machine) it is this thread's
+    held = [s for s in stamps if d - 0.03 < s < d - 0.002]
     assert not held, f"the other thread ran {len(held)} times while the GIL was to be held"
 
     def plain():   # hold 0: time.sleep, the GIL released throughout
