@@ -2,6 +2,10 @@
 import json
 import subprocess
 import sys
+import threading
+import time
+
+from exo_can_driver import realtime
 
 # In a process of its own: mlockall would lock the whole test process's memory.
 PROBE = r"""
@@ -75,8 +79,6 @@ def test_gc_freeze_at_each_cycle_start_lets_go_of_what_an_earlier_driver_left():
 
 def _other_thread_stamps(sleep):
     """time.monotonic() stamps a busy second thread took while this thread ran ``sleep()``."""
-    import threading
-    import time
     stamps, stop = [], threading.Event()
 
     def busy():
@@ -96,8 +98,6 @@ def _other_thread_stamps(sleep):
 def test_sleep_until_holds_the_gil_for_its_last_part_only():
     """realtime.gil_hold: the cycle thread has the GIL back hold_s before its deadline, so another
     Python thread of the process runs during the sleep's first part and not in its last."""
-    import time
-    from exo_can_driver import realtime
     marks = {}
 
     def sleep():
