@@ -18,7 +18,9 @@ Targets (from the wire over the span in which every module answered SYNC): no SY
 < 1 ms; from the demo's summary.json: expired_command_cycles 0, tracking RMS < 2 deg on every
 joint. Printed only: the graph's CPU (summary.json ``cpu`` when the demo writes it, and measured
 here from /proc over the walk: the demo's descendants' CPU time / wall time), bus load, TPDO1 lag,
-timestamp order. For ``freeze`` only the SYNC periodicity is judged.
+timestamp order. For ``freeze`` only the SYNC periodicity is judged, and the table says where
+its SYNC periods over 150 % fall against the freezes: during a target's stop, within 50 ms after
+its resume, or at neither (the stops take 0.3 of each 1/3 s: nine tenths of the walk).
 
 ``--alongside`` (a diagnostic, not a target): during each demo one stall monitor per CPU
 (tests/machine_stall.py, SCHED_FIFO 99 above the cycle's priority, pinned to its CPU, waking at the
@@ -184,6 +186,7 @@ class Freezer(threading.Thread):
         super().__init__(daemon=True)
         self.targets, self.times, self.hold_s, self.every_s = targets, times, hold_s, every_s
         self.done = {n: [] for n in targets}
+        self.events: list[tuple[str, float, float]] = []   # (target, epoch s of SIGSTOP, of SIGCONT)
         self.halt = threading.Event()
 
     def run(self):
@@ -199,12 +202,13 @@ class Freezer(threading.Thread):
                     os.kill(pid, signal.SIGSTOP)
                 except ProcessLookupError:
                     continue   # gone (the graph stopping): counted as not done
-                a = time.monotonic()
+                a, epoch = time.monotonic(), time.time()
                 try:
                     time.sleep(self.hold_s)
                 finally:
                     os.kill(pid, signal.SIGCONT)
                 self.done[name].append(time.monotonic() - a)
+                self.events.append((name, epoch, time.time()))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -248,6 +252,7 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
     if freezer:
         res["freezes"] = {n: {"count": len(v), "mean_s": sum(v) / len(v) if v else math.nan}
                           for n, v in freezer.done.items()}
+        res["freeze_events"] = freezer.events
     summ = out / "summary.json"
     res["summary"] = json.loads(summ.read_text()) if summ.exists() else None
     return res
@@ -302,6 +307,8 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
             return r
         if monitors:
             r["alongside"] = alongside(log, r["wire"]["span"], rate, monitors)
+        if d.get("freeze_events"):
+            r["freeze_timing"] = freeze_timing(log, r["wire"]["span"], rate, d["freeze_events"])
         secs = r["wire"]["span"][1] - r["wire"]["span"][0]
         print(f"[control_cycle] {name}: baseline empty loop {rate:g} Hz, {secs:.1f} s"
               + (" under the same load" if load else ""), flush=True)
@@ -327,6 +334,31 @@ def alongside(log: Path, span, rate: float, monitors: dict) -> dict:
         hit = [any(m.stalls(t, t + g) for m in monitors.values()) for t, g in periods]
         out["wire"][ch] = {"over_150": len(periods), "with_machine_stall": sum(hit),
                            "alone": [(round(t, 4), round(1e3 * g, 2)) for (t, g), h in zip(periods, hit) if not h]}
+    return out
+
+
+AFTER_RESUME_S = 0.05   # a long period that begins this soon after a SIGCONT counts as the resume's
+
+
+def freeze_timing(log: Path, span, rate: float, events) -> dict:
+    """Where the wire's SYNC periods over 150 % fall against the freezes: during a target's stop,
+    within AFTER_RESUME_S after its SIGCONT, or at neither (a diagnostic of the freeze scenario)."""
+    long = can_wire.long_sync_periods(can_wire.read_log(log, keep=lambda f: f.can_id == can_wire.SYNC),
+                                      1.0 / rate, 1.5, span)
+    out = {}
+    for ch, periods in long.items():
+        where: dict[str, int] = {}
+        for t, g in periods:
+            at = "neither"
+            for name, stop_t, cont_t in events:
+                if stop_t <= t + g and t <= cont_t:
+                    at = f"during {name}'s stop"
+                    break
+                if cont_t < t <= cont_t + AFTER_RESUME_S:
+                    at = f"after {name}'s resume"
+                    break
+            where[at] = where.get(at, 0) + 1
+        out[ch] = {"over_150": len(periods), "where": where}
     return out
 
 
@@ -469,6 +501,9 @@ def table(results: list[dict]) -> str:
                 alone = ", ".join(f"{g:.1f} ms" for _, g in v["alone"][:12])
                 L.append(f"   [{ch}] SYNC periods over 150 %: {v['over_150']}, of them with a machine stall "
                          f"on some CPU {v['with_machine_stall']}; without one: {alone or 'none'}")
+        for ch, v in (r.get("freeze_timing") or {}).items():
+            L.append(f"   [{ch}] SYNC periods over 150 % against the freezes ({v['over_150']}): "
+                     + ", ".join(f"{k} {n}" for k, n in sorted(v["where"].items())))
         if d.get("freezes"):
             L.append("   freezes: " + ", ".join(f"{n} {v['count']} x {v['mean_s']:.3f} s" for n, v in d["freezes"].items()))
     return "\n".join(L)
