@@ -98,11 +98,18 @@ def test_sync_on_the_wire_is_never_closer_than_0_8_periods(rig):
 @pytest.mark.inline
 def test_the_cycle_tells_its_queue_buses_it_reads_them_while_it_runs(rig):
     """While the cycle thread runs it takes its virtual bus's frames itself, and says so to the bus
-    (exo_module_sim's DriverVirtualBus then has its Notifier look every 2 ms); stopped, not."""
+    (exo_module_sim's DriverVirtualBus then has its Notifier look only now and then); stopped, not.
+    What the cycle does not wait for (the modules' heartbeats) it dispatches too: with the
+    Notifier stopped, every module's heartbeat still reaches the driver."""
     drv, _ = rig
     bus = drv.buses[0].network.bus
     assert not bus.cycle_reads
     enabled(drv)
     assert drv._thread is not None and bus.cycle_reads
+    drv.buses[0].network.notifier.stop()
+    time.sleep(0.1)
+    seen = {n: s.heartbeat_stamp for n, s in drv.state.items()}
+    time.sleep(0.5)   # ten heartbeat periods of the modules (0x1017, 50 ms)
+    assert all(s.heartbeat_stamp > seen[n] for n, s in drv.state.items()), (seen, drv.state)
     drv.stop_cycle()
     assert not bus.cycle_reads

@@ -66,14 +66,17 @@ class FastVirtualBus(VirtualBus):
 class DriverVirtualBus(FastVirtualBus):
     """The driver's end of an emulated bus. While the driver's bus cycle takes the frames itself
     (its read step, on a queue-based bus; the driver sets ``cycle_reads``), its Notifier's receive
-    looks every ``POLL_S`` instead of waking at each frame put in the queue: those wake-ups (~3 a
-    cycle: each module's TPDO1, the heartbeats) each asked for the GIL in the middle of the
-    cycle, which the cycle thread then had to give up (measured: the Notifier thread 1,400
-    wake-ups a second at 500 Hz). What the cycle does not take (EMCY, heartbeats, SDO answers
-    while the cycle runs) is dispatched within ``POLL_S`` (2 ms). Without the cycle (the set-up's
+    looks every ``POLL_S`` instead of waking at each frame put in the queue: each wake-up of
+    another thread asks for the GIL in the middle of the cycle, which the cycle thread then has to
+    give up (measured: 1,400 wake-ups a second at 500 Hz when it woke at each frame; polling every
+    2 ms, 500 a second, still 2-5 x the periods over 150 % of polling every 50 ms: 34 and 102
+    against 15 and 18 in two alternating pairs of 500 Hz walks). The cycle's read takes every
+    frame waiting in the queue before its TPDO1s (EMCY, heartbeats, SDO answers that came since
+    its last read), so what it does not wait for is dispatched at the next SYNC, within a period;
+    the Notifier is the fallback for a cycle that does not run. Without the cycle (the set-up's
     SDO exchanges) the receive blocks as python-can's does."""
 
-    POLL_S = 0.002
+    POLL_S = 0.05
     cycle_reads = False
 
     def _recv_internal(self, timeout):

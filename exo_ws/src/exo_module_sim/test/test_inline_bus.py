@@ -23,20 +23,20 @@ def test_while_the_cycle_reads_a_frame_waits_at_most_a_poll_and_a_backlog_none()
             can.Message(arbitration_id=0x081, data=[0x10, 0x82, 0x11], is_extended_id=False)))).start()
         msg = rx.recv(timeout=5.0)
         late = time.monotonic() - sent[0]
-        assert msg.arbitration_id == 0x081 and late < 0.1, late
+        assert msg.arbitration_id == 0x081 and late < DriverVirtualBus.POLL_S + 0.1, late
         for k in range(50):
             tx.send(can.Message(arbitration_id=0x80 + k % 8, data=[k], is_extended_id=False))
         t0 = time.monotonic()
         got = [rx.recv(timeout=1.0) for _ in range(50)]
         backlog_s = time.monotonic() - t0
         assert [m.data[0] for m in got] == list(range(50))
-        # one by one with a 2 ms pause each would take 0.1 s; the backlog goes without pauses
+        # one by one with a pause each would take 50 polls; the backlog goes without pauses
         assert backlog_s < 0.05, backlog_s
         assert rx.recv(timeout=0.0) is None          # the cycle's own non-blocking look: unchanged
         # the mechanism (BusABC's interface method): one look after a pause, not a wait on the queue
         t0 = time.monotonic()
         assert rx._recv_internal(timeout=1.0) == (None, False)
-        assert time.monotonic() - t0 < 0.1
+        assert time.monotonic() - t0 < DriverVirtualBus.POLL_S + 0.1
         rx.cycle_reads = False
         t0 = time.monotonic()
         assert rx._recv_internal(timeout=0.3) == (None, False)
