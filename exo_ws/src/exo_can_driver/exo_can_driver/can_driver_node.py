@@ -500,9 +500,11 @@ class CanDriverNode(LifecycleNode):
                    "monitoring records dropped": since("dropped", self.monitor.dropped)}
         relay = (diagnostics.WARN, "monitoring relay not running: no per-cycle topics") if not self.monitor.alive \
             else (diagnostics.OK, "")
-        # the measurement -> command delay: composed, SYNC -> the RPDO1s in the same cycle; alone,
-        # the age of the received command (from the stamp of the motor states it used)
-        ages = self.driver.write_delays if self.composed else self.command_ages
+        # the measurement -> command delay: composed, SYNC -> the RPDO1s in the same cycle (the cycle
+        # timing's, over its last cycles: not the 5,000 samples pickled out of the cycle process);
+        # alone, the age of the received command (from the stamp of the motor states it used)
+        age = {k: timing[f"sync_to_rpdo_{k}"] for k in ("p50_ms", "p99_ms", "max_ms")} if self.composed \
+            else spread_ms(list(self.command_ages))
         for i, b in enumerate(self.driver.bus_stats()):
             bad = {k: since(f"{k}{i}", b[k]) for k in ("malformed_frames", "error_frames", "send_errors",
                                                          "receive_errors")}
@@ -538,7 +540,7 @@ class CanDriverNode(LifecycleNode):
                     ("syncs", self.driver.syncs), ("commands_rejected", self.rejected),
                     ("commands_silent", self.commands_silent), ("expired_command_cycles", self.driver.expired_cycles),
                     ("can_log_frames", self.cycle.log_frames()), ("can_log_dropped", self.cycle.log_dropped()),
-                    *((f"command_age_{k}", f"{v:.3f}") for k, v in spread_ms(list(ages)).items()))))
+                    *((f"command_age_{k}", f"{v:.3f}") for k, v in age.items()))))
         self.diag_pub.publish(arr)
 
     def destroy_node(self):

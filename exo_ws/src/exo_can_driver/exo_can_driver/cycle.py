@@ -18,6 +18,7 @@ bus per channel, or None for the driver's own; ``close()``.
 """
 from __future__ import annotations
 
+from exo_common import object_host
 from exo_common.monitor_relay import MonitorRelay
 
 from . import realtime
@@ -55,6 +56,7 @@ class Cycle:
         drv.on_cycle = self._on_cycle
         drv.on_thread_start = lambda: self.realtime_report.update(realtime.apply_to_thread(self.realtime))
         drv.gil_hold_s = self.realtime.gil_hold * self.cfg.sync_period_s
+        drv.idle = object_host.serving()   # in the cycle process: its requests between cycles
         if self.controller is not None:
             drv.update = self.controller.update
         self.driver = drv

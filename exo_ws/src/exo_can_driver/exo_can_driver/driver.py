@@ -63,6 +63,10 @@ logging.getLogger("canopen.profiles.p402").setLevel(logging.ERROR)
 MODES = cia402.MODES
 READ_SLICE_S = 2e-4   # the read step waits for frames in slices of this (s)
 STOP_TIMEOUT_S = 0.5   # the orderly stop's bound for each of its two controlword steps (s)
+# in the cycle process the cycle thread answers the ROS side's requests between cycles; it begins
+# none later than this fraction of the period before the GIL's hold: a request's socket calls may
+# each wait for the GIL (measured up to 1.2 ms for one while the graph started)
+SERVE_END = 0.25
 __all__ = ["CanDriver", "DriverError", "Feedback", "ModuleState"]
 
 
@@ -218,6 +222,10 @@ class CanDriver:
         self.on_cycle = None      # on_cycle(feedback, commanded: bool): after the write (monitoring)
         self.on_thread_start = None   # called first in the cycle thread (real-time set-up)
         self.gil_hold_s = 0.0         # the end of each sleep before SYNC with the GIL held (realtime.py)
+        # in the cycle process: its requests answered in this thread between cycles
+        # (exo_common.object_host.serving(): serve_until(monotonic s), release()); None: slept through
+        self.idle = None
+        self._serve_end_s = SERVE_END * config.sync_period_s
 
     # ------------------------------------------------------------------ boot
     def _nodes(self):
@@ -361,24 +369,36 @@ class CanDriver:
         if self.on_thread_start is not None:
             self.on_thread_start()
         self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
-        while not self._stop.is_set():
-            # not Event.wait: no lock shared with another thread here
-            realtime.sleep_until(sched.wake_at(), self.gil_hold_s)
-            now = time.monotonic()
-            self.phases["wake"].append(now - sched.wake_at())
-            if sched.late(now):
-                sched.skip(now)
-                continue
-            try:
-                self._cycle(now)
-            except Exception:  # noqa: BLE001 - the bus cycle must not end on a bug: log, count, go on
-                self.cycle_errors += 1
-                if worth_reporting(self.cycle_errors):
-                    log.exception("bus cycle failed (%d so far)", self.cycle_errors)
-                if sched.wake_at() <= now:   # it failed before its SYNC: that period is lost
+        try:
+            while not self._stop.is_set():
+                if self.idle is not None:   # the idle part of the period, up to SERVE_END before the hold
+                    try:
+                        self.idle.serve_until(sched.wake_at() - self.gil_hold_s - self._serve_end_s)
+                    except Exception:  # noqa: BLE001 - the bus cycle must not end on the host's error
+                        self.cycle_errors += 1
+                        if worth_reporting(self.cycle_errors):
+                            log.exception("serving the cycle process's requests failed (%d so far)",
+                                          self.cycle_errors)
+                # not Event.wait: no lock shared with another thread here
+                realtime.sleep_until(sched.wake_at(), self.gil_hold_s)
+                now = time.monotonic()
+                self.phases["wake"].append(now - sched.wake_at())
+                if sched.late(now):
                     sched.skip(now)
-            if time.monotonic() > sched.wake_at():   # the schedule already holds the next cycle's start
-                self.overruns += 1
+                    continue
+                try:
+                    self._cycle(now)
+                except Exception:  # noqa: BLE001 - the bus cycle must not end on a bug: log, count, go on
+                    self.cycle_errors += 1
+                    if worth_reporting(self.cycle_errors):
+                        log.exception("bus cycle failed (%d so far)", self.cycle_errors)
+                    if sched.wake_at() <= now:   # it failed before its SYNC: that period is lost
+                        sched.skip(now)
+                if time.monotonic() > sched.wake_at():   # the schedule already holds the next cycle's start
+                    self.overruns += 1
+        finally:
+            if self.idle is not None:
+                self.idle.release()
 
     def _cycle(self, now: float):
         """read -> update -> write of one SYNC period."""

@@ -1,12 +1,13 @@
 """The bus cycle with an update attached (read -> update -> write in the cycle thread), against the
 emulated modules on python-can's virtual bus; judged on the CAN log, decoded here by COB-ID alone."""
+import bisect
 import math
 import time
 
 import numpy as np
 import pytest
 
-from exo_can_driver import cia402
+from exo_can_driver import cia402, driver
 
 
 def enabled(drv):
@@ -113,3 +114,48 @@ def test_the_cycle_tells_its_queue_buses_it_reads_them_while_it_runs(rig):
     assert all(s.heartbeat_stamp > seen[n] for n, s in drv.state.items()), (seen, drv.state)
     drv.stop_cycle()
     assert not bus.cycle_reads
+
+
+class IdleRecorder:
+    """Stands in for exo_common.object_host.serving(): what the cycle thread asks of it."""
+
+    def __init__(self, fail_after: int | None = None):
+        self.calls, self.released, self.fail_after = [], 0, fail_after
+
+    def serve_until(self, until):
+        self.calls.append((time.monotonic(), until))
+        if self.fail_after is not None and len(self.calls) > self.fail_after:
+            raise OSError("selector broke")
+
+    def release(self):
+        self.released += 1
+
+
+def test_the_cycle_thread_serves_its_process_between_cycles_and_releases_it_when_it_ends(rig):
+    """In the cycle process the cycle thread answers the ROS side's requests in the idle part of
+    each period, up to the GIL's hold before SYNC, and gives the serving back when it stops; a
+    failure there is counted and the cycle goes on."""
+    drv, _ = rig
+    drv.idle = idle = IdleRecorder()
+    drv.gil_hold_s = 0.25 * drv.cfg.sync_period_s
+    enabled(drv)
+    time.sleep(0.5)
+    n_sync = drv.syncs
+    drv.stop_cycle()
+    assert idle.released == 1
+    assert len(idle.calls) >= n_sync > 50, (len(idle.calls), n_sync)
+    # the serving before each SYNC was to end SERVE_END of the period before the hold before it
+    called = [c for c, _ in idle.calls]
+    before = drv.gil_hold_s + driver.SERVE_END * drv.cfg.sync_period_s
+    for t_sync in list(drv.sync_times)[-200:]:
+        k = bisect.bisect_left(called, t_sync) - 1
+        assert k >= 0 and idle.calls[k][1] <= t_sync - before + 1e-6, (t_sync, idle.calls[k])
+    drv.idle = IdleRecorder(fail_after=10)
+    errors = drv.cycle_errors
+    drv.start_cycle()
+    time.sleep(0.3)
+    n = drv.syncs
+    time.sleep(0.3)
+    assert drv.syncs > n + 20 and drv.cycle_errors > errors + 20
+    drv.stop_cycle()
+    assert drv.idle.released == 1

@@ -10,8 +10,16 @@ imports no rclpy; the nodes call them through ``Proxy`` objects.
 
 Protocol: multiprocessing.connection (pickled messages on an abstract Unix socket, authenticated
 by a random key given on the child's stdin). Each calling thread of the owner has a connection of
-its own, and the host serves each connection in a thread of its own, so a slow call (a CiA 402
-walk, a recover) holds up no other thread's calls (the controller's reference keeps arriving).
+its own. Who answers: every wake-up of another thread of the host asks for the GIL, which the bus
+cycle then has to give up in the middle of a cycle, so a real-time thread of the host may serve
+the requests itself in its idle time (``serving()``: ``serve_until(t)`` between its cycles,
+``release()`` when it ends); otherwise, and when it has not served for ``CYCLE_STALE_S`` (a cycle
+that hangs must not silence its diagnostics), the host's I/O thread does. Setting a plain
+attribute (the controller's reference chunk, the walking flag) or reading one that holds a number
+or a string (a counter, a state's name) is answered where it is read; a method call, a property,
+a read of a container or an object (its pickling may take milliseconds), ``new`` and ``exit`` go
+to the connection's worker thread, so a slow call (a CiA 402 walk, a recover) holds up neither
+the cycle nor another thread's calls.
 Requests: make an object (``Host.new("package.module:Factory", *args)``), read an attribute
 (a callable comes back as a method of the proxy), set one, call a method. A value that pickles
 (numbers, strings, dicts, dataclasses, numpy arrays) comes back as a copy; one that does not (an
@@ -27,20 +35,34 @@ torque off once SYNC and the host heartbeat stop).
 """
 from __future__ import annotations
 
+import collections
+import fcntl
 import importlib
 import os
 import pickle
+import queue
 import secrets
+import selectors
 import signal
+import socket
+import struct
 import subprocess
 import sys
+import termios
 import threading
+import time
+import types
 from multiprocessing.connection import Client, Listener
 
 from .polling import poll_until
 
 OWNER_CHECK_S = 0.2       # the host looks at its parent this often
 CONNECT_TIMEOUT_S = 60.0  # a fresh Python with numpy/scipy/canopen: seconds in the one-CPU UML guest
+CYCLE_STALE_S = 0.5       # a serving thread that has not served this long: the I/O thread takes over
+_HEAPTYPE = 1 << 9        # Py_TPFLAGS_HEAPTYPE: a class of Python code
+_METHODS = (types.FunctionType, types.MethodDescriptorType, types.BuiltinFunctionType)
+_SCALARS = (int, float, bool, str, type(None))
+_READ = object()          # a worker's job: read the connection's request itself (it was still arriving)
 _CALLABLE = "__exo_object_host_callable__"
 _HOST_MAIN = "import sys; from exo_common.object_host import main; main(sys.argv[1:])"
 
@@ -195,6 +217,22 @@ class _Server:
         self.next_id = 1
         self.lock = threading.Lock()   # the table only: never held while a hosted object runs
         self.closing = threading.Event()
+        # the connections: read by one thread at a time, the holder of ``reader`` (the I/O thread
+        # or the serving thread); the others hand theirs over through ``added`` and the wake pipe
+        # select(2): its timeout in microseconds (epoll's and poll's are whole milliseconds, rounded up:
+        # a serving thread would wake up to 1 ms past its deadline); a host has a few dozen descriptors
+        self.selector = selectors.SelectSelector()
+        self.added: collections.deque = collections.deque()
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_r, False)
+        os.set_blocking(self._wake_w, False)
+        self.selector.register(self._wake_r, selectors.EVENT_READ, None)
+        self.reader = threading.Lock()
+        self.workers: dict[int, queue.SimpleQueue] = {}
+        self.served = {"cycle": 0, "io": 0, "worker": 0}   # requests answered where (diagnostics, tests)
+        self.by_cycle = False       # a serving thread answers; the I/O thread waits
+        self.cycle_served_at = 0.0  # monotonic s of the serving thread's last serve_until
+        self.resume = threading.Event()
 
     def _resolve(self, v):
         if isinstance(v, _Ref):
@@ -248,21 +286,149 @@ class _Server:
             return None
         raise ValueError(f"unknown request {kind!r}")
 
-    def serve(self, conn):
-        with conn:
-            while True:
+    def _plain(self, req) -> bool:
+        """A request whose answer costs next to nothing and runs no code of a hosted object: a set
+        of an attribute, a get of one that holds a number, a string or None (or of a method: its
+        marker); not a property or another descriptor, nor on a class of Python code with
+        __getattr__, __getattribute__ or __setattr__. Such a request is answered by whoever reads
+        it; a get of a container or an object (whose pickling may take milliseconds, or find it
+        does not pickle only at its end) goes to the worker."""
+        if req[0] not in ("get", "set"):
+            return False
+        obj = self.objects.get(req[1])
+        if obj is None:
+            return True   # its KeyError goes back at once
+        cls, name = type(obj), req[2]
+        hooks = ("__getattr__", "__getattribute__") if req[0] == "get" else ("__setattr__",)
+        if any(h in vars(k) for k in cls.__mro__ if k.__flags__ & _HEAPTYPE for h in hooks):
+            return False
+        attr = getattr(cls, name, None)
+        if req[0] == "get" and isinstance(attr, _METHODS):
+            return True
+        if hasattr(type(attr), "__get__"):
+            return False
+        return req[0] == "set" or type(getattr(obj, name, None)) in _SCALARS
+
+    def _run(self, conn, req) -> bool:
+        """Answer ``req`` on ``conn``; False if the connection is gone."""
+        try:
+            answer = self.answer(True, self.handle(req))
+        except BaseException as exc:  # noqa: BLE001 - every error goes back to the caller
+            answer = self.answer(False, exc)
+        try:
+            conn.send_bytes(answer)
+            return True
+        except OSError:
+            return False
+
+    def _wake(self) -> None:
+        try:
+            os.write(self._wake_w, b"x")
+        except BlockingIOError:
+            pass   # a wake-up is pending already
+
+    def add(self, conn) -> None:
+        """A connection to read (a new one, or one back from its worker): any thread."""
+        self.added.append(conn)
+        self._wake()
+
+    def _serve_ready(self, timeout: float, where: str) -> None:
+        """One look at the connections (the caller holds ``reader``): each request read is
+        answered here when plain, else handed to its connection's worker."""
+        while self.added:
+            self.selector.register(self.added.popleft(), selectors.EVENT_READ, True)
+        for key, _ in self.selector.select(max(0.0, timeout)):
+            if key.data is None:
+                try:
+                    os.read(self._wake_r, 512)
+                except BlockingIOError:
+                    pass
+                continue
+            conn = key.fileobj
+            if where == "cycle" and not _arrived(conn):
+                # multiprocessing sends a message over 16 kB (a reference chunk) as its header and then
+                # its body: a reader here would wait for the sender's second write (milliseconds when
+                # its thread waits for its GIL): the worker reads it
+                self.selector.unregister(conn)
+                self.workers[id(conn)].put(_READ)
+                continue
+            try:
+                req = conn.recv()
+            except (EOFError, OSError):
+                self._drop(conn)
+                continue
+            if self._plain(req):
+                self.served[where] += 1
+                if not self._run(conn, req):
+                    self._drop(conn)
+                continue
+            self.selector.unregister(conn)   # its caller waits for this answer: nothing more comes
+            self.workers[id(conn)].put(req)
+
+    def accept(self, conn) -> None:
+        """A new connection (the accept thread): its worker, then its requests read. The worker is
+        made here, not by the reader: a thread made by the cycle thread would inherit its real-time
+        priority, and Thread.start() waits for the new thread to run."""
+        jobs = self.workers[id(conn)] = queue.SimpleQueue()
+        threading.Thread(target=self._work, args=(conn, jobs), daemon=True, name="object-host").start()
+        self.add(conn)
+
+    def _drop(self, conn) -> None:
+        try:
+            self.selector.unregister(conn)
+        except (KeyError, ValueError):
+            pass
+        jobs = self.workers.pop(id(conn), None)
+        if jobs is not None:
+            jobs.put(None)
+        conn.close()
+
+    def _work(self, conn, jobs) -> None:
+        """A connection's worker: its calls, one at a time; the connection back to the readers."""
+        while (req := jobs.get()) is not None:
+            if req is _READ:
                 try:
                     req = conn.recv()
                 except (EOFError, OSError):
+                    conn.close()
                     return
-                try:
-                    answer = self.answer(True, self.handle(req))
-                except BaseException as exc:  # noqa: BLE001 - every error goes back to the caller
-                    answer = self.answer(False, exc)
-                try:
-                    conn.send_bytes(answer)
-                except OSError:
-                    return
+            self.served["worker"] += 1
+            if not self._run(conn, req):
+                return
+            self.add(conn)
+
+    def serve_io(self) -> None:
+        """The I/O thread: reads the connections unless a serving thread does (and has lately)."""
+        while not self.closing.is_set():
+            if self.by_cycle and time.monotonic() - self.cycle_served_at < CYCLE_STALE_S:
+                self.resume.wait(CYCLE_STALE_S)
+                continue
+            with self.reader:
+                self._serve_ready(OWNER_CHECK_S, "io")
+
+    # the serving thread's side (``serving()``)
+    def serve_until(self, until: float) -> None:
+        """Answer requests until ``until`` (monotonic s), blocked in select meanwhile (the GIL
+        free); at least one look, so that a thread always late still answers what waits; returns
+        at once if the I/O thread still reads (it stops at its next look)."""
+        self.cycle_served_at = time.monotonic()
+        if not self.by_cycle:
+            self.resume.clear()
+            self.by_cycle = True
+            self._wake()
+        if not self.reader.acquire(blocking=False):
+            return
+        try:
+            self._serve_ready(until - time.monotonic(), "cycle")
+            while (left := until - time.monotonic()) > 0:
+                self._serve_ready(left, "cycle")
+        finally:
+            self.reader.release()
+
+    def release(self) -> None:
+        """The serving thread ends: the I/O thread reads again."""
+        self.by_cycle = False
+        self.resume.set()
 
     def close_all(self):
         for oid in reversed(self.made):
@@ -275,11 +441,36 @@ class _Server:
                           file=sys.stderr)
 
 
+def _arrived(conn) -> bool:
+    """Whether the whole of the next message is in ``conn``'s socket (or it has ended: the read
+    finds EOF at once). multiprocessing.connection's framing: a 4-byte big-endian length, then
+    the body (-1 and an 8-byte length for bodies over 2 GiB)."""
+    fd = conn.fileno()
+    waiting = struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"))[0]
+    if waiting == 0:
+        return True   # readable and empty: the peer closed
+    if waiting < 4:
+        return False
+    with socket.socket(fileno=os.dup(fd)) as sock:
+        size, = struct.unpack("!i", sock.recv(4, socket.MSG_PEEK))
+    return size >= 0 and waiting >= 4 + size
+
+
+_SERVER: _Server | None = None   # this process's, when it is a host
+
+
+def serving():
+    """In a host process, its server for a real-time thread that answers requests in its idle
+    time (``serve_until(monotonic s)``, ``release()``, ``served``); None in any other process."""
+    return _SERVER
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     address, owner = argv[1], int(argv[2])   # argv[0], the host's name, is for ps and the benchmarks
     key = bytes.fromhex(sys.stdin.readline().strip())
-    server = _Server(owner)
+    global _SERVER
+    server = _SERVER = _Server(owner)
     signal.signal(signal.SIGTERM, lambda *_: server.closing.set())
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C reaches the owner, which closes this
     listener = Listener("\0" + address, family="AF_UNIX", authkey=key)
@@ -292,8 +483,9 @@ def main(argv=None):
                 if server.closing.is_set():
                     return
                 continue
-            threading.Thread(target=server.serve, args=(conn,), daemon=True, name="object-host").start()
+            server.accept(conn)
     threading.Thread(target=accept, daemon=True, name="object-host-accept").start()
+    threading.Thread(target=server.serve_io, daemon=True, name="object-host-io").start()
     while not server.closing.wait(OWNER_CHECK_S):
         if os.getppid() != owner:
             print(f"object_host: owner {owner} gone; closing", file=sys.stderr)

@@ -3,18 +3,29 @@ process's cycle process relies on)."""
 import os
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
-from exo_common.object_host import Host, HostGone, RemoteError
+from exo_common.object_host import CYCLE_STALE_S, Host, HostGone, RemoteError
 from exo_common.polling import poll_until
 
 
 @pytest.fixture
-def host():
+def host(monkeypatch):
+    # the host process imports this directory's test equipment (serving_loop.py)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, (str(Path(__file__).parent),
+                                                                    os.environ.get("PYTHONPATH")))))
     h = Host("test")
     yield h
     h.close()
+
+
+def serving(host):
+    """A ServingLoop in the host, once it answers (the I/O thread hands over at its next look)."""
+    loop = host.new("serving_loop:ServingLoop")
+    assert poll_until(lambda: loop.value == 0 and loop.served()["cycle"] > 0, 5.0)
+    return loop
 
 
 def test_values_methods_and_attributes_cross_as_copies(host):
@@ -127,3 +138,73 @@ def test_a_host_whose_owner_is_killed_ends(tmp_path):
         assert poll_until(gone, 5)
     finally:
         owner.kill()
+
+
+def test_a_serving_thread_answers_attribute_reads_and_writes_and_hands_calls_to_a_worker(host):
+    """What the bus cycle relies on: the reference chunk (an attribute write) and diagnostics'
+    reads are answered by the cycle thread between its cycles, no other thread of the host woken;
+    a call or a property (code of the object) goes to a worker, never to the cycle thread."""
+    loop = serving(host)
+    before = loop.served()
+    for k in range(20):
+        loop.value = k
+        assert loop.value == k
+    after = loop.served()
+    assert after["cycle"] - before["cycle"] == 40 and after["io"] == before["io"], (before, after)
+    assert after["worker"] == before["worker"] + 1   # the served() call itself
+    assert loop.thread_name == "object-host"         # a property: the connection's worker
+
+
+def test_a_slow_call_holds_up_neither_the_serving_thread_nor_other_requests(host):
+    loop = serving(host)
+    ev = host.new("threading:Event")
+    waited = []
+    t = threading.Thread(target=lambda: waited.append(ev.wait(1.5)))
+    t.start()
+    time.sleep(0.2)
+    n0, t0 = loop.loops, time.monotonic()
+    loop.value = 7                      # answered while the other connection's call waits
+    assert loop.value == 7 and time.monotonic() - t0 < 0.5
+    time.sleep(0.5)
+    assert loop.loops - n0 > 30         # 5 ms cycles: ~100 in the 0.5 s
+    ev.set()
+    t.join(5)
+    assert waited == [True]
+
+
+def test_a_serving_thread_that_stops_serving_or_ends_leaves_the_requests_to_the_io_thread(host):
+    loop = serving(host)
+    loop.pause = True                   # a cycle that hangs: it serves no more and releases nothing
+    time.sleep(0.05)                    # (once the serving window it was set in has closed)
+    t0 = time.monotonic()
+    io0 = loop.served()["io"]           # answered once the loop is CYCLE_STALE_S quiet
+    assert time.monotonic() - t0 < CYCLE_STALE_S + 2.0
+    loop.value = 3
+    assert loop.value == 3 and loop.served()["io"] >= io0 + 2
+    loop.pause = False
+    assert poll_until(lambda: loop.served()["cycle"] > 0 and loop.value == 3, 5.0)
+    loop.stop()                         # it ends: release(), the I/O thread reads again at once
+    io1 = loop.served()["io"]
+    t0 = time.monotonic()
+    loop.value = 4
+    assert loop.value == 4 and loop.served()["io"] == io1 + 2 and time.monotonic() - t0 < 0.5
+
+
+def test_a_request_still_arriving_holds_up_no_serving_thread(host):
+    """multiprocessing sends a message over 16 kB (a reference chunk) as its header and then its
+    body; a serving thread that began to read it would wait for the body (for as long as the
+    sender's thread waits for its GIL). It is left to the worker: the cycle goes on meanwhile."""
+    import pickle
+    import struct
+    loop = serving(host)
+    conn = host._connection()   # this thread's connection: the request written by hand, in two parts
+    big = pickle.dumps(("set", loop._oid, "blob", b"x" * 40_000))
+    conn._send(struct.pack("!i", len(big)))
+    counts = []   # the loop's cycles, read on another thread's connection (this one awaits its answer)
+    reader = threading.Thread(target=lambda: counts.extend([loop.loops, time.sleep(0.4), loop.loops]))
+    reader.start()
+    reader.join(5)
+    assert counts[2] - counts[0] > 30, counts   # 5 ms cycles: ~80 in the 0.4 s
+    conn._send(big)
+    assert pickle.loads(conn.recv_bytes()) == (True, None)
+    assert loop.blob == b"x" * 40_000

@@ -80,7 +80,7 @@ class ControllerNode(Node):
         self.foreign_publishers = ""   # the reference topic's publishers when one was last refused
         self.gait_state_errors = 0   # /exo/gait_state messages without the fields (contract.GaitState)
         # the walking flag as last handed to the core: composed, each hand-over is a call into the
-        # cycle process (its serve thread takes the GIL there), and the flag changes a few times a walk
+        # cycle process (answered there between two cycles), and the flag changes a few times a walk
         self._walking_handed = None
         # on a thread of their own: /exo/recover blocks this node's executor for a while, and the
         # reference must keep coming meanwhile. Every chunk is looked at (a NaN one must fault even
