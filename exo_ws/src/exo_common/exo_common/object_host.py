@@ -228,8 +228,8 @@ class _Server:
         os.set_blocking(self._wake_w, False)
         self.selector.register(self._wake_r, selectors.EVENT_READ, None)
         self.reader = threading.Lock()
-        self.workers: dict[int, queue.SimpleQueue] = {}
-        self.served = {"cycle": 0, "io": 0, "worker": 0}   # requests answered where (diagnostics, tests)
+        self.workers: dict[object, queue.SimpleQueue] = {}   # connection -> its worker's jobs
+        self.served = {"cycle": 0, "io": 0, "worker": 0}   # requests answered where (tests)
         self.by_cycle = False       # a serving thread answers; the I/O thread waits
         self.cycle_served_at = 0.0  # monotonic s of the serving thread's last serve_until
         self.resume = threading.Event()
@@ -350,7 +350,7 @@ class _Server:
                 # its body: a reader here would wait for the sender's second write (milliseconds when
                 # its thread waits for its GIL): the worker reads it
                 self.selector.unregister(conn)
-                self.workers[id(conn)].put(_READ)
+                self.workers[conn].put(_READ)
                 continue
             try:
                 req = conn.recv()
@@ -363,13 +363,13 @@ class _Server:
                     self._drop(conn)
                 continue
             self.selector.unregister(conn)   # its caller waits for this answer: nothing more comes
-            self.workers[id(conn)].put(req)
+            self.workers[conn].put(req)
 
     def accept(self, conn) -> None:
         """A new connection (the accept thread): its worker, then its requests read. The worker is
         made here, not by the reader: a thread made by the cycle thread would inherit its real-time
         priority, and Thread.start() waits for the new thread to run."""
-        jobs = self.workers[id(conn)] = queue.SimpleQueue()
+        jobs = self.workers[conn] = queue.SimpleQueue()
         threading.Thread(target=self._work, args=(conn, jobs), daemon=True, name="object-host").start()
         self.add(conn)
 
@@ -378,9 +378,9 @@ class _Server:
             self.selector.unregister(conn)
         except (KeyError, ValueError):
             pass
-        jobs = self.workers.pop(id(conn), None)
+        jobs = self.workers.pop(conn, None)
         if jobs is not None:
-            jobs.put(None)
+            jobs.put(None)   # its worker ends
         conn.close()
 
     def _work(self, conn, jobs) -> None:
@@ -390,12 +390,15 @@ class _Server:
                 try:
                     req = conn.recv()
                 except (EOFError, OSError):
-                    conn.close()
-                    return
+                    break
             self.served["worker"] += 1
             if not self._run(conn, req):
-                return
+                break
             self.add(conn)
+        else:
+            return   # dropped by a reader, which closed it
+        self.workers.pop(conn, None)   # the connection ended here (its owner's thread gone)
+        conn.close()
 
     def serve_io(self) -> None:
         """The I/O thread: reads the connections unless a serving thread does (and has lately)."""
