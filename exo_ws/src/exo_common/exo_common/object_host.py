@@ -422,9 +422,10 @@ class _Server:
         if not self.reader.acquire(blocking=False):
             return
         try:
-            self._serve_ready(until - time.monotonic(), "cycle")
-            while (left := until - time.monotonic()) > 0:
-                self._serve_ready(left, "cycle")
+            while True:
+                self._serve_ready(until - time.monotonic(), "cycle")
+                if time.monotonic() >= until:
+                    break
         finally:
             self.reader.release()
 
@@ -454,8 +455,14 @@ def _arrived(conn) -> bool:
         return True   # readable and empty: the peer closed
     if waiting < 4:
         return False
-    with socket.socket(fileno=os.dup(fd)) as sock:
+    # a socket object over the connection's own descriptor, given back (detach) without closing it;
+    # family, type and protocol given: one getsockname and the peek in the cycle thread (with a dup,
+    # type and protocol looked up and a close: six system calls)
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM, 0, fd)
+    try:
         size, = struct.unpack("!i", sock.recv(4, socket.MSG_PEEK))
+    finally:
+        sock.detach()
     return size >= 0 and waiting >= 4 + size
 
 
