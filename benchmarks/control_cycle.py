@@ -305,10 +305,13 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
         except ValueError as exc:
             r["wire_error"] = str(exc)
             return r
-        if monitors:
-            r["alongside"] = alongside(log, r["wire"]["span"], rate, monitors)
-        if d.get("freeze_events"):
-            r["freeze_timing"] = freeze_timing(log, r["wire"]["span"], rate, d["freeze_events"])
+        if monitors or d.get("freeze_events"):
+            long = can_wire.long_sync_periods(can_wire.read_log(log, keep=lambda f: f.can_id == can_wire.SYNC),
+                                              1.0 / rate, 1.5, r["wire"]["span"])
+            if monitors:
+                r["alongside"] = alongside(long, r["wire"]["span"], monitors)
+            if d.get("freeze_events"):
+                r["freeze_timing"] = freeze_timing(long, d["freeze_events"])
         secs = r["wire"]["span"][1] - r["wire"]["span"][0]
         print(f"[control_cycle] {name}: baseline empty loop {rate:g} Hz, {secs:.1f} s"
               + (" under the same load" if load else ""), flush=True)
@@ -321,10 +324,9 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
     return r
 
 
-def alongside(log: Path, span, rate: float, monitors: dict) -> dict:
-    """The wire's SYNC periods over 150 % against the per-CPU stall monitors (``--alongside``)."""
-    long = can_wire.long_sync_periods(can_wire.read_log(log, keep=lambda f: f.can_id == can_wire.SYNC),
-                                      1.0 / rate, 1.5, span)
+def alongside(long: dict, span, monitors: dict) -> dict:
+    """The wire's SYNC periods over 150 % (``long``: can_wire.long_sync_periods) against the
+    per-CPU stall monitors (``--alongside``)."""
     per_cpu = {cpu: m.stalls(*span) for cpu, m in monitors.items()}
     out = {"policy": next(iter(monitors.values())).policy,
            "cpu_stalls": {cpu: {"n": len(st), "max_ms": 1e3 * max((g for _, g in st), default=0.0)}
@@ -340,11 +342,10 @@ def alongside(log: Path, span, rate: float, monitors: dict) -> dict:
 AFTER_RESUME_S = 0.05   # a long period that begins this soon after a SIGCONT counts as the resume's
 
 
-def freeze_timing(log: Path, span, rate: float, events) -> dict:
-    """Where the wire's SYNC periods over 150 % fall against the freezes: during a target's stop,
-    within AFTER_RESUME_S after its SIGCONT, or at neither (a diagnostic of the freeze scenario)."""
-    long = can_wire.long_sync_periods(can_wire.read_log(log, keep=lambda f: f.can_id == can_wire.SYNC),
-                                      1.0 / rate, 1.5, span)
+def freeze_timing(long: dict, events) -> dict:
+    """Where the wire's SYNC periods over 150 % (``long``: can_wire.long_sync_periods) fall against
+    the freezes: during a target's stop, within AFTER_RESUME_S after its SIGCONT, or at neither (a
+    diagnostic of the freeze scenario)."""
     out = {}
     for ch, periods in long.items():
         where: dict[str, int] = {}
