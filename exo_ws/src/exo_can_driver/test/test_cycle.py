@@ -133,8 +133,8 @@ class IdleRecorder:
 
 def test_the_cycle_thread_serves_its_process_between_cycles_and_releases_it_when_it_ends(rig):
     """In the cycle process the cycle thread answers the ROS side's requests in the idle part of
-    each period, up to the GIL's hold before SYNC, and gives the serving back when it stops; a
-    failure there is counted and the cycle goes on."""
+    each period, up to SERVE_END of the period before the GIL's hold before SYNC, and gives the
+    serving back when it stops; a failure there is counted and the cycle goes on."""
     drv, _ = rig
     drv.idle = idle = IdleRecorder()
     drv.gil_hold_s = 0.25 * drv.cfg.sync_period_s
