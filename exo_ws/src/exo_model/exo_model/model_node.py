@@ -24,7 +24,9 @@ walk's clock, up to horizon_s + point_period_s later in wall time than the call.
 """
 from __future__ import annotations
 
+import itertools
 import threading
+from collections import deque
 
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
@@ -40,8 +42,39 @@ from exo_common.periodic import PeriodicLoop
 from exo_common.ros_io import diagnostic_status, guarded_tick, run, stamp_msg
 
 from . import node_parameters
-from .reference_stream import ReferenceStream
+from .reference_stream import ReferenceStream, StreamChunk
 from .walk import WalkReference
+
+
+class ChunkMessages:
+    """/exo/reference messages of a ReferenceStream's chunks, each point's message built once.
+
+    Consecutive chunks share all but their newest points (StreamChunk.first: a grid index is one
+    sample in every chunk), so at 50 Hz a chunk of 0.4 s in 10 ms points builds the 2 points new
+    since the last chunk and re-times the others (time_from_start from the chunk's start). The messages are
+    filled anew for every chunk: publish one before asking for the next."""
+
+    def __init__(self):
+        self._points: deque = deque()   # (grid index, JointTrajectoryPoint), indices consecutive
+        self._offsets: list = []        # Duration of i point periods (the same grid in every chunk)
+
+    def message(self, c: StreamChunk) -> JointTrajectory:
+        n, pts = len(c.t), self._points
+        while len(self._offsets) < n:
+            self._offsets.append(stamp_msg(c.t[len(self._offsets)], Duration))
+        while pts and pts[0][0] < c.first:
+            pts.popleft()
+        if pts and pts[0][0] > c.first:   # never (a chunk's first index does not go back): rebuild
+            pts.clear()
+        for k in range(pts[-1][0] + 1 if pts else c.first, c.first + n):
+            i = k - c.first
+            pts.append((k, JointTrajectoryPoint(positions=c.position[i].tolist(), velocities=c.velocity[i].tolist(),
+                                                accelerations=c.acceleration[i].tolist(),
+                                                effort=c.effort[i].tolist())))
+        points = [p for _, p in itertools.islice(pts, n)]   # a clock stepped back: a shorter chunk
+        for p, offset in zip(points, self._offsets):
+            p.time_from_start = offset
+        return JointTrajectory(header=Header(stamp=stamp_msg(c.start)), joint_names=list(c.joints), points=points)
 
 
 class ModelNode(Node):
@@ -60,6 +93,7 @@ class ModelNode(Node):
         except (ValueError, OSError) as exc:
             raise SystemExit(f"model_node: {exc}") from None
         self.stream = ReferenceStream(self.walk, mp["horizon_s"], mp["point_period_s"], mp["step_s"])
+        self.messages = ChunkMessages()
         self.dt = 1.0 / mp["publish_rate_hz"]
         self._lock = threading.Lock()   # the walk: stepped by the loop thread, commanded by services
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -86,12 +120,7 @@ class ModelNode(Node):
             c = self.stream.chunk(self.get_clock().now().nanoseconds * 1e-9)
         if not self.context.ok():
             return
-        points = [JointTrajectoryPoint(positions=c.position[k].tolist(), velocities=c.velocity[k].tolist(),
-                                       accelerations=c.acceleration[k].tolist(), effort=c.effort[k].tolist(),
-                                       time_from_start=stamp_msg(c.t[k], Duration))
-                  for k in range(len(c.t))]
-        self.ref_pub.publish(JointTrajectory(header=Header(stamp=stamp_msg(c.start)),
-                                             joint_names=list(c.joints), points=points))
+        self.ref_pub.publish(self.messages.message(c))
         s = self.last = c.current
         self.state_pub.publish(contract.GaitState(
             phase=s.phase, support=int(s.support), walking=bool(s.walking), strides=int(s.stride), blend=s.blend,

@@ -69,6 +69,8 @@ class StreamChunk:
     position      (n, J) rad; velocity rad/s; acceleration rad/s^2 (walk.Sample's conventions)
     effort        (n, J) N m feed-forward joint torque
     current       the walk's Sample at the last walk step at or before ``now`` (gait state)
+    first         grid index k of the first point: point k is the same sample (walk step k x steps
+                  per point) in every chunk that holds it, so a chunk's points are first .. first + n - 1
     """
     joints: tuple
     start: float
@@ -78,6 +80,7 @@ class StreamChunk:
     acceleration: np.ndarray
     effort: np.ndarray
     current: Sample
+    first: int
 
 
 class ReferenceStream:
@@ -140,4 +143,4 @@ class ReferenceStream:
                            np.arange(k1 - k0 + 1) * self.point_period_s,
                            *(np.array([getattr(s, f) for s in pts]) for f in ("position", "velocity", "acceleration",
                                                                                 "effort")),
-                           current=self._steps[m_now - first])
+                           current=self._steps[m_now - first], first=k0)

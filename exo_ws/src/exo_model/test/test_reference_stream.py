@@ -125,6 +125,28 @@ def test_a_stall_resumes_the_walk_without_integrating_the_gap():
     assert c2.start == c.start and c2.t[-1] >= HORIZON - 1e-9
 
 
+
+def test_a_points_index_names_one_sample_in_every_chunk():
+    """StreamChunk.first: point first + i of any chunk is the same sample wherever that index
+    recurs -- walking, after a stall's resume and with the clock stepping back -- and a chunk
+    never starts at a lower index than the one before (the model node builds each point's message
+    once on this)."""
+    stream = ReferenceStream(WalkReference(), HORIZON, PP, STEP)
+    stream.walk.start()
+    times = publish_times(200, seed=3)
+    times += [times[-1] + 5.0 + i / 50.0 for i in range(20)]   # a 5 s stall, then on
+    times += [times[-1] - 1.0 + i / 50.0 for i in range(20)]   # the clock stepped back 1 s
+    seen, prev_first = {}, -1
+    for now in times:
+        c = stream.chunk(now)
+        assert c.first >= prev_first
+        prev_first = c.first
+        for i in range(len(c.t)):
+            fields = tuple(getattr(c, f)[i].tobytes() for f in FIELDS)
+            when, was = c.start + c.t[i], seen.setdefault(c.first + i, (fields, c.start + c.t[i]))
+            assert was[0] == fields and abs(was[1] - when) < 1e-6, (now, c.first + i)
+    assert len(seen) > 200
+
 @pytest.mark.parametrize("args, match", [
     ((51.0, 0.1, 0.01, 0.002), r"publish_rate_hz must be in \(0, 50\]"),
     ((0.0, 0.1, 0.01, 0.002), "publish_rate_hz"),
