@@ -17,6 +17,8 @@ beyond TRACKING_BOUND_DEG or a recording gap, the reason on the last line.
 ``--panel`` adds the operator panel (exo_panel) on 127.0.0.1:P and prints its URL and token file;
 ``--hold`` keeps the graph standing after the strides (controller enabled, model ramped out) until
 Ctrl-C, so that a person can use the panel; the summary is of the strides.
+SIGTERM is Ctrl-C: during the walk either stops the graph (every process, in order) and ends the
+demo with status 130 and no summary; during ``--hold`` either ends the hold (the summary follows).
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import sys
 import time
 from pathlib import Path
@@ -259,6 +262,12 @@ def format_table(s: dict) -> str:
     return "\n".join(lines)
 
 
+def _interrupt(_signum, _frame):
+    """SIGTERM as Ctrl-C (a KeyboardInterrupt in the main thread): a `kill` of the demo, or the end of
+    a job that runs it, stops the graph instead of leaving its processes walking."""
+    raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="exo-demo", description="simulated walk on the full node graph")
     ap.add_argument("--strides", type=int, default=5)
@@ -279,6 +288,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.strides < 1:
         ap.error("--strides must be at least 1")
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         s = run(args.strides, args.speed, args.out, args.bus, args.rate, record=not args.no_record,
                 buses=args.buses, profile=args.profile, panel_port=args.panel_port if args.panel else None,
@@ -286,6 +296,9 @@ def main(argv=None) -> int:
     except RuntimeError as exc:
         print(f"exo-demo: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:   # run() stopped the graph on the way out
+        print("exo-demo: interrupted: the graph is stopped; no summary of an unfinished walk", file=sys.stderr)
+        return 130
     print(format_table(s))
     print(f"exo-demo: wrote {args.out}/summary.json" + (f", {', '.join(s['figures'])} and csv/ (from the bag)"
                                                          if s["figures"] else ""))
