@@ -212,6 +212,7 @@ class CanDriver:
         # where a cycle's time goes (s): wake-up after its deadline, the read's wait for the TPDO1s,
         # the update, the write (RPDO1s)
         self.phases = {k: collections.deque(maxlen=5000) for k in ("wake", "read", "update", "write")}
+        self._sync_on_wire_at_start = False   # set by the cycle thread (_run)
         self.feedback_late = 0    # module-cycles whose TPDO1 missed the window
         self.overruns = 0         # cycles whose write ended after the next deadline
         # update(feedback) -> (positions, torques) in ``names`` order (rad, N m) or None (zero torque):
@@ -369,6 +370,11 @@ class CanDriver:
         if self.on_thread_start is not None:
             self.on_thread_start()
         self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
+        # when a SYNC was on the wire: on a bus that hands each frame to its receivers within the
+        # send (the demo's inline modules, exo_module_sim.inline_bus: ``delivers_in_send``) at the
+        # send's start, the time its frames carry; on any other bus somewhere within the send, so at
+        # its end (the spacing then holds whatever the wire time was)
+        self._sync_on_wire_at_start = all(getattr(e.network.bus, "delivers_in_send", False) for e in self.buses)
         try:
             while not self._stop.is_set():
                 if self.idle is not None:   # the idle part of the period, up to SERVE_END before the hold
@@ -407,15 +413,17 @@ class CanDriver:
             self._fed_at[i] = self.syncs
         fb = self.feedback
         self._all_fed.clear()
-        t_sync = time.monotonic()   # the sampling instant: the SYNC's send begins
+        t_sync = t_send = time.monotonic()   # the sampling instant: the SYNC's send begins
         for entry in self.buses:
+            t_send = time.monotonic()
             try:
                 entry.network.sync.transmit()
             except (can.CanError, OSError) as exc:
                 self._bus_error(entry, exc)
-        # the frame reached the wire somewhere within the send: the next SYNC's spacing is counted
-        # from its end, so it holds for the wire time whatever it was
-        self.schedule.sent(time.monotonic())
+        # the next SYNC's spacing counts from the last bus's SYNC on the wire (see _run): a receiver
+        # that handles SYNC in the send (the inline modules' plant step, or their lock) delays the
+        # send's end, not the frame
+        self.schedule.sent(t_send if self._sync_on_wire_at_start else time.monotonic())
         self.sync_times.append(t_sync)
         fb.cycle, fb.t_mono, fb.t_sync = self.syncs, t_sync, time.time()
         # read: the TPDO1 of this SYNC from every module, until the window closes

@@ -6,7 +6,8 @@ integrates one 0x1006 period per SYNC) assumes it. So a cycle never makes up for
 - deadlines lie on the grid ``t0 + k P`` (P = the SYNC period, s, monotonic clock);
 - a cycle that wakes later than ``LATE_TOLERANCE`` P after its deadline is skipped: the next
   deadline is the next grid point, and the skipped periods are counted;
-- after a SYNC actually went out at time s, the next one is never before s + ``MIN_SPACING`` P:
+- after a SYNC actually went out at time s (on the wire: the driver's ``sent``), the next one is
+  never before s + ``MIN_SPACING`` P:
   a SYNC sent late within its tolerance delays the next one by what is missing to that spacing
   (so it is late by less, on the same grid), and skips it only if that would be late beyond
   the tolerance.

@@ -96,6 +96,27 @@ def test_sync_on_the_wire_is_never_closer_than_0_8_periods(rig):
     assert math.isfinite(timing["read_p50_ms"]) and timing["missed"] >= 0
 
 
+
+@pytest.mark.inline
+@pytest.mark.rig_config(sync_period_s=0.004)
+def test_a_receiver_slow_on_sync_in_the_send_does_not_push_the_next_sync(rig):
+    """On the demo's inline bus the modules handle SYNC inside the driver's send; the frame was on
+    the bus when the send began. A receiver taking 1.2 ms over it (0.3 of the period) must not
+    delay or skip the next SYNC: the spacing counts from the send's start there. (Counted from the
+    send's end, each SYNC went out 0.1 P later than the one before until one was skipped: a
+    quarter of the cycles.)"""
+    drv, emu = rig
+    assert drv.buses[0].network.bus.delivers_in_send
+    emu.network.subscribe(0x080, lambda *_: time.sleep(0.0012))
+    enabled(drv)
+    time.sleep(0.3)
+    n0, skipped0 = drv.syncs, drv.schedule.skipped
+    time.sleep(1.5)
+    n, skipped = drv.syncs - n0, drv.schedule.skipped - skipped0
+    t = np.array(list(drv.sync_times))[-n:]
+    assert n > 250 and skipped <= 0.03 * (n + skipped), (n, skipped)
+    assert np.diff(t).min() >= 0.8 * drv.cfg.sync_period_s - 1e-6
+
 @pytest.mark.inline
 def test_the_cycle_tells_its_queue_buses_it_reads_them_while_it_runs(rig):
     """While the cycle thread runs it takes its virtual bus's frames itself, and says so to the bus

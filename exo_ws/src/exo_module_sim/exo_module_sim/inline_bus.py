@@ -46,6 +46,13 @@ class FastVirtualBus(VirtualBus):
     """python-can's VirtualBus with a direct copy of each frame instead of ``deepcopy`` (6.7 us ->
     1.3 us a frame, measured by benchmarks/emulator_sync.py's author; ~10 frames a cycle per bus)."""
 
+    @property
+    def delivers_in_send(self) -> bool:
+        """Whether a receiver on this channel takes frames in the sender's thread (attach_inline):
+        a send then returns after their handling, and the frame was on the bus when it began (the
+        timestamp every receiver and the CAN log see). The driver's SYNC spacing reads it."""
+        return any(isinstance(q, _InlineDelivery) for q in self.channel)
+
     def send(self, msg: Message, timeout=None) -> None:
         self._check_if_open()
         timestamp = msg.timestamp if self.preserve_timestamps else time.time()
