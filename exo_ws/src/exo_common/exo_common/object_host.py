@@ -397,8 +397,7 @@ class _Server:
             self.add(conn)
         else:
             return   # dropped by a reader, which closed it
-        self.workers.pop(conn, None)   # the connection ended here (its owner's thread gone)
-        conn.close()
+        self._drop(conn)   # the connection ended here (its owner's thread gone)
 
     def serve_io(self) -> None:
         """The I/O thread: reads the connections unless a serving thread does (and has lately)."""
