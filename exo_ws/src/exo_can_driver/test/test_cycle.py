@@ -96,7 +96,6 @@ def test_sync_on_the_wire_is_never_closer_than_0_8_periods(rig):
     assert math.isfinite(timing["read_p50_ms"]) and timing["missed"] >= 0
 
 
-
 @pytest.mark.inline
 @pytest.mark.rig_config(sync_period_s=0.004)
 def test_a_receiver_slow_on_sync_in_the_send_does_not_push_the_next_sync(rig):
@@ -116,6 +115,7 @@ def test_a_receiver_slow_on_sync_in_the_send_does_not_push_the_next_sync(rig):
     t = np.array(list(drv.sync_times))[-n:]
     assert n > 250 and skipped <= 0.03 * (n + skipped), (n, skipped)
     assert np.diff(t).min() >= 0.8 * drv.cfg.sync_period_s - 1e-6
+
 
 @pytest.mark.inline
 def test_the_cycle_tells_its_queue_buses_it_reads_them_while_it_runs(rig):
