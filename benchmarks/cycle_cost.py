@@ -55,9 +55,11 @@ def worker(buses: int) -> None:
     tag = os.getpid()
     channels = [f"cost-{tag}-{b}" for b in range(buses)]
     over = dict(profile.load("simulation").overrides["can_driver"])
-    # the modules' command and host-heartbeat watchdogs at a minute (0 = off is refused by the
-    # file's rules): between its turns a rig is silent while the other one runs
-    over.update(command_timeout_s=60.0, heartbeat_timeout_s=60.0)
+    # the modules' command and host-heartbeat watchdogs and the driver's stale-feedback timeout at
+    # a minute (0 = off is refused by the file's rules): between its turns a rig is silent while
+    # the other one runs (a turn of ~1 s left the driver's 1 s feedback timeout tripped at the
+    # next turn's first cycle, whose SYNC brings the plant up to time first)
+    over.update(command_timeout_s=60.0, heartbeat_timeout_s=60.0, feedback_timeout_s=60.0)
     p = {**config.raw(), **over, "interface": "virtual", "channels": channels}
     if buses == 2:   # one leg per bus
         p["modules"] = {**p["modules"], "bus": [0 if n.startswith("left") else 1 for n in p["modules"]["names"]]}
