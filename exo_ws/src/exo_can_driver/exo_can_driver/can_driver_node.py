@@ -63,7 +63,7 @@ from exo_common.stamps import stamp_s
 
 from . import cia402, commands, lifecycle, realtime
 from .cycle import Cycle
-from .driver import CanDriver, DriverError
+from .driver import CanDriver, DriverError, cycle_timing_of
 from .ros_shell import bus_config, declare_bus_parameters
 
 AUTOSTART_TRIES = 3
@@ -493,7 +493,7 @@ class CanDriverNode(LifecycleNode):
                     ("temperature_c", f"{st.temperature_c:.1f}"), ("position_rad", f"{st.position:.5f}"),
                     ("velocity_rad_s", f"{st.velocity:.4f}"), ("torque_Nm", f"{st.torque:.3f}"),
                     ("tpdo1_frames", st.tpdo1_frames), ("tpdo1_missing", f"{missing:.0f}"))))
-        timing = self.driver.cycle_timing()
+        timing = cycle_timing_of(self.driver.cycle_samples())   # the statistics here, not in the cycle's process
         since = self._since
         slow = diagnostics.loop_finding(timing, self.cfg.sync_period_s, since("missed", timing["missed"]))
         cmd_bad = {"rejected": since("rejected", self.rejected), "expired": since("expired", self.driver.expired_cycles),

@@ -34,6 +34,7 @@ SI units at this API: output-shaft rad, rad/s, N m; device units only inside (un
 from __future__ import annotations
 
 import collections
+import itertools
 import logging
 import math
 import struct
@@ -67,7 +68,10 @@ STOP_TIMEOUT_S = 0.5   # the orderly stop's bound for each of its two controlwor
 # none later than this fraction of the period before the GIL's hold: a request's socket calls may
 # each wait for the GIL (measured up to 1.2 ms for one while the graph started)
 SERVE_END = 0.25
-__all__ = ["CanDriver", "DriverError", "Feedback", "ModuleState"]
+# where a cycle's time goes: wake-up after its deadline, the read's wait for the TPDO1s, the
+# update, the write (RPDO1s)
+PHASES = ("wake", "read", "update", "write")
+__all__ = ["CanDriver", "DriverError", "Feedback", "ModuleState", "cycle_timing_of"]
 
 
 def _last_emcy(st: "ModuleState") -> str:
@@ -132,6 +136,21 @@ class _Bus:
     modules: list = field(default_factory=list)   # (ModuleConfig, BaseNode402)
     heartbeat_task: object = None
     direct_read: bool = False   # the cycle thread may take frames itself (a queue-based bus: _read)
+
+
+def cycle_timing_of(samples: dict) -> dict:
+    """The bus cycle's figures from ``CanDriver.cycle_samples``: SYNC period p50/p99/max (ms),
+    SYNC -> last RPDO1 (``sync_to_rpdo_*_ms``), the phases (``wake_*``: after the deadline,
+    ``read_*``: waiting for the TPDO1s, ``update_*``, ``write_*``: the RPDO1s; ms), and totals:
+    ``missed``, the cycles skipped (periods without SYNC), ``overruns`` (write after the next
+    deadline), ``feedback_late`` (module-cycles whose TPDO1 missed the read window)."""
+    times = samples["sync_times"]
+    out = {**spread_ms(np.diff(times) if len(times) > 1 else ()),
+           **{f"sync_to_rpdo_{k}": v for k, v in spread_ms(samples["sync_to_rpdo"]).items()}}
+    for k in PHASES:
+        out.update({f"{k}_{q}": x for q, x in spread_ms(samples[k]).items()})
+    out.update({k: samples[k] for k in ("missed", "overruns", "feedback_late")})
+    return out
 
 
 class CanDriver:
@@ -209,9 +228,7 @@ class CanDriver:
         # per cycle, for the bus cycle's figures: SYNC send times (monotonic s), SYNC -> last RPDO1 (s)
         self.sync_times: collections.deque = collections.deque(maxlen=5000)
         self.write_delays: collections.deque = collections.deque(maxlen=5000)
-        # where a cycle's time goes (s): wake-up after its deadline, the read's wait for the TPDO1s,
-        # the update, the write (RPDO1s)
-        self.phases = {k: collections.deque(maxlen=5000) for k in ("wake", "read", "update", "write")}
+        self.phases = {k: collections.deque(maxlen=5000) for k in PHASES}   # s, per PHASES
         self._sync_on_wire_at_start = False   # set by the cycle thread (_run)
         self.feedback_late = 0    # module-cycles whose TPDO1 missed the window
         self.overruns = 0         # cycles whose write ended after the next deadline
@@ -882,22 +899,24 @@ class CanDriver:
         with self._lock:
             return list(self._faults)
 
+    def cycle_samples(self, last: int = 1000) -> dict:
+        """The raw figures of the last ``last`` cycles, for ``cycle_timing_of`` in the caller's
+        process: SYNC send times (monotonic s), SYNC -> last RPDO1 and the phases (s), numpy arrays
+        oldest first, and the totals. No statistics here: called through the cycle process's
+        proxy, its worker holds the GIL for what it computes, and the cycle thread waits for it (the
+        percentiles computed here took 0.9-4.8 ms of a worker's CPU per /diagnostics, 24 ms at
+        worst, twice a second in a 500 Hz walk); a copy of each window is one C call of ~30 us."""
+        def window(q) -> np.ndarray:
+            n = min(last, len(q))
+            return np.fromiter(itertools.islice(reversed(q), n), dtype=float, count=n)[::-1]
+        return {"sync_times": window(self.sync_times), "sync_to_rpdo": window(self.write_delays),
+                **{k: window(q) for k, q in self.phases.items()},
+                "missed": self.schedule.skipped if self.schedule else 0, "overruns": self.overruns,
+                "feedback_late": self.feedback_late}
+
     def cycle_timing(self, last: int = 1000) -> dict:
-        """The bus cycle over the last cycles: SYNC period p50/p99/max (ms), SYNC -> last RPDO1
-        (``sync_to_rpdo_*_ms``), the phases (``wake_*``: after the deadline, ``read_*``: waiting for
-        the TPDO1s, ``update_*``, ``write_*``: the RPDO1s; ms), and totals: ``missed``, the cycles
-        skipped (periods without SYNC), ``overruns`` (write after the next deadline),
-        ``feedback_late`` (module-cycles whose TPDO1 missed the read window)."""
-        times = list(self.sync_times)[-last:]
-        delays = list(self.write_delays)[-last:]
-        out = {**spread_ms(np.diff(np.array(times)) if len(times) > 1 else ()),
-               **{f"sync_to_rpdo_{k}": v for k, v in spread_ms(delays).items()}}
-        for k, q in self.phases.items():
-            v = list(q)[-last:]
-            out.update({f"{k}_{q_}": x for q_, x in spread_ms(v).items()})
-        out.update(missed=self.schedule.skipped if self.schedule else 0, overruns=self.overruns,
-                   feedback_late=self.feedback_late)
-        return out
+        """``cycle_timing_of`` the last ``last`` cycles (in this process)."""
+        return cycle_timing_of(self.cycle_samples(last))
 
     def bus_stats(self) -> list[dict]:
         out = []

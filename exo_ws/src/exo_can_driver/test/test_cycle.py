@@ -96,6 +96,27 @@ def test_sync_on_the_wire_is_never_closer_than_0_8_periods(rig):
     assert math.isfinite(timing["read_p50_ms"]) and timing["missed"] >= 0
 
 
+def test_the_cycle_figures_are_the_last_cycles_and_their_statistics_are_the_callers(rig):
+    """/diagnostics takes the raw windows out of the cycle's process (cycle_samples) and computes
+    the percentiles itself (cycle_timing_of): each window must be the newest cycles in order, and
+    the figures those of np.percentile over them."""
+    drv, emu = rig
+    enabled(drv)
+    time.sleep(0.5)
+    drv.stop_cycle()   # the deques hold still for the comparison
+    s = drv.cycle_samples(last=100)
+    for key, q in [("sync_times", drv.sync_times), ("sync_to_rpdo", drv.write_delays),
+                   *((k, drv.phases[k]) for k in driver.PHASES)]:
+        assert s[key].tolist() == list(q)[-100:], key
+    t = driver.cycle_timing_of(s)
+    period = np.diff(list(drv.sync_times)[-100:])
+    assert t["p50_ms"] == pytest.approx(np.percentile(period, 50) * 1e3)
+    assert t["max_ms"] == pytest.approx(period.max() * 1e3)
+    assert t["read_p99_ms"] == pytest.approx(np.percentile(list(drv.phases["read"])[-100:], 99) * 1e3)
+    assert t["missed"] == drv.schedule.skipped and t["overruns"] == drv.overruns
+    assert drv.cycle_samples(last=10**6)["sync_times"].size == len(drv.sync_times)
+
+
 @pytest.mark.inline
 @pytest.mark.rig_config(sync_period_s=0.004)
 def test_a_receiver_slow_on_sync_in_the_send_does_not_push_the_next_sync(rig):
