@@ -110,7 +110,7 @@ class CanLog(can.Listener):
             if ch is None:
                 ch = self._channels[channel] = len(self._channels) - 1
                 self._say({"channel": [ch, str(channel)]})   # before the first record that uses it
-            self._ring.put([ts, can_id, flags, dlc, n, ch, *data[:n], *_PAD[n]])
+            self._ring.put_values(ts, can_id, flags, dlc, n, ch, *data[:n], *_PAD[n])
             self._handed += 1
 
     def _say(self, what: dict) -> None:

@@ -67,3 +67,17 @@ def test_a_reader_of_another_layout_is_refused():
     w = CycleRing(4, 8)
     with pytest.raises(ValueError, match="4 wide x 8 slots, not 5 x 8"):
         CycleRing(5, 8, fd=w.fd)
+
+
+def test_records_given_as_numbers_read_as_those_given_as_arrays():
+    """The CAN log writes with put_values (struct), the relay with put (numpy): one layout, one
+    CRC -- a reader takes both, in order, with their exact values, and still drops a torn one."""
+    w = CycleRing(4, 8)
+    r = CycleRing(4, 8, fd=w.fd)
+    sent = [[1.798e9 + 0.123456789 * k, 0x181 + k, -2.5 * k, 255] for k in range(6)]
+    for k, rec in enumerate(sent):
+        (w.put(np.array(rec)) if k % 2 else w.put_values(*rec))
+    assert [x.tolist() for x in r.take()] == sent
+    w.put_values(1.0, 2.0, 3.0, 4.0)
+    w._data[(w.written) % w.slots][2] = 9.0   # a value changed after its CRC: not delivered
+    assert r.take() == [] and r.dropped == 1
