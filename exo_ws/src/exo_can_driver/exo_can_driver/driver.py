@@ -33,8 +33,6 @@ SI units at this API: output-shaft rad, rad/s, N m; device units only inside (un
 """
 from __future__ import annotations
 
-import collections
-import itertools
 import logging
 import math
 import struct
@@ -47,7 +45,7 @@ import canopen
 import numpy as np
 from can.interfaces.virtual import VirtualBus
 from canopen.profiles.p402 import BaseNode402, State402
-from exo_common.periodic import spread_ms
+from exo_common.periodic import SampleWindow, spread_ms
 
 from . import cia402, drive_profile, emcy, realtime
 from .bus_open import BusOpenError, open_bus
@@ -226,9 +224,9 @@ class CanDriver:
         self._stop = threading.Event()
         self.schedule: SyncSchedule | None = None
         # per cycle, for the bus cycle's figures: SYNC send times (monotonic s), SYNC -> last RPDO1 (s)
-        self.sync_times: collections.deque = collections.deque(maxlen=5000)
-        self.write_delays: collections.deque = collections.deque(maxlen=5000)
-        self.phases = {k: collections.deque(maxlen=5000) for k in PHASES}   # s, per PHASES
+        self.sync_times = SampleWindow(5000)
+        self.write_delays = SampleWindow(5000)
+        self.phases = {k: SampleWindow(5000) for k in PHASES}   # s, per PHASES
         self._sync_on_wire_at_start = False   # set by the cycle thread (_run)
         self.feedback_late = 0    # module-cycles whose TPDO1 missed the window
         self.overruns = 0         # cycles whose write ended after the next deadline
@@ -905,12 +903,9 @@ class CanDriver:
         oldest first, and the totals. No statistics here: called through the cycle process's
         proxy, its worker holds the GIL for what it computes, and the cycle thread waits for it (the
         percentiles computed here took 0.9-4.8 ms of a worker's CPU per /diagnostics, 24 ms at
-        worst, twice a second in a 500 Hz walk); a copy of each window is one C call of ~30 us."""
-        def window(q) -> np.ndarray:
-            n = min(last, len(q))
-            return np.fromiter(itertools.islice(reversed(q), n), dtype=float, count=n)[::-1]
-        return {"sync_times": window(self.sync_times), "sync_to_rpdo": window(self.write_delays),
-                **{k: window(q) for k, q in self.phases.items()},
+        worst, twice a second in a 500 Hz walk)."""
+        return {"sync_times": self.sync_times.last(last), "sync_to_rpdo": self.write_delays.last(last),
+                **{k: w.last(last) for k, w in self.phases.items()},
                 "missed": self.schedule.skipped if self.schedule else 0, "overruns": self.overruns,
                 "feedback_late": self.feedback_late}
 

@@ -63,6 +63,42 @@ class PeriodicLoop:
                 "overruns": self.overruns, "missed": self.missed}
 
 
+class SampleWindow:
+    """The newest ``size`` numbers of a stream (a real-time thread's timings), in one preallocated
+    float64 array. Why not a deque: ``append`` keeps no float object, and a window of a deque's
+    floats lies scattered over the heap -- copying 1,000 of each of the bus cycle's six figures
+    cost a worker of the cycle process 1.7 ms of CPU under its GIL in a walk (0.3 ms in a quiet
+    benchmark); here ``last`` is one contiguous copy. One writer thread; readers anywhere."""
+
+    def __init__(self, size: int):
+        if size < 1:
+            raise ValueError(f"a sample window needs a size >= 1, got {size}")
+        self.size = int(size)
+        self._a = np.zeros(self.size)
+        self._n = 0   # samples appended so far
+
+    def append(self, x: float) -> None:
+        self._a[self._n % self.size] = x
+        self._n += 1
+
+    def __len__(self) -> int:
+        return min(self._n, self.size)
+
+    def last(self, n: int | None = None) -> np.ndarray:
+        """The newest ``n`` (all: None) samples, oldest first (a copy)."""
+        while True:   # the array is copied whole in one C call, and again if the writer appended meanwhile
+            count = self._n
+            a = self._a.copy()
+            if count == self._n:
+                break
+        k = min(count, self.size) if n is None else max(0, min(n, count, self.size))
+        i = count % self.size
+        return a[i - k:i] if k <= i else np.concatenate((a[self.size - (k - i):], a[:i]))
+
+    def __iter__(self):
+        return iter(self.last().tolist())
+
+
 def spread_ms(samples_s) -> dict:
     """{'p50_ms', 'p99_ms', 'max_ms'} of durations in s (NaN for no samples)."""
     t = np.asarray(samples_s, dtype=float)
