@@ -103,7 +103,7 @@ def test_the_cycle_figures_are_the_last_cycles_and_their_statistics_are_the_call
     drv, emu = rig
     enabled(drv)
     time.sleep(0.5)
-    drv.stop_cycle()   # the deques hold still for the comparison
+    drv.stop_cycle()   # the windows hold still for the comparison
     s = drv.cycle_samples(last=100)
     for key, q in [("sync_times", drv.sync_times), ("sync_to_rpdo", drv.write_delays),
                    *((k, drv.phases[k]) for k in driver.PHASES)]:
