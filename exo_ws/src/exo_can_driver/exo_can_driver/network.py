@@ -55,12 +55,15 @@ def cia301_length(can_id: int) -> int | None:
 
 class GuardedNetwork(canopen.Network):
     def __init__(self, bus, bitrate: float, on_malformed=None, frame_log=None, channel: str = "",
-                 on_bus_off=None):
+                 on_bus_off=None, meter: bool = True):
+        """``meter`` False: no bus load figures (``self.meter`` None), for a node that reports none
+        (the emulated modules: in the demo they take every frame in the driver's cycle thread)."""
         super().__init__(bus)
         self.listeners[0] = _CanopenFrames(self)     # canopen's MessageListener, for 11-bit data frames
         self.foreign_frames = 0
-        self.meter = BusLoadMeter(bitrate)
-        self.listeners.append(self.meter)
+        self.meter = BusLoadMeter(bitrate) if meter else None
+        if self.meter is not None:
+            self.listeners.append(self.meter)
         self.errors = ErrorFrames(on_bus_off)       # the controller's error frames (canopen ignores them)
         self.listeners.append(self.errors)
         self.receive = _ReceiveErrors()             # keeps python-can's Notifier receiving after an error
@@ -106,7 +109,8 @@ class GuardedNetwork(canopen.Network):
         with self.send_lock:
             self.bus.send(msg)
         self.check()
-        self.meter.count_sent(len(msg.data))
+        if self.meter is not None:
+            self.meter.count_sent(len(msg.data))
         if self.frame_log is not None:
             self.frame_log.sent_message(msg)
 
@@ -129,7 +133,8 @@ class GuardedNetwork(canopen.Network):
         return True
 
     def periodic_frame(self, msg: can.Message) -> None:
-        self.meter.count_sent(len(msg.data))
+        if self.meter is not None:
+            self.meter.count_sent(len(msg.data))
         if self.frame_log is not None:
             self.frame_log.sent(self.channel_name, msg.arbitration_id, bytes(msg.data), msg.is_remote_frame)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 INT16 = (-32768, 32767)
 INT32 = (-2**31, 2**31 - 1)
@@ -21,7 +22,7 @@ class Scaling:
     gear_ratio: float = 100.0         # motor revolutions per output revolution (0x6091:1 / 0x6091:2)
     rated_torque_Nm: float = 100.0    # output shaft (0x6076 / 1000)
 
-    @property
+    @cached_property   # read 16 times a cycle; the fields are frozen
     def counts_per_rad(self) -> float:
         return self.encoder_increments * self.gear_ratio / (2.0 * math.pi)
 

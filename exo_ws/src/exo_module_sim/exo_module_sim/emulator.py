@@ -163,7 +163,7 @@ class ModuleEmulator:
         options = options or {}
         check_options(options)
         self.cfg = config
-        self.network = GuardedNetwork(bus, config.bitrate)
+        self.network = GuardedNetwork(bus, config.bitrate, meter=False)   # the driver reports the load
         self._lock = threading.RLock()
         names = module_names or [m.name for m in config.modules if m.bus == bus_index]
         mods = [config.module(n) for n in names]
