@@ -23,7 +23,7 @@ class PeriodicLoop:
         self.priority, self.priority_report = int(priority), "off"
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
-        self.starts: list[float] = []
+        self.starts = SampleWindow(10000)   # monotonic s of each cycle's start
         self.cycles = self.missed = self.overruns = 0
 
     def start(self):
@@ -42,8 +42,6 @@ class PeriodicLoop:
         while not self._stop.is_set():
             now = time.monotonic()
             self.starts.append(now)
-            if len(self.starts) > 20000:
-                del self.starts[:10000]
             self.fn(now)
             self.cycles += 1
             next_t += self.period
@@ -59,7 +57,7 @@ class PeriodicLoop:
 
     def timing(self, last: int = 5000) -> dict:
         """Period p50/p99/max (ms) over the last cycles, overruns and missed cycles."""
-        return {**spread_ms(np.diff(np.array(self.starts[-last:]))),
+        return {**spread_ms(np.diff(self.starts.last(last))),
                 "overruns": self.overruns, "missed": self.missed}
 
 
