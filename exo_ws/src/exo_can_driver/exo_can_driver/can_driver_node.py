@@ -411,7 +411,7 @@ class CanDriverNode(LifecycleNode):
         if not self.composed and self.commands_silent and not self._silent_logged:
             self._silent_logged = True
             self.get_logger().warn(f"no valid motor command for more than {self.stale_s} s: zero torque")
-        faults = tuple(st.fault for st in self.driver.state.values())
+        faults = self.driver.module_faults()
         if faults != self._faults_published:
             self._faults_published = faults
             if any(faults):
@@ -459,22 +459,23 @@ class CanDriverNode(LifecycleNode):
         arr.header.stamp = self.get_clock().now().to_msg()
         state = self.lifecycle_state()
         level, message = lifecycle.status(state, self._failure)
+        s = self.cycle.status() if self.cycle is not None else None   # composed: one request to the cycle process
         arr.status.append(diagnostic_status(contract.DRIVER_LIFECYCLE_STATUS, contract.CAN_DRIVER, level, message, (
             ("state", state), ("last_failure", self._failure),
-            ("monitor_up", self.monitor is not None and self.monitor.up))))   # what autostart waits for
-        if self.driver is None:   # released: no module or bus to report on but why a boot failed
+            ("monitor_up", s is not None and s.monitor_up))))   # what autostart waits for
+        d = s.driver if s is not None and self.driver is not None else None
+        if d is None:   # released: no module or bus to report on but why a boot failed
             for name, why in self._boot_errors.items():
                 arr.status.append(diagnostic_status(contract.driver_status(name), "boot", diagnostics.ERROR, why,
                                                     (("boot", self._boot.get(name, "")), ("fault", why))))
             self.diag_pub.publish(arr)
             return
         now = time.monotonic()
-        syncs = self._since("syncs for tpdo1", self.driver.syncs)
-        states = self.driver.state
+        syncs = self._since("syncs for tpdo1", d.syncs)
         for name in self.names:
-            st = states[name]
+            st = d.state[name]
             hb_age = now - st.heartbeat_stamp if st.heartbeat_stamp else math.inf
-            missing = self._tpdo1_lost(name, self.driver.syncs - st.tpdo1_frames)
+            missing = self._tpdo1_lost(name, d.syncs - st.tpdo1_frames)
             level, why = diagnostics.worst(
                 (diagnostics.ERROR, st.fault) if st.fault else (diagnostics.OK, ""),
                 (diagnostics.STALE, "no heartbeat" + ("" if hb_age == math.inf else f" for {hb_age:.2f} s"))
@@ -493,19 +494,19 @@ class CanDriverNode(LifecycleNode):
                     ("temperature_c", f"{st.temperature_c:.1f}"), ("position_rad", f"{st.position:.5f}"),
                     ("velocity_rad_s", f"{st.velocity:.4f}"), ("torque_Nm", f"{st.torque:.3f}"),
                     ("tpdo1_frames", st.tpdo1_frames), ("tpdo1_missing", f"{missing:.0f}"))))
-        timing = cycle_timing_of(self.driver.cycle_samples())   # the statistics here, not in the cycle's process
+        timing = cycle_timing_of(d.samples)   # the statistics here, not in the cycle's process
         since = self._since
         slow = diagnostics.loop_finding(timing, self.cfg.sync_period_s, since("missed", timing["missed"]))
-        cmd_bad = {"rejected": since("rejected", self.rejected), "expired": since("expired", self.driver.expired_cycles),
-                   "monitoring records dropped": since("dropped", self.monitor.dropped)}
-        relay = (diagnostics.WARN, "monitoring relay not running: no per-cycle topics") if not self.monitor.alive \
+        cmd_bad = {"rejected": since("rejected", self.rejected), "expired": since("expired", d.expired_cycles),
+                   "monitoring records dropped": since("dropped", s.monitor_dropped)}
+        relay = (diagnostics.WARN, "monitoring relay not running: no per-cycle topics") if not s.monitor_alive \
             else (diagnostics.OK, "")
         # the measurement -> command delay: composed, SYNC -> the RPDO1s in the same cycle (the cycle
         # timing's, over its last cycles: not the 5,000 samples pickled out of the cycle process);
         # alone, the age of the received command (from the stamp of the motor states it used)
         age = {k: timing[f"sync_to_rpdo_{k}"] for k in ("p50_ms", "p99_ms", "max_ms")} if self.composed \
             else spread_ms(list(self.command_ages))
-        for i, b in enumerate(self.driver.bus_stats()):
+        for i, b in enumerate(d.buses):
             bad = {k: since(f"{k}{i}", b[k]) for k in ("malformed_frames", "error_frames", "send_errors",
                                                          "receive_errors")}
             level, why = diagnostics.worst(
@@ -532,14 +533,14 @@ class CanDriverNode(LifecycleNode):
                     ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
                     ("missed", timing["missed"]),
                     *((k, f"{v:.3f}") for k, v in timing.items() if k.startswith(("wake_", "read_", "update_", "write_"))),
-                    *((f"realtime_{k}", v) for k, v in self.cycle.realtime_report.items()),
+                    *((f"realtime_{k}", v) for k, v in s.realtime.items()),
                     *((f"realtime_ros_side_{k}", v) for k, v in self.ros_realtime.items()),
-                    ("feedback_late", timing["feedback_late"]), ("update_errors", self.driver.update_errors),
-                    ("cycle_errors", self.driver.cycle_errors),
-                    ("monitor_dropped", self.monitor.dropped), ("monitor_behind", self.monitor.behind),
-                    ("syncs", self.driver.syncs), ("commands_rejected", self.rejected),
-                    ("commands_silent", self.commands_silent), ("expired_command_cycles", self.driver.expired_cycles),
-                    ("can_log_frames", self.cycle.log_frames()), ("can_log_dropped", self.cycle.log_dropped()),
+                    ("feedback_late", timing["feedback_late"]), ("update_errors", d.update_errors),
+                    ("cycle_errors", d.cycle_errors),
+                    ("monitor_dropped", s.monitor_dropped), ("monitor_behind", s.monitor_behind),
+                    ("syncs", d.syncs), ("commands_rejected", self.rejected),
+                    ("commands_silent", d.commands_expired), ("expired_command_cycles", d.expired_cycles),
+                    ("can_log_frames", s.log_frames), ("can_log_dropped", s.log_dropped),
                     *((f"command_age_{k}", f"{v:.3f}") for k, v in age.items()))))
         self.diag_pub.publish(arr)
 

@@ -18,13 +18,31 @@ bus per channel, or None for the driver's own; ``close()``.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from exo_common import object_host
 from exo_common.monitor_relay import MonitorRelay
 
 from . import realtime
 from .can_log import CanLog
 from .config import BusConfig
-from .driver import CanDriver
+from .driver import CanDriver, DriverStatus
+
+
+@dataclass(frozen=True)
+class CycleStatus:
+    """One look at the Cycle for the driver node's /diagnostics (``Cycle.status``): ``driver`` the
+    driver's (None while released); the monitoring relay's ``monitor_up`` (its DDS side publishes),
+    ``monitor_alive`` (its process runs), ``monitor_dropped`` / ``monitor_behind`` (records); the CAN
+    log's ``log_frames`` written and ``log_dropped``; ``realtime`` what each real-time measure did."""
+    driver: DriverStatus | None
+    monitor_up: bool
+    monitor_alive: bool
+    monitor_dropped: int
+    monitor_behind: int
+    log_frames: int
+    log_dropped: int
+    realtime: dict
 
 
 class Cycle:
@@ -78,6 +96,12 @@ class Cycle:
             drv.close(stop_log=False)
             if self.bus_source is not None:
                 self.bus_source.close()
+
+    def status(self) -> CycleStatus:
+        """All of it in one call (composed: one request to the cycle process per /diagnostics)."""
+        drv, m = self.driver, self.monitor
+        return CycleStatus(drv.status() if drv is not None else None, m.up, m.alive, m.dropped, m.behind,
+                           self.log_frames(), self.log_dropped(), dict(self.realtime_report))
 
     def log_frames(self) -> int:
         return self.can_log.frames if self.can_log is not None else 0

@@ -38,7 +38,7 @@ import math
 import struct
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import can
 import canopen
@@ -126,6 +126,23 @@ class Feedback:
         self.fault = ""
         self.cycle = 0
         self.t_sync = self.t_mono = 0.0
+
+
+@dataclass(frozen=True)
+class DriverStatus:
+    """One look at the driver for its node's /diagnostics (``CanDriver.status``): ``state`` name ->
+    a copy of its ModuleState; ``syncs`` the SYNC count read after them (so ``syncs -
+    tpdo1_frames`` counts a frame still on its way, never one too few); the counters of CanDriver
+    and its ``commands_expired()``; ``buses`` its ``bus_stats()``; ``samples`` its
+    ``cycle_samples()`` (for ``cycle_timing_of``)."""
+    state: dict
+    syncs: int
+    expired_cycles: int
+    update_errors: int
+    cycle_errors: int
+    commands_expired: bool
+    buses: list
+    samples: dict
 
 
 @dataclass
@@ -912,6 +929,18 @@ class CanDriver:
     def cycle_timing(self, last: int = 1000) -> dict:
         """``cycle_timing_of`` the last ``last`` cycles (in this process)."""
         return cycle_timing_of(self.cycle_samples(last))
+
+    def status(self) -> DriverStatus:
+        """What /diagnostics reports, at once: composed, one request to the cycle process instead of
+        a score (each cost its worker 0.1-0.2 ms of CPU in a walk, under the cycle thread's GIL), and
+        figures of one moment rather than of twenty."""
+        state = {n: replace(st) for n, st in self.state.items()}
+        return DriverStatus(state, self.syncs, self.expired_cycles, self.update_errors, self.cycle_errors,
+                            self.commands_expired(), self.bus_stats(), self.cycle_samples())
+
+    def module_faults(self) -> tuple[str, ...]:
+        """Each module's driver fault ("" none), in ``names`` order."""
+        return tuple(self.state[n].fault for n in self.names)
 
     def bus_stats(self) -> list[dict]:
         out = []

@@ -117,6 +117,32 @@ def test_the_cycle_figures_are_the_last_cycles_and_their_statistics_are_the_call
     assert drv.cycle_samples(last=10**6)["sync_times"].size == len(drv.sync_times)
 
 
+def test_the_status_is_one_look_at_the_driver_with_no_frame_counted_lost_that_is_on_its_way(rig):
+    """/diagnostics reads the driver in one status() (composed: one request to the cycle process).
+    Taken while the cycle runs, a module's TPDO1 count is never above the SYNC count (read after
+    the states: a frame on its way counts as missing for one look, never as one too many); the
+    states are copies that stay as they were; held still, every figure is the driver's own."""
+    drv, emu = rig
+    enabled(drv)
+    time.sleep(0.3)
+    looks = []
+    for _ in range(200):
+        looks.append(drv.status())
+        time.sleep(0.001)
+    gaps = [s.syncs - st.tpdo1_frames for s in looks for st in s.state.values()]
+    assert min(gaps) >= 0 and max(gaps) <= 3, (min(gaps), max(gaps))
+    live = drv.state[drv.names[0]]
+    assert looks[0].state[drv.names[0]] is not live and looks[0].state[drv.names[0]].stamp < live.stamp
+    drv.stop_cycle()
+    s = drv.status()
+    assert s.syncs == drv.syncs and s.state == drv.state and s.commands_expired == drv.commands_expired()
+    assert (s.expired_cycles, s.update_errors, s.cycle_errors) == (drv.expired_cycles, drv.update_errors,
+                                                                   drv.cycle_errors)
+    assert s.samples["sync_times"].tolist() == drv.cycle_samples()["sync_times"].tolist()
+    assert [b["channel"] for b in s.buses] == [b["channel"] for b in drv.bus_stats()]
+    assert drv.module_faults() == tuple(drv.state[n].fault for n in drv.names) == ("",) * len(drv.names)
+
+
 @pytest.mark.inline
 @pytest.mark.rig_config(sync_period_s=0.004)
 def test_a_receiver_slow_on_sync_in_the_send_does_not_push_the_next_sync(rig):

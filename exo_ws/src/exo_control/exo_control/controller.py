@@ -17,6 +17,7 @@ import collections
 import math
 import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from exo_model.knee_linkage import KneeLinkage, KneeLinkageTable
@@ -27,6 +28,24 @@ from .limits import Limits
 from .safety import ESTOP, FAULT, Inputs, SafetyStateMachine
 
 REQUEST_TIMEOUT_S = 1.0   # a service request not taken by a running cycle in this time runs in the caller
+
+
+@dataclass(frozen=True)
+class ControllerStatus:
+    """One look at the controller for its node's /diagnostics (``Controller.status``): the safety
+    state and its reason; ``cycles`` updated, ``clipped`` of them with a torque clipped;
+    ``reference_late`` (s past the end of the newest reference, <= 0 valid, None never one) and
+    ``driver_fault`` of the last update; ``nonfinite_references`` refused; ``transitions`` the state
+    changes (from, to, reason) from the asked index on, ``transition_count`` all of them so far."""
+    state: str
+    reason: str
+    cycles: int
+    clipped: int
+    reference_late: float | None
+    driver_fault: str
+    nonfinite_references: int
+    transitions: list
+    transition_count: int
 
 
 def _all_finite(values) -> bool:
@@ -145,6 +164,14 @@ class Controller:
         self.cycles += 1
         self.last_update = time.monotonic()
         return out
+
+    def status(self, transitions_from: int = 0) -> ControllerStatus:
+        """All of it in one call (composed: one request to the cycle process per /diagnostics, not
+        a dozen, each of which the cycle thread pays for in GIL time)."""
+        sm, i = self.sm, self.inputs
+        n = len(sm.transitions)   # appended to by the cycle thread: read up to a length once
+        return ControllerStatus(sm.state, sm.reason, self.cycles, self.clipped, i.reference_late, i.driver_fault,
+                                self.nonfinite_references, sm.transitions[transitions_from:n], n)
 
     @property
     def state(self) -> str:

@@ -217,28 +217,26 @@ class ControllerNode(Node):
         """Level by exo_common.diagnostics' rules: ERROR in FAULT/ESTOP; STALE when the reference has
         gone quiet outside a fault (e.g. DISABLED, the model node stopped); WARN for torque clipped
         since the last report. The cycle's timing is the driver's (its /diagnostics)."""
-        core, sm = self.core, self.core.sm
-        transitions = sm.transitions   # appended to by the cycle thread: read up to a length once
-        n = len(transitions)
-        for prev, new, why in transitions[self._logged_transitions:n]:
+        st = self.core.status(self._logged_transitions)   # composed: one request to the cycle process
+        for prev, new, why in st.transitions:
             self.get_logger().warn(f"{prev} -> {new}: {why}")
-        self._logged_transitions = n
-        late = core.inputs.reference_late
+        self._logged_transitions = st.transition_count
+        late = st.reference_late
         quiet = "no reference ever" if late is None else (f"reference {late:.1f} s past its end" if late > 0 else "")
-        clipped = self._since("clipped", core.clipped)
+        clipped = self._since("clipped", st.clipped)
         foreign = self._since("foreign", self.source.refused)
         level, why = diagnostics.worst(
-            (diagnostics.ERROR, "") if sm.state in (ESTOP, FAULT) else (diagnostics.OK, ""),
+            (diagnostics.ERROR, "") if st.state in (ESTOP, FAULT) else (diagnostics.OK, ""),
             (diagnostics.ERROR, f"{foreign} references of a second publisher refused; {self.foreign_publishers}")
             if foreign else (diagnostics.OK, ""),
             (diagnostics.STALE, quiet) if quiet else (diagnostics.OK, ""),
             (diagnostics.WARN, f"torque clipped in {clipped} cycles") if clipped else (diagnostics.OK, ""))
-        message = sm.state + (f": {sm.reason}" if sm.reason else "") + (
+        message = st.state + (f": {st.reason}" if st.reason else "") + (
             f" ({why})" if why and (level != diagnostics.ERROR or foreign) else "")
         d = diagnostic_status(contract.CONTROLLER_STATUS, "controller", level, message, (
-            ("state", sm.state), ("reason", sm.reason), ("cycles", core.cycles),
-            ("torque_clipped_cycles", core.clipped), ("driver_fault", core.inputs.driver_fault),
-            ("nonfinite_references", core.nonfinite_references),
+            ("state", st.state), ("reason", st.reason), ("cycles", st.cycles),
+            ("torque_clipped_cycles", st.clipped), ("driver_fault", st.driver_fault),
+            ("nonfinite_references", st.nonfinite_references),
             ("rejected_references", self.rejected_references), ("gait_state_errors", self.gait_state_errors),
             ("foreign_references", self.source.refused), ("foreign_publishers", self.foreign_publishers),
             ("unnumbered_references", self.source.unnumbered)))

@@ -69,6 +69,29 @@ def test_driver_fault_faults_the_controller(core):
     assert core.state == "FAULT" and "right_knee_motor" in core.sm.reason and np.all(out.torque == 0)
 
 
+def test_the_status_is_the_controllers_and_hands_each_transition_out_once(core):
+    """/diagnostics reads the controller in one status() (composed: one request to the cycle
+    process): its figures are the core's, and the transitions asked from the count of the last
+    status on are the new ones only -- each is logged once."""
+    st = core.status()
+    assert (st.state, st.cycles, st.reference_late, st.transitions, st.transition_count) == ("DISABLED", 0, None, [], 0)
+    core.reference = chunk(100.0, np.zeros(4), horizon=0.1)
+    step(core, 100.01)
+    assert core.enable(True)[0]
+    first = core.status()
+    assert first.state == "STANDING" and first.transitions == [("DISABLED", "STANDING", first.reason)]
+    step(core, 100.05)
+    step(core, 100.1001, fault="left_knee_motor: EMCY 0x2310")
+    st = core.status(first.transition_count)
+    assert st.transitions == [("STANDING", "FAULT", core.sm.reason)] and st.transition_count == 2
+    assert (st.state, st.reason, st.cycles, st.driver_fault) == ("FAULT", core.sm.reason, 3,
+                                                                 "left_knee_motor: EMCY 0x2310")
+    assert st.reference_late == pytest.approx(0.0001, abs=1e-9) and st.clipped == core.clipped
+    assert core.status(st.transition_count).transitions == []
+    core.sm.transitions.append(("x", "y", "z"))   # the live list moves on; the status handed out does not
+    assert len(st.transitions) == 1
+
+
 def test_a_request_runs_in_the_cycle_thread_while_it_cycles(core):
     core.reference = chunk(time.time(), np.zeros(4), horizon=5.0)
     stop, threads = threading.Event(), []
