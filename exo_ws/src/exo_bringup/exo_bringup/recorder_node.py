@@ -31,7 +31,7 @@ from rclpy.qos import QoSProfile
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
-from exo_common import contract, diagnostics
+from exo_common import contract, diagnostics, os_thread
 from exo_common.param_spec import specs_from_file
 from exo_common.parameters import NodeParameters
 from exo_common.ros_io import FastSubscriptions, check_overrides, diagnostic_status, run
@@ -98,7 +98,7 @@ class RecorderNode(Node):
         self.create_service(Trigger, contract.node_private("start"), self.on_start)
         self.create_service(Trigger, contract.node_private("stop"), self.on_stop)
         self.io = FastSubscriptions("recorder_io", namespace=self.get_namespace()).start()
-        self._writer = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
+        self._writer = os_thread.Thread(target=self._write_loop, name="bag-writer", daemon=True)
         self._writer.start()
         self.create_timer(v["discovery_period_s"], self.discover)
         self.discover()

@@ -45,6 +45,7 @@ import canopen
 import numpy as np
 from can.interfaces.virtual import VirtualBus
 from canopen.profiles.p402 import BaseNode402, State402
+from exo_common import os_thread
 from exo_common.periodic import SampleWindow, spread_ms
 
 from . import cia402, drive_profile, emcy, realtime
@@ -380,7 +381,7 @@ class CanDriver:
         if self._thread is None:
             self._stop.clear()
             self._cycle_reads(True)
-            self._thread = threading.Thread(target=self._run, name="can-cycle", daemon=True)
+            self._thread = os_thread.Thread(target=self._run, name="can-cycle", daemon=True)
             self._thread.start()
 
     def stop_cycle(self):

@@ -54,6 +54,7 @@ import time
 import types
 from multiprocessing.connection import Client, Listener
 
+from . import os_thread
 from .polling import poll_until
 
 OWNER_CHECK_S = 0.2       # the host looks at its parent this often
@@ -370,7 +371,7 @@ class _Server:
         made here, not by the reader: a thread made by the cycle thread would inherit its real-time
         priority, and Thread.start() waits for the new thread to run."""
         jobs = self.workers[conn] = queue.SimpleQueue()
-        threading.Thread(target=self._work, args=(conn, jobs), daemon=True, name="object-host").start()
+        os_thread.Thread(target=self._work, args=(conn, jobs), daemon=True, name="object-host").start()
         self.add(conn)
 
     def _drop(self, conn) -> None:
@@ -493,8 +494,8 @@ def main(argv=None):
                     return
                 continue
             server.accept(conn)
-    threading.Thread(target=accept, daemon=True, name="object-host-accept").start()
-    threading.Thread(target=server.serve_io, daemon=True, name="object-host-io").start()
+    os_thread.Thread(target=accept, daemon=True, name="object-host-accept").start()
+    os_thread.Thread(target=server.serve_io, daemon=True, name="object-host-io").start()
     while not server.closing.wait(OWNER_CHECK_S):
         if os.getppid() != owner:
             print(f"object_host: owner {owner} gone; closing", file=sys.stderr)

@@ -12,6 +12,8 @@ import time
 
 import numpy as np
 
+from . import os_thread
+
 
 class PeriodicLoop:
     def __init__(self, period_s: float, fn, name: str = "periodic", max_catch_up: int = 25, priority: int = 0):
@@ -22,7 +24,7 @@ class PeriodicLoop:
         self.period, self.fn, self.max_catch_up = float(period_s), fn, max_catch_up
         self.priority, self.priority_report = int(priority), "off"
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread = os_thread.Thread(target=self._run, name=name, daemon=True)
         self.starts = SampleWindow(10000)   # monotonic s of each cycle's start
         self.cycles = self.missed = self.overruns = 0
 

@@ -25,6 +25,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
+from . import os_thread
 from .polling import poll_until
 
 
@@ -149,7 +150,7 @@ class FastSubscriptions:
         self._subs: list[tuple[object, object, bool, bool]] = []
         self.callback_errors = 0
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, name=f"{name}-io", daemon=True)
+        self._thread = os_thread.Thread(target=self._spin, name=f"{name}-io", daemon=True)
 
     def subscribe(self, msg_type, topic, callback, qos, raw: bool = False, with_info: bool = False):
         """``callback(msg)``; with ``raw`` it gets the serialized bytes (rclpy.serialization), with

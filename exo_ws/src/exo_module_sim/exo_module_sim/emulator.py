@@ -46,10 +46,10 @@ from dataclasses import dataclass, field
 
 import can
 import canopen
-
 from exo_can_driver import cia402, emcy
 from exo_can_driver.config import BusConfig, ModuleConfig
 from exo_can_driver.network import GuardedNetwork, PdoCodec
+from exo_common import os_thread
 
 from .plant import LegPlant, ModuleDrive
 
@@ -196,7 +196,7 @@ class ModuleEmulator:
         self._plant_t = 0.0   # s since the epoch up to which the plants are integrated
         self._step_due = None  # (SYNC time s, period s) of the plant step still to integrate
         self._stop = threading.Event()
-        self._watchdog = threading.Thread(target=self._watch, name="module-watchdog", daemon=True)
+        self._watchdog = os_thread.Thread(target=self._watch, name="module-watchdog", daemon=True)
         self._watchdog.start()
         for mod in self.modules.values():  # power on: boot-up
             self._boot(mod)

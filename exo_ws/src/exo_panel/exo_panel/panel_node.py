@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import threading
 import time
 from pathlib import Path
 
@@ -43,7 +42,7 @@ from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from exo_common import contract, diagnostics
+from exo_common import contract, diagnostics, os_thread
 from exo_common.param_spec import POSITIVE, Rule, specs_from_file
 from exo_common.parameters import NodeParameters
 from exo_common.ros_io import FastSubscriptions, diagnostic_status, run, stamp_msg
@@ -203,7 +202,7 @@ class PanelNode(Node):
         self.io.subscribe(JointTrajectory, contract.REFERENCE, self.on_reference, QoSProfile(depth=5))
         self._reference_at = 0.0
         self.io.start()
-        self._http = threading.Thread(target=self._loop.run_forever, name="panel-http", daemon=True)
+        self._http = os_thread.Thread(target=self._loop.run_forever, name="panel-http", daemon=True)
         self._http.start()
         shown = f"[{host}]" if ":" in host else host
         self.url = f"http://{shown}:{port}/"

@@ -1,0 +1,37 @@
+"""Threads the kernel knows by their names (rclpy-free).
+
+CPython 3.11 names its threads for Python only: the kernel, and with it ``top -H``, ``ps -L``,
+``chrt -p``, perf and the scheduler trace (benchmarks/sched_trace.py), sees every thread of a
+process under the process's name. ``Thread`` is threading.Thread that gives its OS thread its
+Python name (the first 15 bytes: the kernel's limit) as it starts, so the bus cycle is
+``can-cycle`` there, e.g. ``ps -eLo tid,cls,rtprio,comm | grep can-cycle`` shows its SCHED_FIFO
+priority.
+"""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import threading
+
+_PR_SET_NAME = 15   # prctl(2)
+_libc = None
+
+
+def set_name(name: str) -> bool:
+    """The calling thread's kernel name (``/proc/self/task/<tid>/comm``); False where there is no
+    prctl (not Linux): the name stays the process's, nothing else changes."""
+    global _libc
+    if _libc is None:
+        path = ctypes.util.find_library("c")
+        _libc = ctypes.CDLL(path, use_errno=True) if path else False
+    if not _libc or not hasattr(_libc, "prctl"):
+        return False
+    return _libc.prctl(_PR_SET_NAME, name.encode()[:15], 0, 0, 0) == 0
+
+
+class Thread(threading.Thread):
+    """threading.Thread whose OS thread carries its name (set first thing in the new thread)."""
+
+    def run(self):
+        set_name(self.name)
+        super().run()
