@@ -29,6 +29,11 @@ many of the wire's SYNC periods over 150 % overlap such a stall of the machine o
 machine held every thread there, whatever our code did), and how many had none (the cycle was
 late on its own: its work, the GIL, its place in the scheduler).
 
+``--sched-trace`` (a diagnostic, root): the kernel's scheduler trace over each walk
+(benchmarks/sched_trace.py) says of each SYNC period over 150 % what the cycle thread did past its
+missed deadline: ran (its own work), waited for a CPU (and who held it), or slept while another
+thread of its process ran (the GIL: priority inversion no priority helps).
+
     benchmarks/control_cycle.py --scenarios 500,load,freeze --strides 8 --json out/control_cycle.json \\
         [--demo .venv/bin/exo-demo] [--priority 50] [--out out/control_cycle] [--alongside]
 """
@@ -52,6 +57,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import can_wire  # noqa: E402
 from machine_stall import MachineStalls  # noqa: E402
+import sched_trace  # noqa: E402
 
 SCENARIOS = {   # name -> (rate Hz, buses, load, freezes)
     "500": (500.0, 1, False, False),
@@ -220,9 +226,10 @@ def demo_has_buses(demo: list[str], env: dict) -> bool:
 
 
 def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, env: dict,
-             freeze: dict | None) -> dict:
+             freeze: dict | None, trace: sched_trace.SchedTrace | None = None) -> dict:
     """The demo as a child (stdout to out/demo.out); CPU snapshots at the walk's start and at its
-    last stride; with ``freeze`` (times, hold_s, every_s) the Freezer runs from the walk's start."""
+    last stride; with ``freeze`` (times, hold_s, every_s) the Freezer runs from the walk's start;
+    ``trace`` records from the walk's start to its last stride (its text in res["sched_trace"])."""
     out.mkdir(parents=True, exist_ok=True)
     argv = demo + ["--rate", f"{rate:g}", "--strides", str(strides), "--out", str(out)]
     if buses > 1:
@@ -235,10 +242,12 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
           flush=True)
     t_start = time.time()
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
-    res = {"argv": argv, "walk": None, "cpu": None, "freezes": None}
+    res = {"argv": argv, "walk": None, "cpu": None, "freezes": None, "trace": trace}
     try:
         _follow(proc, out, strides, freeze, monitor, res)
     finally:   # also on Ctrl-C: nothing left stopped, no demo left running
+        if trace is not None and "sched_trace" not in res and trace.offsets:
+            res["sched_trace"] = trace.stop()
         if res.get("freezer"):
             res["freezer"].halt.set()
             res["freezer"].join()
@@ -248,6 +257,7 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
         if monitor:
             stop([monitor])
     freezer = res.pop("freezer", None)
+    res.pop("trace")
     res["duration_s"] = time.time() - t_start
     if freezer:
         res["freezes"] = {n: {"count": len(v), "mean_s": sum(v) / len(v) if v else math.nan}
@@ -268,6 +278,9 @@ def _follow(proc, out: Path, strides: int, freeze, monitor, res: dict) -> None:
             log.write(text)
             if "walking" in text and snap0 is None:
                 snap0 = (time.time(), time.monotonic(), cpu_snapshot(proc.pid))
+                if res["trace"] is not None:
+                    res["trace"].tasks({p: n for p, (n, _) in snap0[2].items()})
+                    res["trace"].start()
                 if freeze:
                     kids = {_name(p): p for p in descendants(proc.pid)}
                     targets = {n: kids[n] for n in ("recorder", "model_node") if n in kids}
@@ -277,6 +290,9 @@ def _follow(proc, out: Path, strides: int, freeze, monitor, res: dict) -> None:
                     res["freezer"].start()
             if snap0 is not None and f"stride {last}" in text and res["walk"] is None:
                 snap1 = cpu_snapshot(proc.pid)
+                if res["trace"] is not None:
+                    res["trace"].tasks({p: n for p, (n, _) in snap1.items()})
+                    res["sched_trace"] = res["trace"].stop()
                 res["walk"] = [snap0[0], time.time()]
                 res["cpu"] = cpu_between(snap0[2], snap1, time.monotonic() - snap0[1], proc.pid)
                 if res.get("freezer"):
@@ -294,8 +310,9 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
         if a.alongside:
             monitors = {cpu: MachineStalls(threshold_s=1.5 / rate, period_s=1.0 / rate, cpu=cpu)
                         for cpu in sorted(os.sched_getaffinity(0))}
+        trace = sched_trace.SchedTrace(a.out / name) if a.sched_trace else None
         d = run_demo(a.demo, rate, buses, a.freeze_strides if freeze else a.strides, a.out / name, env,
-                     (a.freezes, a.freeze_s, a.freeze_every) if freeze else None)
+                     (a.freezes, a.freeze_s, a.freeze_every) if freeze else None, trace)
         for m in monitors.values():
             m.close()
         r = {"name": name, "rate_hz": rate, "buses": buses, "load": load, "freeze": freeze, "demo": d}
@@ -305,6 +322,11 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
         except ValueError as exc:
             r["wire_error"] = str(exc)
             return r
+        text = d.pop("sched_trace", None)
+        if text is not None:
+            syncs = can_wire.read_log(log, keep=lambda f: f.can_id == can_wire.SYNC)
+            first = min(f.channel for f in syncs)   # one cycle thread sends SYNC on every bus
+            r["sched"] = sched_trace.analyse(trace, text, [f.t for f in syncs if f.channel == first], 1.0 / rate)
         if monitors or d.get("freeze_events"):
             long = can_wire.long_sync_periods(can_wire.read_log(log, keep=lambda f: f.can_id == can_wire.SYNC),
                                               1.0 / rate, 1.5, r["wire"]["span"])
@@ -505,6 +527,8 @@ def table(results: list[dict]) -> str:
         for ch, v in (r.get("freeze_timing") or {}).items():
             L.append(f"   [{ch}] SYNC periods over 150 % against the freezes ({v['over_150']}): "
                      + ", ".join(f"{k} {n}" for k, n in sorted(v["where"].items())))
+        if r.get("sched"):
+            L.append(sched_trace.report(r["sched"]))
         if d.get("freezes"):
             L.append("   freezes: " + ", ".join(f"{n} {v['count']} x {v['mean_s']:.3f} s" for n, v in d["freezes"].items()))
     return "\n".join(L)
@@ -526,6 +550,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, default=None, help="write every figure here")
     ap.add_argument("--alongside", action="store_true",
                     help="per-CPU stall monitors during each demo (a diagnostic: which long periods the machine made)")
+    ap.add_argument("--sched-trace", action="store_true",
+                    help="the kernel's scheduler trace of each walk (root): why each long SYNC period was long")
     a = ap.parse_args(argv)
     names = [s.strip() for s in a.scenarios.split(",") if s.strip()]
     bad = [n for n in names if n not in SCENARIOS]
@@ -534,6 +560,11 @@ def main(argv=None) -> int:
     a.demo = shlex.split(a.demo)
     if not Path(a.demo[0]).exists():
         ap.error(f"no demo at {a.demo[0]} (give --demo)")
+    if a.sched_trace:
+        try:
+            sched_trace.SchedTrace(a.out)
+        except sched_trace.TraceError as exc:
+            ap.error(str(exc))
     if a.freeze_strides is None:
         a.freeze_strides = max(a.strides, math.ceil(a.freezes * a.freeze_every / 1.2) + 3)
     env = dict(os.environ)

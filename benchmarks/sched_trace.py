@@ -1,0 +1,260 @@
+"""Why each long SYNC period was long: the kernel's scheduler trace of a walk against its CAN log.
+
+Used by ``benchmarks/control_cycle.py --sched-trace`` (root; tracefs). During the walk the kernel
+records every context switch and wake-up (tracefs ``sched/sched_switch``, ``sched/sched_wakeup``,
+``trace_clock mono``); the CAN log's SYNC times (epoch s) are put on the same clock with the
+epoch - monotonic offset read at both ends of the trace. For each SYNC period over 150 % of
+nominal on the wire, the time from its missed deadline (the SYNC before + one period) to the
+late SYNC is split by what the cycle thread (``can-cycle``: exo_common.os_thread names it for the
+kernel) was doing:
+
+- ``running``: its own work (its CPU time past the deadline);
+- ``runnable``: woken or preempted, but another thread held the CPU (the one that ran, listed);
+- ``asleep, own process ran``: blocked while another thread of its own process ran: waiting for
+  the GIL (or a lock) that thread held -- priority inversion through the GIL, which no priority
+  of the cycle thread can help;
+- ``asleep, own process idle``: blocked with nothing of its process running (a wait of its own:
+  frames, or the next deadline after a skipped cycle).
+
+The threads that ran on the CPUs in the late spans are summed per process:thread, and the
+cycle thread's CPU time in a long period is compared with its median over all periods (a
+cycle that is slow on its own). Results are per walk; no figure of the graph changes by being
+traced but the kernel's own overhead (a few us per switch).
+"""
+from __future__ import annotations
+
+import bisect
+import collections
+import os
+import re
+import statistics
+import subprocess
+import time
+from pathlib import Path
+
+TRACEFS = Path("/sys/kernel/tracing")
+CYCLE_THREAD = "can-cycle"
+EVENTS = ("sched/sched_switch", "sched/sched_wakeup")
+_SWITCH = re.compile(r"prev_comm=(.*) prev_pid=(\d+) prev_prio=(\d+) prev_state=(\S+) ==> "
+                     r"next_comm=(.*) next_pid=(\d+) next_prio=(\d+)")
+_WAKEUP = re.compile(r"comm=(.*) pid=(\d+) prio=(\d+)")
+_LINE = re.compile(r"\[(\d+)\]\s+\S+\s+([\d.]+): (sched_switch|sched_wakeup): (.*)")
+
+
+class TraceError(RuntimeError):
+    """No scheduler trace here: the one-line reason."""
+
+
+def _write(name: str, value: str) -> None:
+    (TRACEFS / name).write_text(value)
+
+
+class SchedTrace:
+    """The kernel's scheduler trace for one walk: ``start()``, ``tasks(pids)`` while the walk runs
+    (thread ids -> their process and name), ``stop()`` -> the trace's text (kept in a file)."""
+
+    def __init__(self, out: Path, buffer_kb: int = 200_000):
+        if os.geteuid() != 0:
+            raise TraceError("--sched-trace needs root (tracefs)")
+        if not (TRACEFS / "trace").exists():
+            r = subprocess.run(["mount", "-t", "tracefs", "nodev", str(TRACEFS)], capture_output=True, text=True)
+            if r.returncode or not (TRACEFS / "trace").exists():
+                raise TraceError(f"no tracefs at {TRACEFS} (mount: {r.stderr.strip() or r.returncode})")
+        self.out = out
+        self.buffer_kb = buffer_kb
+        self.offsets: list[float] = []
+        self.names: dict[int, str] = {}   # tid -> "process:thread"
+        self.pids: dict[int, int] = {}    # tid -> its process
+
+    @staticmethod
+    def _offset() -> float:
+        return time.time() - time.monotonic()
+
+    def start(self) -> None:
+        _write("tracing_on", "0")
+        _write("trace", "")
+        _write("trace_clock", "mono")
+        _write("buffer_size_kb", str(self.buffer_kb))
+        for e in EVENTS:
+            _write(f"events/{e}/enable", "1")
+        self.offsets.append(self._offset())
+        _write("tracing_on", "1")
+
+    def tasks(self, processes: dict[int, str]) -> None:
+        """Note the threads of ``processes`` (pid -> program name) as they are now."""
+        for pid, prog in processes.items():
+            try:
+                tids = os.listdir(f"/proc/{pid}/task")
+            except OSError:
+                continue
+            for t in tids:
+                try:
+                    comm = Path(f"/proc/{pid}/task/{t}/comm").read_text().strip()
+                except OSError:
+                    continue
+                self.names[int(t)] = f"{prog}:{comm}"
+                self.pids[int(t)] = pid
+
+    def stop(self) -> str:
+        _write("tracing_on", "0")
+        self.offsets.append(self._offset())
+        text = (TRACEFS / "trace").read_text()
+        for e in EVENTS:
+            _write(f"events/{e}/enable", "0")
+        _write("trace", "")
+        _write("buffer_size_kb", "1408")   # the kernel's default: the memory back
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "sched_trace.txt").write_text(text)
+        return text
+
+    @property
+    def offset(self) -> float:
+        """Epoch - monotonic s over the trace (the mean of its two ends)."""
+        return sum(self.offsets) / len(self.offsets)
+
+
+def parse(text: str) -> list[tuple]:
+    """(mono s, cpu, "sw", prev tid, prev state, next tid, next comm) and (mono s, cpu, "wk", tid)."""
+    ev = []
+    for line in text.splitlines():
+        m = _LINE.search(line)
+        if not m:
+            continue
+        cpu, ts, kind, rest = int(m[1]), float(m[2]), m[3], m[4]
+        if kind == "sched_switch":
+            s = _SWITCH.search(rest)
+            if s:
+                ev.append((ts, cpu, "sw", int(s[2]), s[4], int(s[6]), s[5]))
+        else:
+            w = _WAKEUP.search(rest)
+            if w:
+                ev.append((ts, cpu, "wk", int(w[2])))
+    ev.sort(key=lambda e: e[0])
+    return ev
+
+
+def analyse(trace: SchedTrace, text: str, syncs_epoch: list[float], nominal_s: float, factor: float = 1.5) -> dict:
+    """The attribution above, from the trace's text and the SYNC send times (epoch s) of one
+    channel; of ``trace`` only its ``names``, ``pids`` and ``offset`` are read."""
+    ev = parse(text)
+    if not ev:
+        return {"error": "the trace holds no scheduler event"}
+    cycle = [t for t, n in trace.names.items() if n.endswith(":" + CYCLE_THREAD)]
+    if not cycle:
+        return {"error": f"no thread named {CYCLE_THREAD} among the walk's processes (exo_common.os_thread)"}
+    cyc = cycle[-1]
+    own = trace.pids.get(cyc)
+    t0, t1 = ev[0][0], ev[-1][0]
+    syncs = [t - trace.offset for t in syncs_epoch]
+    syncs = [t for t in syncs if t0 < t < t1]
+    # per CPU who ran from when to when (in time order: the ends too); the cycle thread's states
+    segs: dict[int, list[tuple[float, float, int]]] = collections.defaultdict(list)
+    running: dict[int, tuple[int, float]] = {}
+    state: list[tuple[float, str]] = []   # (from, "running" | "runnable" | "asleep"), in time order
+    for e in ev:
+        ts, cpu = e[0], e[1]
+        if e[2] == "sw":
+            prev, prev_state, nxt = e[3], e[4], e[5]
+            if cpu in running:
+                segs[cpu].append((running[cpu][1], ts, running[cpu][0]))
+            running[cpu] = (nxt, ts)
+            if prev == cyc:
+                state.append((ts, "runnable" if prev_state.startswith("R") else "asleep"))
+            if nxt == cyc:
+                state.append((ts, "running"))
+        elif e[3] == cyc:
+            state.append((ts, "runnable"))
+    for cpu, (tid, since) in running.items():
+        segs[cpu].append((since, t1, tid))
+    ends = {cpu: [u for _, u, _ in v] for cpu, v in segs.items()}
+    state_t = [ts for ts, _ in state]
+
+    def ran(a: float, b: float) -> list[tuple[int, float, float, int]]:
+        """(cpu, from, to, tid) of what ran in [a, b], clipped to it (idle left out)."""
+        out = []
+        for cpu, v in segs.items():
+            i = bisect.bisect_right(ends[cpu], a)
+            while i < len(v) and v[i][0] < b:
+                s0, u0, tid = v[i]
+                if tid != 0:
+                    out.append((cpu, max(s0, a), min(u0, b), tid))
+                i += 1
+        return out
+
+    def cycle_states(a: float, b: float) -> list[tuple[float, float, str]]:
+        """(from, to, state) of the cycle thread in [a, b]."""
+        i = max(0, bisect.bisect_right(state_t, a) - 1)
+        out = []
+        for k in range(i, len(state)):
+            ts, st = state[k]
+            if ts >= b:
+                break
+            end = state_t[k + 1] if k + 1 < len(state) else b
+            lo, hi = max(ts, a), min(end, b)
+            if hi > lo:
+                out.append((lo, hi, st))
+        return out
+
+    def cpu_of_cycle(a: float, b: float) -> float:
+        return sum(u - s for s, u, st in cycle_states(a, b) if st == "running")
+
+    per_period = [cpu_of_cycle(a, b) for a, b in zip(syncs, syncs[1:])]
+    median_cpu = statistics.median(per_period) if per_period else float("nan")
+    split = collections.Counter()
+    others: collections.Counter = collections.Counter()   # "process:thread" -> s on a CPU in the late spans
+    blockers: collections.Counter = collections.Counter()   # own-process threads running while the cycle slept
+    long = []
+    for k, (a, b) in enumerate(zip(syncs, syncs[1:])):
+        if b - a <= factor * nominal_s:
+            continue
+        lo = a + nominal_s   # the missed deadline
+        here = collections.Counter()
+        for s, u, st in cycle_states(lo, b):
+            if st == "asleep":
+                mine = [(c, x, y, tid) for c, x, y, tid in ran(s, u) if trace.pids.get(tid) == own and tid != cyc]
+                busy = sum(y - x for _, x, y, _ in mine)
+                if busy > 0:
+                    here["asleep, own process ran"] += min(busy, u - s)
+                if busy < u - s:
+                    here["asleep, own process idle"] += (u - s) - busy
+                for _, x, y, tid in mine:
+                    blockers[trace.names.get(tid, f"tid {tid}")] += y - x
+            else:
+                here[st] += u - s
+            if st == "runnable":
+                for _, x, y, tid in ran(s, u):
+                    if tid != cyc:
+                        others[trace.names.get(tid, f"other:{tid}")] += y - x
+        split.update(here)
+        long.append({"at_mono_s": a, "period_ms": 1e3 * (b - a), "cycle_cpu_ms": 1e3 * per_period[k],
+                     **{key: 1e3 * v for key, v in here.items()}})
+    late = sum(split.values())
+    return {
+        "traced_s": t1 - t0, "syncs": len(syncs), "long_periods": len(long),
+        "cycle_thread": trace.names.get(cyc), "median_cycle_cpu_ms": 1e3 * median_cpu,
+        "late_ms": 1e3 * late, "split_ms": {k: 1e3 * v for k, v in split.most_common()},
+        "cpu_held_by_ms": {k: 1e3 * v for k, v in others.most_common(8)},
+        "gil_held_by_ms": {k: 1e3 * v for k, v in blockers.most_common(8)},
+        "periods": long,
+    }
+
+
+def report(r: dict) -> str:
+    """The analysis in a few lines."""
+    if "error" in r:
+        return f"  scheduler trace: {r['error']}"
+    lines = [f"  scheduler trace: {r['traced_s']:.1f} s, {r['syncs']} SYNCs, {r['long_periods']} periods over "
+             f"150 %; the cycle thread's CPU a period: median {r['median_cycle_cpu_ms']:.3f} ms"]
+    if not r["long_periods"]:
+        return lines[0]
+    heavy = sum(1 for p in r["periods"] if p["cycle_cpu_ms"] > 1.5 * r["median_cycle_cpu_ms"])
+    lines.append(f"    past the missed deadlines, {r['late_ms']:.1f} ms in all: " + ", ".join(
+        f"{k} {v:.1f} ms ({100 * v / r['late_ms']:.0f} %)" for k, v in r["split_ms"].items()))
+    lines.append(f"    long periods in which the cycle thread itself ran over 1.5 x its median CPU: {heavy}")
+    if r["cpu_held_by_ms"]:
+        lines.append("    CPU held while the cycle was runnable by: " + ", ".join(
+            f"{k} {v:.2f} ms" for k, v in r["cpu_held_by_ms"].items()))
+    if r["gil_held_by_ms"]:
+        lines.append("    ran while the cycle slept (its own process: the GIL): " + ", ".join(
+            f"{k} {v:.2f} ms" for k, v in r["gil_held_by_ms"].items()))
+    return "\n".join(lines)
