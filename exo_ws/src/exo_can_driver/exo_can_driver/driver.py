@@ -39,6 +39,7 @@ import struct
 import threading
 import time
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import can
 import canopen
@@ -101,9 +102,9 @@ class ModuleState:
     tpdo1_frames: int = 0           # TPDO1 received (one per SYNC expected: syncs - this = frames lost)
 
 
-@dataclass(frozen=True)
-class _Cmd:
-    """One module's command; replaced whole (never mutated), so the cycle reads it without a lock."""
+class _Cmd(NamedTuple):
+    """One module's command; replaced whole (never mutated), so the cycle reads it without a lock.
+    A tuple, not a frozen dataclass: the cycle makes one per module each period (0.6 against 1.1 us)."""
     position: float = 0.0
     torque: float = 0.0
     valid_until: float = math.inf   # SYNC count after which the module gets zero torque
@@ -464,14 +465,16 @@ class CanDriver:
         t_read = time.monotonic()
         self.phases["read"].append(t_read - t_sync)
         faults = ""
+        fresh = 0   # counted here: a numpy reduction over four values costs more than the loop
         for i, name in enumerate(self.names):
             st = self.state[name]
             fb.position[i], fb.velocity[i], fb.torque[i] = st.position, st.velocity, st.torque
-            fb.fresh[i] = self._fed_at[i] == self.syncs and i not in self._absent
+            fb.fresh[i] = here = self._fed_at[i] == self.syncs and i not in self._absent
+            fresh += here
             if st.fault:
                 faults = f"{faults}; {name}: {st.fault}" if faults else f"{name}: {st.fault}"
         fb.fault = faults
-        self.feedback_late += len(self.names) - len(self._absent) - int(fb.fresh.sum())
+        self.feedback_late += len(self.names) - len(self._absent) - fresh
         # update: the controller, in this thread
         commanded = False
         if self.update is not None:

@@ -149,8 +149,14 @@ class GuardedNetwork(canopen.Network):
             if self.on_malformed is not None:
                 self.on_malformed(can_id, bytes(data), want if mapped is None else mapped)
             return
+        # canopen's notify without its NodeScanner: the nodes here are configured, never discovered,
+        # and it looked at every frame (in the demo twice a frame, in the driver's cycle thread)
+        callbacks = self.subscribers.get(can_id)
+        if not callbacks:
+            return
         try:
-            super().notify(can_id, data, timestamp)
+            for callback in callbacks:
+                callback(can_id, data, timestamp)
         except Exception:  # noqa: BLE001 - keep receiving whatever one handler did
             self.callback_errors += 1
             log.exception("error handling CAN frame 0x%03X %s", can_id, bytes(data).hex())
