@@ -229,7 +229,8 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
              freeze: dict | None, trace: sched_trace.SchedTrace | None = None) -> dict:
     """The demo as a child (stdout to out/demo.out); CPU snapshots at the walk's start and at its
     last stride; with ``freeze`` (times, hold_s, every_s) the Freezer runs from the walk's start;
-    ``trace`` records from the walk's start to its last stride (its text in res["sched_trace"])."""
+    ``trace`` records from the walk's start to its last stride (its text in res["sched_trace"],
+    read after the demo)."""
     out.mkdir(parents=True, exist_ok=True)
     argv = demo + ["--rate", f"{rate:g}", "--strides", str(strides), "--out", str(out)]
     if buses > 1:
@@ -246,8 +247,6 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
     try:
         _follow(proc, out, strides, freeze, monitor, res)
     finally:   # also on Ctrl-C: nothing left stopped, no demo left running
-        if trace is not None and "sched_trace" not in res and trace.offsets:
-            res["sched_trace"] = trace.stop()
         if res.get("freezer"):
             res["freezer"].halt.set()
             res["freezer"].join()
@@ -256,6 +255,8 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
         res["returncode"] = proc.wait()
         if monitor:
             stop([monitor])
+        if trace is not None:
+            res["sched_trace"] = trace.collect()
     freezer = res.pop("freezer", None)
     res.pop("trace")
     res["duration_s"] = time.time() - t_start
@@ -292,7 +293,7 @@ def _follow(proc, out: Path, strides: int, freeze, monitor, res: dict) -> None:
                 snap1 = cpu_snapshot(proc.pid)
                 if res["trace"] is not None:
                     res["trace"].tasks({p: n for p, (n, _) in snap1.items()})
-                    res["sched_trace"] = res["trace"].stop()
+                    res["trace"].stop()
                 res["walk"] = [snap0[0], time.time()]
                 res["cpu"] = cpu_between(snap0[2], snap1, time.monotonic() - snap0[1], proc.pid)
                 if res.get("freezer"):
@@ -311,6 +312,8 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
             monitors = {cpu: MachineStalls(threshold_s=1.5 / rate, period_s=1.0 / rate, cpu=cpu)
                         for cpu in sorted(os.sched_getaffinity(0))}
         trace = sched_trace.SchedTrace(a.out / name) if a.sched_trace else None
+        if trace is not None:
+            trace.prepare()   # before the demo: the buffer's allocation stalls the machine
         d = run_demo(a.demo, rate, buses, a.freeze_strides if freeze else a.strides, a.out / name, env,
                      (a.freezes, a.freeze_s, a.freeze_every) if freeze else None, trace)
         for m in monitors.values():
@@ -323,7 +326,7 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
             r["wire_error"] = str(exc)
             return r
         text = d.pop("sched_trace", None)
-        if text is not None:
+        if text:
             syncs = can_wire.read_log(log, keep=lambda f: f.can_id == can_wire.SYNC)
             first = min(f.channel for f in syncs)   # one cycle thread sends SYNC on every bus
             r["sched"] = sched_trace.analyse(trace, text, [f.t for f in syncs if f.channel == first], 1.0 / rate)

@@ -18,8 +18,9 @@ kernel) was doing:
 
 The threads that ran on the CPUs in the late spans are summed per process:thread, and the
 cycle thread's CPU time in a long period is compared with its median over all periods (a
-cycle that is slow on its own). Results are per walk; no figure of the graph changes by being
-traced but the kernel's own overhead (a few us per switch).
+cycle that is slow on its own). The tracing costs the kernel a few us per switch; its ring buffer
+is allocated before the demo and read after it, because both stall the machine (done at the walk's
+start and end they held SYNC 18-350 ms).
 """
 from __future__ import annotations
 
@@ -50,8 +51,12 @@ def _write(name: str, value: str) -> None:
 
 
 class SchedTrace:
-    """The kernel's scheduler trace for one walk: ``start()``, ``tasks(pids)`` while the walk runs
-    (thread ids -> their process and name), ``stop()`` -> the trace's text (kept in a file)."""
+    """The kernel's scheduler trace for one walk. Before the demo ``prepare()`` (the ring buffer's
+    size and the events: resizing the buffer held SYNC 18-350 ms when it was done at the walk's
+    start); at the walk's start ``start()``, at its end ``stop()`` (tracing on and off, nothing
+    else); ``tasks(pids)`` while the walk runs (thread ids -> their process and name); after the
+    demo ``collect()`` -> the trace's text (kept in a file; reading it costs the machine a second)
+    and the buffer back to the kernel's default."""
 
     def __init__(self, out: Path, buffer_kb: int = 200_000):
         if os.geteuid() != 0:
@@ -70,13 +75,15 @@ class SchedTrace:
     def _offset() -> float:
         return time.time() - time.monotonic()
 
-    def start(self) -> None:
+    def prepare(self) -> None:
         _write("tracing_on", "0")
-        _write("trace", "")
         _write("trace_clock", "mono")
         _write("buffer_size_kb", str(self.buffer_kb))
+        _write("trace", "")
         for e in EVENTS:
             _write(f"events/{e}/enable", "1")
+
+    def start(self) -> None:
         self.offsets.append(self._offset())
         _write("tracing_on", "1")
 
@@ -95,16 +102,22 @@ class SchedTrace:
                 self.names[int(t)] = f"{prog}:{comm}"
                 self.pids[int(t)] = pid
 
-    def stop(self) -> str:
-        _write("tracing_on", "0")
-        self.offsets.append(self._offset())
-        text = (TRACEFS / "trace").read_text()
+    def stop(self) -> None:
+        if len(self.offsets) == 1:
+            _write("tracing_on", "0")
+            self.offsets.append(self._offset())
+
+    def collect(self) -> str:
+        """The trace's text ("" if it never started); every setting back."""
+        self.stop()
+        text = (TRACEFS / "trace").read_text() if self.offsets else ""
         for e in EVENTS:
             _write(f"events/{e}/enable", "0")
         _write("trace", "")
         _write("buffer_size_kb", "1408")   # the kernel's default: the memory back
-        self.out.mkdir(parents=True, exist_ok=True)
-        (self.out / "sched_trace.txt").write_text(text)
+        if text:
+            self.out.mkdir(parents=True, exist_ok=True)
+            (self.out / "sched_trace.txt").write_text(text)
         return text
 
     @property

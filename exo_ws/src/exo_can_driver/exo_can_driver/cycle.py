@@ -100,8 +100,9 @@ class Cycle:
     def status(self) -> CycleStatus:
         """All of it in one call (composed: one request to the cycle process per /diagnostics)."""
         drv, m = self.driver, self.monitor
-        return CycleStatus(drv.status() if drv is not None else None, m.up, m.alive, m.dropped, m.behind,
-                           self.log_frames(), self.log_dropped(), dict(self.realtime_report))
+        relay = (m.up, m.alive, m.dropped, m.behind) if m is not None else (False, False, 0, 0)   # None: closed
+        return CycleStatus(drv.status() if drv is not None else None, *relay, self.log_frames(), self.log_dropped(),
+                           dict(self.realtime_report))
 
     def log_frames(self) -> int:
         return self.can_log.frames if self.can_log is not None else 0
