@@ -35,7 +35,7 @@ missed deadline: ran (its own work), waited for a CPU (and who held it), or slep
 thread of its process ran (the GIL: priority inversion no priority helps).
 
     benchmarks/control_cycle.py --scenarios 500,load,freeze --strides 8 --json out/control_cycle.json \\
-        [--demo .venv/bin/exo-demo] [--priority 50] [--out out/control_cycle] [--alongside]
+        [--demo .venv/bin/exo-demo] [--priority 50] [--out out/control_cycle] [--alongside] [--sched-trace]
 """
 from __future__ import annotations
 

@@ -55,9 +55,16 @@ def graph(tmp_path_factory):
 
 
 def record(env, out, seconds, *params):
-    log = open(out.parent / f"{out.name}.log", "w")
+    """The recorder for ``seconds`` from when it records the per-cycle topics and the reference:
+    it subscribes to each once DDS discovery shows its type, which on this loaded VM took up to 3 s
+    (then a 6 s recording held 1.4 s of motor states). Not found in 30 s: the asserts say what is
+    missing."""
+    path = out.parent / f"{out.name}.log"
+    log = open(path, "w")
     rec = subprocess.Popen([str(BIN / "recorder"), *ros_args(), "-p", f"output:={out}", *params], env=env,
                            stdout=log, stderr=subprocess.STDOUT)
+    want = [f"recording {t} (" for t in (REFERENCE, MOTOR_STATES, MOTOR_COMMANDS)]
+    poll_until(lambda: all(w in path.read_text() for w in want) or rec.poll() is not None, 30, step_s=0.1)
     time.sleep(seconds)
     return rec, log
 
@@ -135,7 +142,7 @@ def test_monitor_shows_every_node_and_module(graph):
 def test_bag_holds_every_message_as_published(graph, tmp_path):
     env, probe = graph
     bag = tmp_path / "bag"
-    rec, log = record(env, bag, 6.0)
+    rec, log = record(env, bag, 4.0)
     rec.send_signal(signal.SIGINT)
     assert rec.wait(timeout=30) == 0, (tmp_path / "bag.log").read_text()
     log.close()
@@ -159,7 +166,7 @@ def test_bag_holds_every_message_as_published(graph, tmp_path):
 def test_split_bag_of_a_killed_recorder_is_recovered(graph, tmp_path):
     env, probe = graph
     bag = tmp_path / "killed"
-    rec, log = record(env, bag, 6.0, "-p", "max_bag_duration_s:=1.0", "-p", "flush_period_s:=0.2")
+    rec, log = record(env, bag, 4.0, "-p", "max_bag_duration_s:=1.0", "-p", "flush_period_s:=0.2")
     t_kill = time.time()
     rec.kill()
     rec.wait()

@@ -133,9 +133,13 @@ def test_the_status_is_one_look_at_the_driver_with_no_frame_counted_lost_that_is
     assert min(gaps) >= 0 and max(gaps) <= 3, (min(gaps), max(gaps))
     live = drv.state[drv.names[0]]
     assert looks[0].state[drv.names[0]] is not live and looks[0].state[drv.names[0]].stamp < live.stamp
-    drv.stop_cycle()
+    drv.stop_cycle()   # the cycle's figures hold still (the modules' heartbeats go on: their stamps move)
     s = drv.status()
-    assert s.syncs == drv.syncs and s.state == drv.state and s.commands_expired == drv.commands_expired()
+
+    def cyclic(state):
+        return {n: (st.tpdo1_frames, st.stamp, st.position, st.velocity, st.cia402, st.fault) for n, st in state.items()}
+    assert s.syncs == drv.syncs and cyclic(s.state) == cyclic(drv.state)
+    assert s.commands_expired == drv.commands_expired()
     assert (s.expired_cycles, s.update_errors, s.cycle_errors) == (drv.expired_cycles, drv.update_errors,
                                                                    drv.cycle_errors)
     assert s.samples["sync_times"].tolist() == drv.cycle_samples()["sync_times"].tolist()

@@ -10,7 +10,6 @@ priority.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import threading
 
 _PR_SET_NAME = 15   # prctl(2)
@@ -21,10 +20,9 @@ def set_name(name: str) -> bool:
     """The calling thread's kernel name (``/proc/self/task/<tid>/comm``); False where there is no
     prctl (not Linux): the name stays the process's, nothing else changes."""
     global _libc
-    if _libc is None:
-        path = ctypes.util.find_library("c")
-        _libc = ctypes.CDLL(path, use_errno=True) if path else False
-    if not _libc or not hasattr(_libc, "prctl"):
+    if _libc is None:   # the process's own symbols: ctypes.util.find_library would run ldconfig (7 ms)
+        _libc = ctypes.CDLL(None, use_errno=True)
+    if not hasattr(_libc, "prctl"):
         return False
     return _libc.prctl(_PR_SET_NAME, name.encode()[:15], 0, 0, 0) == 0
 
