@@ -326,13 +326,13 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
             r["wire_error"] = str(exc)
             return r
         text = d.pop("sched_trace", None)
-        if text:
+        if text or monitors or d.get("freeze_events"):   # the log's SYNCs, read once (a long log: seconds)
             syncs = can_wire.read_log(log, keep=lambda f: f.can_id == can_wire.SYNC)
+        if text:
             first = min(f.channel for f in syncs)   # one cycle thread sends SYNC on every bus
             r["sched"] = sched_trace.analyse(trace, text, [f.t for f in syncs if f.channel == first], 1.0 / rate)
         if monitors or d.get("freeze_events"):
-            long = can_wire.long_sync_periods(can_wire.read_log(log, keep=lambda f: f.can_id == can_wire.SYNC),
-                                              1.0 / rate, 1.5, r["wire"]["span"])
+            long = can_wire.long_sync_periods(syncs, 1.0 / rate, 1.5, r["wire"]["span"])
             if monitors:
                 r["alongside"] = alongside(long, r["wire"]["span"], monitors)
             if d.get("freeze_events"):
