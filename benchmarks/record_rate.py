@@ -25,13 +25,13 @@ import time
 from pathlib import Path
 
 from exo_bringup.bringup import BIN, ros_env
-from exo_common import contract
 
 PUBLISHER = textwrap.dedent("""
     import json, sys, time
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
+    from exo_common import contract
     from exo_common.periodic import PeriodicLoop
     rate, n_topics, seconds = float(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
     rclpy.init()
