@@ -44,6 +44,7 @@ import time
 from pathlib import Path
 
 import can
+from exo_common import leave_realtime
 from exo_common.cycle_ring import CycleRing
 
 log = logging.getLogger(__name__)
@@ -156,7 +157,7 @@ class CanLog(can.Listener):
             if done(a):
                 return a
         raise RuntimeError(f"the CAN log's writer for {self.path} did not answer "
-                           f"(exit code {self._proc.poll()}): the log may end early")
+                           f"(exit code {leave_realtime.exit_status(self._proc)}): the log may end early")
 
     def stop(self) -> None:
         """Write everything handed over until now, in order, and close the file."""
@@ -180,11 +181,7 @@ class CanLog(can.Listener):
             self._written = self._handed - self._dropped   # handed over: how many reached the file is unknown
             log.error("%s", exc)
         finally:
-            try:
-                self._proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self._proc.kill()
-                self._proc.wait()
+            leave_realtime.reap(self._proc, 5.0)
             self._proc.stdout.close()
             self._ring.close()
 

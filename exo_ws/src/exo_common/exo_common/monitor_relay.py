@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import leave_realtime
 from .cycle_ring import CycleRing
 from .polling import poll_until
 
@@ -126,19 +127,13 @@ class MonitorRelay:
 
     @property
     def alive(self) -> bool:
-        return self.proc is not None and self.proc.poll() is None
+        return self.proc is not None and leave_realtime.exit_status(self.proc) is None
 
     def close(self, drain_s: float = 1.0):
         """Let the relay publish what is in the ring (up to ``drain_s``), then stop it."""
         if self.proc is not None:
             poll_until(lambda: self.behind == 0 or not self.alive, drain_s, step_s=0.01)
-            if self.alive:
-                self.proc.send_signal(signal.SIGTERM)
-                try:
-                    self.proc.wait(timeout=3)
-                except subprocess.TimeoutExpired:
-                    self.proc.kill()
-                    self.proc.wait()
+            leave_realtime.reap(self.proc, 3.0, terminate=True)
             self.proc = None
         os.close(self._efd)
         os.close(self._ready_r)

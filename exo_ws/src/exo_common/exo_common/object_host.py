@@ -54,7 +54,7 @@ import time
 import types
 from multiprocessing.connection import Client, Listener
 
-from . import os_thread
+from . import leave_realtime, os_thread
 from .polling import poll_until
 
 OWNER_CHECK_S = 0.2       # the host looks at its parent this often
@@ -136,12 +136,12 @@ class Host:
 
     @property
     def alive(self) -> bool:
-        return self.proc.poll() is None
+        return leave_realtime.exit_status(self.proc) is None   # not reaped here: by close(), at normal priority
 
     def check(self) -> None:
         """HostGone (with the exit status) if the host process has ended."""
         if not self.alive:
-            raise HostGone(f"{self.name} process ended (exit {self.proc.returncode})")
+            raise HostGone(f"{self.name} process ended (exit {leave_realtime.exit_status(self.proc)})")
 
     def _connection(self):
         conn = getattr(self._local, "conn", None)
@@ -200,11 +200,7 @@ class Host:
             except HostGone:
                 pass
         self._closed = True
-        try:
-            self.proc.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+        leave_realtime.reap(self.proc, timeout_s)
 
 
 # -------------------------------------------------------------------------------------- the host
@@ -500,7 +496,8 @@ def main(argv=None):
         if os.getppid() != owner:
             print(f"object_host: owner {owner} gone; closing", file=sys.stderr)
             break
-    server.close_all()
+    server.close_all()   # the hosted bus cycle stops at its own priority (an orderly stop of the modules)
+    leave_realtime.leave_fifo(all_threads=True)   # the threads' exits at normal priority (leave_realtime)
     listener.close()
     os._exit(0)   # daemon threads may sit in recv(): no interpreter teardown with them
 

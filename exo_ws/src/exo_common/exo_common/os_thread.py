@@ -12,6 +12,8 @@ from __future__ import annotations
 import ctypes
 import threading
 
+from . import leave_realtime
+
 _PR_SET_NAME = 15   # prctl(2)
 _libc = None
 
@@ -32,4 +34,7 @@ class Thread(threading.Thread):
 
     def run(self):
         set_name(self.name)
-        super().run()
+        try:
+            super().run()
+        finally:   # a real-time thread's exit is a reaping of it: at normal priority (leave_realtime)
+            leave_realtime.leave_fifo()

@@ -25,7 +25,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-from . import os_thread
+from . import leave_realtime, os_thread
 from .polling import poll_until
 
 
@@ -125,8 +125,10 @@ def run_nodes(build, args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for n in nodes:
+        for n in nodes:   # a node's bus cycle stops at its own priority (an orderly stop of the modules)
             n.destroy_node()
+        # the rest of the shutdown (rclpy's and DDS's threads ending) at normal priority: leave_realtime
+        leave_realtime.leave_fifo(all_threads=True)
         if rclpy.ok():
             rclpy.shutdown()
     return nodes
