@@ -116,6 +116,34 @@ def descendants(root: int) -> list[int]:
     return out
 
 
+GRAPH_PROGRAMS = ("exo-demo", "control_process", "can_driver_node", "controller_node", "model_node",
+                  "recorder", "exo-monitor", "panel_node", "module_emulator", "cycle process",
+                  "can_log", "monitor_relay")
+
+
+def stray_processes(mine: int) -> list[str]:
+    """What would spoil the figures, outside ``mine`` and its descendants: processes of the graph
+    (an earlier run's: its cycle at SCHED_FIFO) and any user process with a SCHED_FIFO / RR
+    thread (kernel threads, which have no argv, are the machine's). One line each."""
+    ours = {mine, *descendants(mine)}
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit() or int(d) in ours:
+            continue
+        pid = int(d)
+        try:
+            if not Path(f"/proc/{pid}/cmdline").read_bytes():
+                continue   # a kernel thread
+            realtime = [t for t in os.listdir(f"/proc/{pid}/task")
+                        if os.sched_getscheduler(int(t)) in (os.SCHED_FIFO, os.SCHED_RR)]
+        except OSError:   # ended meanwhile
+            continue
+        name = _name(pid)
+        if name in GRAPH_PROGRAMS or realtime:
+            out.append(f"pid {pid} {name}" + (f" ({len(realtime)} SCHED_FIFO/RR thread(s))" if realtime else ""))
+    return out
+
+
 def cpu_snapshot(root: int) -> dict[int, tuple[str, float]]:
     """pid -> (program, CPU s) of ``root`` and its descendants."""
     out = {}
@@ -464,6 +492,9 @@ def table(results: list[dict]) -> str:
         L.append(f"== {r['name']}: {r['rate_hz']:g} Hz, {r['buses']} bus(es)"
                  + (", 2 busy loops" if r["load"] else "") + (", freezes" if r["freeze"] else "")
                  + f"; demo exit {d['returncode']}, {d['duration_s']:.0f} s")
+        if r.get("left_behind"):
+            L.append(f"   LEFT BEHIND by the demo (the scenarios after it shared the machine with them): "
+                     f"{'; '.join(r['left_behind'])}")
         if "wire_error" in r:
             L.append(f"   wire: {r['wire_error']}")
             continue
@@ -575,9 +606,21 @@ def main(argv=None) -> int:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     has_buses = demo_has_buses(a.demo, env) if any(SCENARIOS[n][1] > 1 for n in names) else False
+    stray = stray_processes(os.getpid())
+    if stray:
+        raise SystemExit("control_cycle: other processes would share the machine with the walks: "
+                         + "; ".join(stray) + ". End them (one stuck in the kernel at SCHED_FIFO: "
+                         "`chrt -i -p 0 TID` for each of its threads) and run again")
     results = []
     for n in names:
         results.append(scenario(n, a, env, has_buses))
+        left, end = stray_processes(os.getpid()), time.monotonic() + 10.0
+        while left and time.monotonic() < end:   # the graph's processes end after the demo's own
+            time.sleep(0.5)
+            left = stray_processes(os.getpid())
+        if left:   # the demo left them behind: the next scenarios' figures would be theirs too
+            results[-1]["left_behind"] = left
+            print(f"[control_cycle] {n}: the demo left processes behind: {'; '.join(left)}", flush=True)
     print(table(results))
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
