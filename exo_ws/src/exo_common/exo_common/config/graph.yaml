@@ -8,11 +8,11 @@
 # rate: "file" = the driver's parameter file (sync_period_s: 500 Hz), "machine" = the rule below,
 # or Hz. Units: s, Hz; gains N m/rad, N m s/rad.
 
-# Four Python processes at 500 Hz plus a probe need ~2.3 CPUs (measured: driver with in-process
-# emulator 0.7, controller 0.45, model 0.2, probe 0.15, plus the virtual bus's copies). Measured on
-# this 2-core VM, demo of 4 strides: at 500 Hz 161-652 control cycles missed and 3 of 4 runs faulted
-# (knee overspeed, hip out of range); at 250 Hz none missed, 1.0-2.9 deg RMS. So "machine": the
-# parameter file's rate with at least full_rate_min_cpus cores, else reduced_rate_hz.
+# The graph at 500 Hz with its emulated modules needs 0.8-1.3 cores (the cycle process 0.4-0.6 of
+# it) and a 2-core VM shared with the tests: on this 2-core development VM the 500 Hz walk meets
+# the wire's targets in a quiet hour and misses them by a few SYNC periods over 150 % in others
+# (benchmarks/control_cycle.py, docs/known-issues.md); at 250 Hz it keeps them with room. So
+# "machine": the parameter file's rate with at least full_rate_min_cpus cores, else reduced_rate_hz.
 machine_rate:
   full_rate_min_cpus: 4
   reduced_rate_hz: 250.0
