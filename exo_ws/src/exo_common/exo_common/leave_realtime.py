@@ -1,10 +1,10 @@
 """Ending threads and child processes at normal priority (rclpy-free, Linux).
 
 Why: when a task is reaped (its parent's wait, or a thread's own exit), the kernel drops the
-task's /proc entries (release_task -> proc_flush_pid -> shrink_dcache_parent), and that loop waits
-for entries another task has taken to free meanwhile (a ``ps``, a CPU meter reading /proc). A
-SCHED_FIFO task in that loop never yields the CPU to that other task if it is at normal priority
-on the same CPU: measured here (2026-12-24), two control processes' main threads at SCHED_FIFO 10
+task's /proc entries (release_task -> proc_invalidate_siblings_dcache -> shrink_dcache_parent: the
+stack seen), and that loop waits for entries another task has taken to free meanwhile (a ``ps``,
+a CPU meter reading /proc). A SCHED_FIFO task in that loop never yields the CPU to that other task
+if it is at normal priority on the same CPU: measured here (2026-12-24), two control processes' main threads at SCHED_FIFO 10
 in ``Popen.wait`` for their cycle process sat in ``shrink_dcache_parent`` for 15-20 minutes, each
 at 92 % of a CPU, deaf to SIGKILL, the machine's load average at 41; set to SCHED_IDLE, both were
 done within 5 s. So every thread of ours leaves SCHED_FIFO before it ends (exo_common.os_thread),

@@ -91,7 +91,8 @@ def test_every_thread_of_the_process_leaves_fifo(restore_policy):
     t.join()
 
 
-def test_an_os_thread_ends_at_normal_priority(monkeypatch):
+def test_an_os_thread_ends_at_normal_priority(monkeypatch, restore_policy):
+    _fifo()   # the privilege, for the thread below
     seen = []
     original = leave_realtime.leave_fifo
 
@@ -101,12 +102,7 @@ def test_an_os_thread_ends_at_normal_priority(monkeypatch):
         return n
 
     monkeypatch.setattr(leave_realtime, "leave_fifo", leave_and_look)
-    try:
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-    except PermissionError:
-        pytest.skip("setting SCHED_FIFO needs root or CAP_SYS_NICE")
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))   # the new thread starts at normal priority
     t = os_thread.Thread(target=lambda: os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(30)), name="rt-worker")
     t.start()
     t.join(5)
