@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 from exo_can_driver import config as can_config
-from exo_common import contract
+from exo_common import contract, leave_realtime
 from exo_common import profile as graph_profile
 
 from .graph_description import describe
@@ -138,7 +138,14 @@ class Graph:
         for name, (p, log) in self.procs.items():
             if not self._reap(name, p, end):
                 p.kill()
-                self._reap(name, p, time.monotonic() + 5)
+                if not self._reap(name, p, time.monotonic() + 5):
+                    # SIGKILL did not end it: it spins in the kernel (a SCHED_FIFO reaper,
+                    # exo_common.leave_realtime); at normal priority the kernel lets it finish
+                    n = leave_realtime.demote_process(p.pid)
+                    done = self._reap(name, p, time.monotonic() + 10)
+                    how = "it ended" if done else f"still there (/proc/{p.pid}/task/*/stack shows where)"
+                    print(f"exo-bringup: {name} (pid {p.pid}) did not end on SIGKILL; {n} real-time thread(s) "
+                          f"of it set to normal priority: {how}", file=sys.stderr)
             log.close()
 
     def cpu_cores(self) -> float:

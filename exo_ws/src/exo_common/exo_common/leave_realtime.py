@@ -25,15 +25,27 @@ def leave_fifo(all_threads: bool = False) -> int:
     back to SCHED_OTHER; threads already at a normal policy stay as they are. Returns how many
     threads changed. Never raises: a thread that ended meanwhile, or a platform without
     sched_setscheduler, changes nothing."""
+    return _to_normal(_threads(os.getpid()) if all_threads else [0])   # 0: the calling thread
+
+
+def demote_process(pid: int) -> int:
+    """Every thread of process ``pid`` from a real-time policy to SCHED_OTHER (allowed for a
+    process of the same user without privilege): the last resort for a child that SIGKILL did not
+    end because it spins in the kernel at SCHED_FIFO (the module docstring). Returns how many
+    threads changed; never raises."""
+    return _to_normal(_threads(pid))
+
+
+def _threads(pid: int) -> list[int]:
+    try:
+        return [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    except OSError:   # no /proc, or the process is gone
+        return [threading.get_native_id()] if pid == os.getpid() else []
+
+
+def _to_normal(tids: list[int]) -> int:
     if not hasattr(os, "sched_getscheduler"):
         return 0
-    if all_threads:
-        try:
-            tids = [int(t) for t in os.listdir("/proc/self/task")]
-        except OSError:
-            tids = [threading.get_native_id()]
-    else:
-        tids = [0]   # the calling thread
     changed = 0
     for tid in tids:
         try:

@@ -107,3 +107,20 @@ def test_an_os_thread_ends_at_normal_priority(monkeypatch, restore_policy):
     t.start()
     t.join(5)
     assert seen == [(1, os.SCHED_OTHER)]   # it was at SCHED_FIFO when its target returned
+
+
+def test_a_child_at_fifo_is_demoted_whole():
+    child = subprocess.Popen(["chrt", "-f", "5", sys.executable, "-c",
+                              "import threading, time; threading.Thread(target=time.sleep, args=(3,)).start(); "
+                              "print(1, flush=True); time.sleep(3)"], stdout=subprocess.PIPE, text=True)
+    try:
+        if child.stdout.readline().strip() != "1":
+            pytest.skip("chrt -f refused: setting SCHED_FIFO needs root or CAP_SYS_NICE")
+        tids = [int(t) for t in os.listdir(f"/proc/{child.pid}/task")]
+        assert len(tids) == 2 and all(os.sched_getscheduler(t) == os.SCHED_FIFO for t in tids)
+        assert leave_realtime.demote_process(child.pid) == 2
+        assert all(os.sched_getscheduler(t) == os.SCHED_OTHER for t in tids)
+    finally:
+        leave_realtime.reap(child, 0.1)
+        child.stdout.close()
+    assert leave_realtime.demote_process(child.pid) == 0   # gone: nothing to change, no error
