@@ -58,6 +58,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import can_wire  # noqa: E402
 from machine_stall import MachineStalls  # noqa: E402
 import sched_trace  # noqa: E402
+from exo_common import leave_realtime  # noqa: E402
 
 SCENARIOS = {   # name -> (rate Hz, buses, load, freezes)
     "500": (500.0, 1, False, False),
@@ -134,10 +135,9 @@ def stray_processes(mine: int) -> list[str]:
         try:
             if not Path(f"/proc/{pid}/cmdline").read_bytes():
                 continue   # a kernel thread
-            realtime = [t for t in os.listdir(f"/proc/{pid}/task")
-                        if os.sched_getscheduler(int(t)) in (os.SCHED_FIFO, os.SCHED_RR)]
         except OSError:   # ended meanwhile
             continue
+        realtime = leave_realtime.realtime_threads(pid)
         name = _name(pid)
         if name in GRAPH_PROGRAMS or realtime:
             out.append(f"pid {pid} {name}" + (f" ({len(realtime)} SCHED_FIFO/RR thread(s))" if realtime else ""))

@@ -17,7 +17,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import threading
 
 
 def leave_fifo(all_threads: bool = False) -> int:
@@ -25,7 +24,9 @@ def leave_fifo(all_threads: bool = False) -> int:
     back to SCHED_OTHER; threads already at a normal policy stay as they are. Returns how many
     threads changed. Never raises: a thread that ended meanwhile, or a platform without
     sched_setscheduler, changes nothing."""
-    return _to_normal(_threads(os.getpid()) if all_threads else [0])   # 0: the calling thread
+    if all_threads:
+        return demote_process(os.getpid())
+    return _to_normal([0] if _realtime(0) else [])   # 0: the calling thread
 
 
 def demote_process(pid: int) -> int:
@@ -33,26 +34,33 @@ def demote_process(pid: int) -> int:
     process of the same user without privilege): the last resort for a child that SIGKILL did not
     end because it spins in the kernel at SCHED_FIFO (the module docstring). Returns how many
     threads changed; never raises."""
-    return _to_normal(_threads(pid))
+    return _to_normal(realtime_threads(pid))
 
 
-def _threads(pid: int) -> list[int]:
+def realtime_threads(pid: int) -> list[int]:
+    """The thread ids of process ``pid`` at SCHED_FIFO or SCHED_RR ([] if it is gone, or on a
+    platform without /proc or sched_getscheduler)."""
     try:
-        return [int(t) for t in os.listdir(f"/proc/{pid}/task")]
-    except OSError:   # no /proc, or the process is gone
-        return [threading.get_native_id()] if pid == os.getpid() else []
+        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    except OSError:
+        return []
+    return [t for t in tids if _realtime(t)]
+
+
+def _realtime(tid: int) -> bool:
+    try:
+        return os.sched_getscheduler(tid) in (os.SCHED_FIFO, os.SCHED_RR)
+    except (AttributeError, OSError):   # no such call here, or the thread ended
+        return False
 
 
 def _to_normal(tids: list[int]) -> int:
-    if not hasattr(os, "sched_getscheduler"):
-        return 0
     changed = 0
     for tid in tids:
         try:
-            if os.sched_getscheduler(tid) in (os.SCHED_FIFO, os.SCHED_RR):
-                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
-                changed += 1
-        except OSError:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+            changed += 1
+        except OSError:   # ended meanwhile
             pass
     return changed
 
@@ -65,9 +73,7 @@ def exit_status(proc: subprocess.Popen) -> int | None:
         return proc.returncode
     try:
         info = os.waitid(os.P_PID, proc.pid, os.WEXITED | os.WNOHANG | os.WNOWAIT)
-    except ChildProcessError:   # reaped already (by Popen itself, or someone's waitpid)
-        return proc.poll()
-    except (AttributeError, OSError):   # no waitid here
+    except (AttributeError, OSError):   # no waitid here, or reaped already (ChildProcessError)
         return proc.poll()
     if info is None or info.si_pid == 0:
         return None

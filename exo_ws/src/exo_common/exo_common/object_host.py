@@ -140,8 +140,9 @@ class Host:
 
     def check(self) -> None:
         """HostGone (with the exit status) if the host process has ended."""
-        if not self.alive:
-            raise HostGone(f"{self.name} process ended (exit {leave_realtime.exit_status(self.proc)})")
+        code = leave_realtime.exit_status(self.proc)
+        if code is not None:
+            raise HostGone(f"{self.name} process ended (exit {code})")
 
     def _connection(self):
         conn = getattr(self._local, "conn", None)
