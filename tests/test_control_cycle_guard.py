@@ -14,12 +14,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import control_cycle  # noqa: E402
 
 
-def _fifo_allowed() -> bool:
-    return subprocess.run(["chrt", "-f", "1", "true"], capture_output=True).returncode == 0
-
-
-@pytest.mark.skipif(not _fifo_allowed(), reason="SCHED_FIFO needs root or CAP_SYS_NICE")
 def test_a_fifo_process_outside_the_benchmark_is_found_and_its_own_child_is_not():
+    refused = subprocess.run(["chrt", "-f", "1", "true"], capture_output=True, text=True)
+    if refused.returncode:   # what the guard looks for cannot be made without the privilege
+        pytest.fail(f"chrt -f refused ({refused.stderr.strip()}): run the tests as root, with CAP_SYS_NICE "
+                    "or with an rtprio limit (ulimit -r)")
     own = subprocess.Popen(["chrt", "-f", "1", "sleep", "5"])
     # outside: its own session, its parent gone (reparented as the stuck control process was)
     out = subprocess.run(["sh", "-c", "setsid chrt -f 1 sleep 5 > /dev/null 2>&1 & echo $!"],

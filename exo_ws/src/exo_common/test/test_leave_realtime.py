@@ -1,6 +1,7 @@
 """Threads and children end at normal priority (exo_common.leave_realtime: a SCHED_FIFO reaper can
-hold the kernel's /proc clean-up for minutes). Needs the privilege to set SCHED_FIFO (root or
-CAP_SYS_NICE: the suite's machines have it); without it the tests say so and skip."""
+hold the kernel's /proc clean-up for minutes). Needs the privilege to set SCHED_FIFO, as the
+driver's real-time set-up does (root, CAP_SYS_NICE or an rtprio limit): without it the tests fail
+and say so -- what they check cannot be checked without it."""
 import os
 import signal
 import subprocess
@@ -12,11 +13,15 @@ import pytest
 from exo_common import leave_realtime, os_thread
 
 
+NO_PRIVILEGE = ("setting SCHED_FIFO was refused: run the tests as root, with CAP_SYS_NICE or with an "
+                "rtprio limit (ulimit -r)")
+
+
 def _fifo(priority: int = 10) -> None:
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except PermissionError:
-        pytest.skip("setting SCHED_FIFO needs root or CAP_SYS_NICE")
+        pytest.fail(NO_PRIVILEGE)
 
 
 @pytest.fixture
@@ -115,7 +120,7 @@ def test_a_child_at_fifo_is_demoted_whole():
                               "print(1, flush=True); time.sleep(3)"], stdout=subprocess.PIPE, text=True)
     try:
         if child.stdout.readline().strip() != "1":
-            pytest.skip("chrt -f refused: setting SCHED_FIFO needs root or CAP_SYS_NICE")
+            pytest.fail(f"chrt -f: {NO_PRIVILEGE}")
         tids = [int(t) for t in os.listdir(f"/proc/{child.pid}/task")]
         assert len(tids) == 2 and all(os.sched_getscheduler(t) == os.SCHED_FIFO for t in tids)
         assert leave_realtime.demote_process(child.pid) == 2
