@@ -94,6 +94,7 @@ RULES = {
     "realtime.switch_interval_s": NON_NEGATIVE,
     "realtime.gil_hold": Rule(low=0.0, high=GIL_HOLD_MAX, note="a fraction of the SYNC period, 0 = off"),
     "realtime.gc": Rule(choices=GC_MODES),
+    "realtime.cpu_latency_us": Rule(low=-1, note="us, -1 = off"),
     "modules.node_ids": Rule(low=NODE_IDS[0], high=NODE_IDS[1], note="CANopen node ids"),
     "modules.bus": Rule(low=0, note="index into channels"),
     "modules.encoder_increments": Rule(low=1),

@@ -29,6 +29,14 @@ Each measure is a setting of ``realtime.*`` in config/can_driver.yaml, because e
   the wire); "default" = CPython's. The thresholds stay CPython's: many short collections, each
   far below a period (a generation-0 threshold raised to 50,000 made rare collections of several
   ms, and skipped cycles with them).
+- ``cpu_latency_us``: a PM QoS request (/dev/cpu_dma_latency, the kernel's CPU latency QoS) held
+  for the process's life: no CPU enters an idle state whose exit latency is longer (0 = the idle
+  loop polls instead of halting); -1 = off. System-wide: the idle CPUs cost power while it is held
+  (the request goes with the process). Why: every wake-up of a thread -- the cycle thread at its
+  SYNC deadline, the GIL handed to a thread on the other CPU -- lands on a CPU that is idle most
+  of the time, and a halted CPU (on this VM: cpuidle-haltpoll's halt, a VM exit) takes long to
+  come back: a ping-pong between two SCHED_FIFO processes on the two CPUs took 106 / 420 us
+  (p50 / p99) a round trip without the request, 18 / 79 us with it.
 """
 from __future__ import annotations
 
@@ -45,11 +53,13 @@ import numpy as np
 from exo_common.periodic import FIFO_PRIORITIES, set_fifo
 
 PARAMETERS = ("realtime.priority", "realtime.process_priority", "realtime.mlockall", "realtime.cpus",
-              "realtime.switch_interval_s", "realtime.gil_hold", "realtime.gc")
+              "realtime.switch_interval_s", "realtime.gil_hold", "realtime.gc", "realtime.cpu_latency_us")
 GIL_HOLD_MAX = 0.5   # of the SYNC period: the other threads (reference chunks, the Notifier) need the rest
 GC_MODES = ("default", "freeze")
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 _CLOCK_MONOTONIC, _TIMER_ABSTIME, _EINTR = 1, 1, 4   # Linux time.h, errno.h
+CPU_LATENCY_QOS = "/dev/cpu_dma_latency"   # Documentation/power/pm_qos_interface.rst: an s32 in us
+_cpu_latency = None   # (fd, us) of the request this process holds: closing the fd (or exiting) ends it
 
 
 class _Timespec(ctypes.Structure):
@@ -70,12 +80,13 @@ class Settings:
     switch_interval_s: float = 0.0
     gil_hold: float = 0.0
     gc: str = "default"
+    cpu_latency_us: int = -1
 
     @classmethod
     def from_parameters(cls, p: dict) -> "Settings":
         s = cls(int(p.get("priority", 0)), int(p.get("process_priority", 0)), bool(p.get("mlockall", False)),
                 tuple(int(c) for c in (p.get("cpus") or ()) if int(c) >= 0), float(p.get("switch_interval_s", 0.0)),
-                float(p.get("gil_hold", 0.0)), str(p.get("gc", "default")))
+                float(p.get("gil_hold", 0.0)), str(p.get("gc", "default")), int(p.get("cpu_latency_us", -1)))
         lo, hi = FIFO_PRIORITIES
         if not lo <= s.priority <= hi:
             raise ValueError(f"realtime.priority must be 0 (off) or 1..99 (SCHED_FIFO), got {s.priority}")
@@ -88,6 +99,8 @@ class Settings:
             raise ValueError(f"realtime.switch_interval_s must be >= 0, got {s.switch_interval_s}")
         if not 0.0 <= s.gil_hold <= GIL_HOLD_MAX:
             raise ValueError(f"realtime.gil_hold must be 0 (off) .. {GIL_HOLD_MAX:g} of the SYNC period, got {s.gil_hold}")
+        if s.cpu_latency_us < -1:
+            raise ValueError(f"realtime.cpu_latency_us must be -1 (off) or >= 0 us, got {s.cpu_latency_us}")
         return s
 
 
@@ -114,7 +127,7 @@ def apply_to_process(s: Settings) -> dict:
     inherit it; the cycle thread raises its own to ``priority``) and ``mlockall``, at start-up:
     locking every page takes a while (over a second in the UML guest), which the bus cycle, once
     running, cannot spare (the modules' RPDO watchdogs tripped)."""
-    out = {"process_priority": "off", "mlockall": "off"}
+    out = {"process_priority": "off", "mlockall": "off", "cpu_latency": hold_cpu_latency(s.cpu_latency_us)}
     if s.process_priority:
         out["process_priority"] = set_fifo(s.process_priority)
         for tid in _other_threads():
@@ -130,6 +143,30 @@ def apply_to_process(s: Settings) -> dict:
         else:
             out["mlockall"] = f"refused: {os.strerror(ctypes.get_errno())}"
     return out
+
+
+def hold_cpu_latency(us: int) -> str:
+    """Hold a CPU latency QoS request of ``us`` microseconds for the rest of the process's life
+    (-1: none); returns what was done: 'held 0 us' | 'refused: ...' | 'off'. A second call with the
+    same value keeps the request it made (the driver node composed with the cycle applies it too)."""
+    global _cpu_latency
+    if us < 0:
+        return "off"
+    if _cpu_latency is not None and _cpu_latency[1] == us:
+        return f"held {us} us"
+    try:
+        fd = os.open(CPU_LATENCY_QOS, os.O_WRONLY | os.O_CLOEXEC)
+    except OSError as exc:
+        return f"refused: {CPU_LATENCY_QOS}: {exc.strerror or exc}"
+    try:
+        os.write(fd, int(us).to_bytes(4, sys.byteorder, signed=True))
+    except OSError as exc:
+        os.close(fd)
+        return f"refused: {CPU_LATENCY_QOS}: {exc.strerror or exc}"
+    if _cpu_latency is not None:
+        os.close(_cpu_latency[0])   # the kernel ends a request when its file is closed
+    _cpu_latency = (fd, us)
+    return f"held {us} us"
 
 
 def _other_threads() -> list[int]:

@@ -20,7 +20,8 @@ def test_every_key_described_read_only_default_allowed(specs):
 
 @pytest.mark.parametrize("key,values", [("priority", [-1, 0, 50, 99, 100]), ("gc", ["default", "freeze", "never"]),
                                         ("switch_interval_s", [-0.001, 0.0, 0.0005]),
-                                        ("gil_hold", [-0.1, 0.0, 0.15, 0.5, 0.6])])
+                                        ("gil_hold", [-0.1, 0.0, 0.15, 0.5, 0.6]),
+                                        ("cpu_latency_us", [-2, -1, 0, 100])])
 def test_realtime_spec_refuses_what_settings_refuse(specs, key, values):
     for v in values:
         try:

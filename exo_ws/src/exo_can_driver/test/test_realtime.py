@@ -5,6 +5,8 @@ import sys
 import threading
 import time
 
+import pytest
+
 from exo_can_driver import realtime
 
 # In a process of its own: mlockall would lock the whole test process's memory.
@@ -120,3 +122,41 @@ def test_sleep_until_holds_the_gil_for_its_last_part_only():
     stamps = _other_thread_stamps(plain)
     d = marks["deadline"]
     assert marks["woke"] >= d and any(d - 0.02 < s < d - 0.002 for s in stamps)
+
+
+QOS_PROBE = r"""
+import json, os, sys
+from exo_can_driver import realtime
+
+def open_qos():   # this process's open files on the CPU latency QoS device
+    fds = os.listdir("/proc/self/fd")
+    return sum(os.path.realpath(f"/proc/self/fd/{fd}") == realtime.CPU_LATENCY_QOS for fd in fds)
+
+off = realtime.apply_to_process(realtime.Settings())["cpu_latency"]
+files_off = open_qos()
+on = realtime.apply_to_process(realtime.Settings(cpu_latency_us=int(sys.argv[1])))["cpu_latency"]
+again = realtime.hold_cpu_latency(int(sys.argv[1]))   # the driver node composed with the cycle
+with open(realtime.CPU_LATENCY_QOS, "rb") as f:   # the request in force: the least of all held
+    in_force = int.from_bytes(f.read(4), sys.byteorder, signed=True)
+print(json.dumps({"off": off, "files_off": files_off, "on": on, "again": again, "files_on": open_qos(),
+                  "in_force": in_force}))
+"""
+
+
+def test_cpu_latency_request_is_held_once_while_the_process_lives():
+    """realtime.cpu_latency_us: the process holds one request on /dev/cpu_dma_latency (the kernel
+    keeps it as long as the file is open, and ends it with the process); -1 holds none."""
+    out = subprocess.run([sys.executable, "-c", QOS_PROBE, "3"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    assert r["off"] == "off" and r["files_off"] == 0
+    assert r["on"] == r["again"] == "held 3 us", r
+    assert r["files_on"] == 1, f"{r['files_on']} requests held: one per call instead of one per process"
+    assert r["in_force"] <= 3, f"the kernel's CPU latency bound is {r['in_force']} us with a request of 3 us held"
+
+
+def test_cpu_latency_setting_bounds():
+    assert realtime.Settings.from_parameters({}).cpu_latency_us == -1
+    assert realtime.Settings.from_parameters({"cpu_latency_us": 0}).cpu_latency_us == 0
+    with pytest.raises(ValueError, match="cpu_latency_us must be -1"):
+        realtime.Settings.from_parameters({"cpu_latency_us": -2})

@@ -34,6 +34,7 @@
       switch_interval_s: 0.0005   # sys.setswitchinterval: the longest GIL hold by another thread (s); 0 = CPython's 5 ms
       gil_hold: 0.15              # of the SYNC period: the end of the sleep before SYNC slept holding the GIL; 0 = off
       gc: freeze                  # freeze = a full collection and gc.freeze() before the first SYNC; default = CPython's
+      cpu_latency_us: 0           # CPU latency QoS held by the process (us); 0 = idle CPUs poll; -1 = off
     modules:
       names: [left_hip_motor, left_knee_motor, right_hip_motor, right_knee_motor]   # <leg>_<joint>_motor
       node_ids: [1, 2, 3, 4]                             # CANopen node id of each module
