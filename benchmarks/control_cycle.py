@@ -1,7 +1,8 @@
 """The real-time control cycle judged from the wire (issue 12): runs the demo per scenario, reads
 its CAN log with tests/can_wire.py (not with the driver's code), runs the empty-loop baseline
-(benchmarks/empty_loop.py) at the same rate and SCHED_FIFO priority for the same duration right
-after each demo under the same load, and prints one table of figures, ratios and PASS/FAIL.
+(benchmarks/empty_loop.py) at the same rate, SCHED_FIFO priority and CPU latency request (the
+demo's realtime.cpu_latency_us) for the same duration right after each demo under the same load,
+and prints one table of figures, ratios and PASS/FAIL.
 
 Scenarios (``--scenarios``, comma-separated):
   500      ``demo --rate 500``
@@ -368,7 +369,7 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
         secs = r["wire"]["span"][1] - r["wire"]["span"][0]
         print(f"[control_cycle] {name}: baseline empty loop {rate:g} Hz, {secs:.1f} s"
               + (" under the same load" if load else ""), flush=True)
-        r["baseline"] = run_baseline(rate, secs, a.priority)
+        r["baseline"] = run_baseline(rate, secs, a.priority, a.cpu_latency_us)
     finally:
         stop(loads)
         for m in monitors.values():
@@ -416,11 +417,22 @@ def freeze_timing(long: dict, events) -> dict:
     return out
 
 
-def run_baseline(rate: float, seconds: float, priority: int) -> dict:
+def demo_cpu_latency_us() -> int:
+    """The CPU latency request the demo's cycle process holds (realtime.cpu_latency_us of the
+    simulation profile over the driver's file)."""
+    from exo_can_driver import config
+    from exo_common import profile
+    key = "realtime.cpu_latency_us"
+    return int(profile.load("simulation").parameters("control_process", only=[key]).get(
+        key, config.raw()["realtime"]["cpu_latency_us"]))
+
+
+def run_baseline(rate: float, seconds: float, priority: int, cpu_latency_us: int) -> dict:
     """The empty loop in its own process (its scheduling policy stays its own)."""
     out = Path(os.environ.get("TMPDIR", "/tmp")) / f"empty_loop_{os.getpid()}.json"
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "empty_loop.py"), "--rate", f"{rate:g}",
-                    "--seconds", f"{seconds:.3f}", "--priority", str(priority), "--json", str(out)], check=True)
+                    "--seconds", f"{seconds:.3f}", "--priority", str(priority),
+                    "--cpu-latency-us", str(cpu_latency_us), "--json", str(out)], check=True)
     r = json.loads(out.read_text())
     out.unlink()
     return r
@@ -501,7 +513,8 @@ def table(results: list[dict]) -> str:
         w, b = r["wire"], r["baseline"]
         bp = b["periods"]
         L.append(f"   span judged {w['span'][1] - w['span'][0]:.1f} s (every module answering SYNC); "
-                 f"baseline {b['policy']}" + (f" ({b['refused']})" if b["refused"] else ""))
+                 f"baseline {b['policy']}, cpu latency {b.get('cpu_latency', 'off')}"
+                 + (f" ({b['refused']})" if b["refused"] else ""))
         L.append(f"   {'':34s}{'channel':>10s}{'wire':>18s}{'baseline':>16s}{'ratio':>8s}  {'target':22s}result")
         for t in r["targets"]:
             val = t["value"]
@@ -579,6 +592,8 @@ def main(argv=None) -> int:
     ap.add_argument("--freeze-s", type=float, default=0.3)
     ap.add_argument("--freeze-every", type=float, default=1.0, help="s between two stops of one process")
     ap.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority of the baseline (0: none)")
+    ap.add_argument("--cpu-latency-us", type=int, default=None,
+                    help="CPU latency request of the baseline (-1: none; default: the demo's)")
     ap.add_argument("--demo", default=str(ROOT / ".venv" / "bin" / "exo-demo"), help="the demo command")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "control_cycle")
     ap.add_argument("--json", type=Path, default=None, help="write every figure here")
@@ -599,6 +614,8 @@ def main(argv=None) -> int:
             sched_trace.SchedTrace(a.out)
         except sched_trace.TraceError as exc:
             ap.error(str(exc))
+    if a.cpu_latency_us is None:
+        a.cpu_latency_us = demo_cpu_latency_us()
     if a.freeze_strides is None:
         a.freeze_strides = max(a.strides, math.ceil(a.freezes * a.freeze_every / 1.2) + 3)
     env = dict(os.environ)

@@ -1,11 +1,12 @@
 """The baseline of the control cycle's periodicity: an empty loop at ``--rate`` Hz on absolute
 deadlines (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME) to each deadline of a fixed grid), at
-SCHED_FIFO ``--priority`` (0: the normal scheduler), for ``--seconds``; what this machine gives a
-thread that does nothing but wake up on time. A deadline already past when the loop gets to it is
-skipped (the next one in the grid is waited for), so a stall shows as one long period, not as a
-burst of short ones. Prints (or with --json writes) the period statistics of tests/can_wire.py's
-period_stats of the wake-up times, the scheduling policy obtained and, when SCHED_FIFO was refused,
-why.
+SCHED_FIFO ``--priority`` (0: the normal scheduler), for ``--seconds``, holding the CPU latency
+request ``--cpu-latency-us`` as the cycle process does (realtime.cpu_latency_us; -1: none); what
+this machine gives a thread that does nothing but wake up on time. A deadline already past when
+the loop gets to it is skipped (the next one in the grid is waited for), so a stall shows as one
+long period, not as a burst of short ones. Prints (or with --json writes) the period statistics
+of tests/can_wire.py's period_stats of the wake-up times, the scheduling policy obtained and, when
+SCHED_FIFO was refused, why.
 
     .venv/bin/python benchmarks/empty_loop.py --rate 500 --seconds 30 --priority 50
 """
@@ -23,6 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from can_wire import period_stats  # noqa: E402  (one definition of the period statistics)
+from exo_can_driver import realtime  # noqa: E402
 
 CLOCK_MONOTONIC = 1
 TIMER_ABSTIME = 1
@@ -55,12 +57,13 @@ def set_priority(priority: int) -> tuple[str, str | None]:
     return f"SCHED_FIFO {priority}", None
 
 
-def run(rate_hz: float, seconds: float, priority: int) -> dict:
-    """The empty loop; returns {"rate_hz", "seconds", "policy", "refused", "skipped_deadlines",
-    "periods": period_stats of the wake-up times (s)}."""
+def run(rate_hz: float, seconds: float, priority: int, cpu_latency_us: int = -1) -> dict:
+    """The empty loop; returns {"rate_hz", "seconds", "policy", "refused", "cpu_latency",
+    "skipped_deadlines", "periods": period_stats of the wake-up times (s)}."""
     if rate_hz <= 0 or seconds <= 0:
         raise ValueError("rate and seconds must be positive")
     policy, refused = set_priority(priority)
+    cpu_latency = realtime.hold_cpu_latency(cpu_latency_us)
     period_ns = int(round(1e9 / rate_hz))
     wakes = array("d")
     skipped = 0
@@ -77,7 +80,8 @@ def run(rate_hz: float, seconds: float, priority: int) -> dict:
             skipped += missed
             deadline += missed * period_ns
     return {"rate_hz": rate_hz, "seconds": seconds, "policy": policy, "refused": refused,
-            "skipped_deadlines": int(skipped), "periods": period_stats(wakes, 1.0 / rate_hz)}
+            "cpu_latency": cpu_latency, "skipped_deadlines": int(skipped),
+            "periods": period_stats(wakes, 1.0 / rate_hz)}
 
 
 def main(argv=None) -> int:
@@ -85,10 +89,11 @@ def main(argv=None) -> int:
     ap.add_argument("--rate", type=float, default=500.0, help="Hz")
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority (0: SCHED_OTHER)")
+    ap.add_argument("--cpu-latency-us", type=int, default=-1, help="CPU latency QoS request held (-1: none)")
     ap.add_argument("--json", type=Path, default=None, help="write the result here")
     a = ap.parse_args(argv)
     try:
-        r = run(a.rate, a.seconds, a.priority)
+        r = run(a.rate, a.seconds, a.priority, a.cpu_latency_us)
     except ValueError as exc:
         ap.error(str(exc))
     if r["refused"]:
@@ -96,7 +101,8 @@ def main(argv=None) -> int:
     if a.json:
         a.json.write_text(json.dumps(r, indent=1))
     p = r["periods"]
-    print(f"empty loop {a.rate:g} Hz {r['policy']} {a.seconds:g} s: {p['n']} periods, p50 {p['p50_ms']:.3f} ms, "
+    print(f"empty loop {a.rate:g} Hz {r['policy']} cpu latency {r['cpu_latency']} {a.seconds:g} s: "
+          f"{p['n']} periods, p50 {p['p50_ms']:.3f} ms, "
           f"p99 {p['p99_ms']:.3f} ms, max {p['max_ms']:.2f} ms; < 80 %: {p['under_80']}, "
           f"> 150 %: {p['over_150']} ({100 * p['over_150_frac']:.3f} %), > 300 %: {p['over_300']} "
           f"({100 * p['over_300_frac']:.3f} %); deadlines skipped {r['skipped_deadlines']}")
