@@ -150,6 +150,9 @@ def test_cpu_latency_request_is_held_once_while_the_process_lives():
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout.strip().splitlines()[-1])
     assert r["off"] == "off" and r["files_off"] == 0
+    assert not r["on"].startswith("refused"), (
+        f"{r['on']}: the test (as the driver on the exo computer) needs write access to "
+        f"{realtime.CPU_LATENCY_QOS} (root, or a udev rule giving its group write)")
     assert r["on"] == r["again"] == "held 3 us", r
     assert r["files_on"] == 1, f"{r['files_on']} requests held: one per call instead of one per process"
     assert r["in_force"] <= 3, f"the kernel's CPU latency bound is {r['in_force']} us with a request of 3 us held"
