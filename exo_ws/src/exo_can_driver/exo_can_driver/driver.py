@@ -170,6 +170,17 @@ def cycle_timing_of(samples: dict) -> dict:
     return out
 
 
+def sync_on_wire(bus, send_began: float) -> float:
+    """When the SYNC just sent on ``bus`` was on the wire (monotonic s), for the next one's spacing.
+    A bus that hands each frame to its receivers within the send (the demo's inline modules,
+    exo_module_sim.inline_bus) says when it stamped the frame (``stamped_monotonic``): the send may
+    wait before it (a lock, the GIL: measured 1.8 ms in a soak, which left the next SYNC 0.53 P
+    after it on the log) and the receivers' handling of SYNC comes after it. On any other bus the
+    frame went out somewhere within the send, so at the latest now."""
+    stamped = getattr(bus, "stamped_monotonic", None)
+    return stamped if stamped is not None and stamped >= send_began else time.monotonic()
+
+
 class CanDriver:
     def __init__(self, config: BusConfig, buses=None, can_log: CanLog | None = None):
         """``buses``: python-can buses, one per ``config.channels`` entry (default: opened here);
@@ -246,7 +257,6 @@ class CanDriver:
         self.sync_times = SampleWindow(5000)
         self.write_delays = SampleWindow(5000)
         self.phases = {k: SampleWindow(5000) for k in PHASES}   # s, per PHASES
-        self._sync_on_wire_at_start = False   # set by the cycle thread (_run)
         self.feedback_late = 0    # module-cycles whose TPDO1 missed the window
         self.overruns = 0         # cycles whose write ended after the next deadline
         # update(feedback) -> (positions, torques) in ``names`` order (rad, N m) or None (zero torque):
@@ -404,11 +414,6 @@ class CanDriver:
         if self.on_thread_start is not None:
             self.on_thread_start()
         self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
-        # when a SYNC was on the wire: on a bus that hands each frame to its receivers within the
-        # send (the demo's inline modules, exo_module_sim.inline_bus: ``delivers_in_send``) at the
-        # send's start, the time its frames carry; on any other bus somewhere within the send, so at
-        # its end (the spacing then holds whatever the wire time was)
-        self._sync_on_wire_at_start = all(getattr(e.network.bus, "delivers_in_send", False) for e in self.buses)
         try:
             while not self._stop.is_set():
                 if self.idle is not None:   # the idle part of the period, up to SERVE_END before the hold
@@ -447,17 +452,18 @@ class CanDriver:
             self._fed_at[i] = self.syncs
         fb = self.feedback
         self._all_fed.clear()
-        t_sync = t_send = time.monotonic()   # the sampling instant: the SYNC's send begins
+        t_sync = time.monotonic()   # the sampling instant: the SYNC's send begins
+        on_wire = t_sync
         for entry in self.buses:
             t_send = time.monotonic()
             try:
                 entry.network.sync.transmit()
             except (can.CanError, OSError) as exc:
                 self._bus_error(entry, exc)
-        # the next SYNC's spacing counts from the last bus's SYNC on the wire (see _run): a receiver
-        # that handles SYNC in the send (the inline modules' plant step, or their lock) delays the
-        # send's end, not the frame
-        self.schedule.sent(t_send if self._sync_on_wire_at_start else time.monotonic())
+                continue
+            on_wire = max(on_wire, sync_on_wire(entry.network.bus, t_send))
+        # the next SYNC's spacing counts from the last SYNC on the wire, not from when its send began
+        self.schedule.sent(on_wire)
         self.sync_times.append(t_sync)
         fb.cycle, fb.t_mono, fb.t_sync = self.syncs, t_sync, time.time()
         # read: the TPDO1 of this SYNC from every module, until the window closes

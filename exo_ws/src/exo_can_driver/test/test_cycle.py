@@ -169,6 +169,35 @@ def test_a_receiver_slow_on_sync_in_the_send_does_not_push_the_next_sync(rig):
 
 
 @pytest.mark.inline
+@pytest.mark.rig_config(sync_period_s=0.004)
+def test_a_sync_held_up_before_the_wire_pushes_the_next_one(rig):
+    """A SYNC whose send waits before the frame is on the bus (a lock, the GIL held by another
+    thread) goes out late; the next one keeps 0.8 P from it as the receivers saw it. Here every
+    third SYNC waits 0.4 P in the send before it is stamped. (With the spacing counted from the
+    send's start, the next SYNC came 0.43 P after the late one on the modules' clock.)"""
+    drv, emu = rig
+    bus = drv.buses[0].network.bus
+    send, count = bus.send, [0]
+
+    def held_up(msg, timeout=None):
+        if msg.arbitration_id == 0x080:
+            count[0] += 1
+            if count[0] % 3 == 0:
+                time.sleep(0.4 * drv.cfg.sync_period_s)
+        send(msg, timeout)
+    bus.send = held_up
+    seen = []
+    emu.network.subscribe(0x080, lambda can_id, data, stamp: seen.append(stamp))
+    enabled(drv)
+    time.sleep(0.3)
+    n0 = len(seen)
+    time.sleep(1.2)
+    t = np.array(seen[n0:])
+    assert len(t) > 150, len(t)
+    assert np.diff(t).min() >= 0.8 * drv.cfg.sync_period_s - 50e-6, np.sort(np.diff(t))[:5]
+
+
+@pytest.mark.inline
 def test_the_cycle_tells_its_queue_buses_it_reads_them_while_it_runs(rig):
     """While the cycle thread runs it takes its virtual bus's frames itself, and says so to the bus
     (exo_module_sim's DriverVirtualBus then has its Notifier look only now and then); stopped, not.

@@ -46,15 +46,20 @@ class FastVirtualBus(VirtualBus):
     """python-can's VirtualBus with a direct copy of each frame instead of ``deepcopy`` (6.7 us ->
     1.3 us a frame, measured by benchmarks/emulator_sync.py's author; ~10 frames a cycle per bus)."""
 
+    stamped_monotonic = None   # when the last frame sent was stamped (monotonic s), see send
+
     @property
     def delivers_in_send(self) -> bool:
         """Whether a receiver on this channel takes frames in the sender's thread (attach_inline):
-        a send then returns after their handling, and the frame was on the bus when it began (the
-        timestamp every receiver and the CAN log see). The driver's SYNC spacing reads it."""
+        a send then returns after their handling."""
         return any(isinstance(q, _InlineDelivery) for q in self.channel)
 
     def send(self, msg: Message, timeout=None) -> None:
+        """The frame is on the bus when it is stamped (the timestamp every receiver and the CAN
+        log see, wall clock), which ``stamped_monotonic`` gives on the monotonic clock: the driver's
+        SYNC spacing counts from it (exo_can_driver.driver.sync_on_wire)."""
         self._check_if_open()
+        self.stamped_monotonic = time.monotonic()
         timestamp = msg.timestamp if self.preserve_timestamps else time.time()
         data = bytes(msg.data)
         for bus_queue in self.channel:
