@@ -174,9 +174,10 @@ def sync_on_wire(bus, send_began: float) -> float:
     """When the SYNC just sent on ``bus`` was on the wire (monotonic s), for the next one's spacing.
     A bus that hands each frame to its receivers within the send (the demo's inline modules,
     exo_module_sim.inline_bus) says when it stamped the frame (``stamped_monotonic``): the send may
-    wait before it (a lock, the GIL: measured 1.8 ms in a soak, which left the next SYNC 0.53 P
-    after it on the log) and the receivers' handling of SYNC comes after it. On any other bus the
-    frame went out somewhere within the send, so at the latest now."""
+    wait before it (a lock, the GIL: up to 1.8 ms measured) and the receivers' handling of SYNC
+    comes after it. A frame another thread sent on the bus after the SYNC only makes that later:
+    the spacing longer, never shorter. On any other bus the frame went out somewhere within the
+    send, so at the latest now."""
     stamped = getattr(bus, "stamped_monotonic", None)
     return stamped if stamped is not None and stamped >= send_began else time.monotonic()
 
