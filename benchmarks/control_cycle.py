@@ -22,6 +22,10 @@ here from /proc over the walk: the demo's descendants' CPU time / wall time), bu
 timestamp order. For ``freeze`` only the SYNC periodicity is judged, and the table says where
 its SYNC periods over 150 % fall against the freezes: during a target's stop, within 50 ms after
 its resume, or at neither (the stops take 0.3 of each 1/3 s: nine tenths of the walk).
+With each ratio the table prints what the counts weigh (``excess_p``): how likely as many long
+periods as the wire's are if its true rate were just twice the baseline's. A walk has a handful of
+them, and against a baseline with none a single one fails the ratio; p near 1 says such a FAIL (or
+PASS) is chance, p < 0.05 that the excess is real (``--strides`` longer gives the counts weight).
 
 ``--alongside`` (a diagnostic, not a target): during each demo one stall monitor per CPU
 (tests/machine_stall.py, SCHED_FIFO 99 above the cycle's priority, pinned to its CPU, waking at the
@@ -52,6 +56,8 @@ import sys
 import threading
 import time
 from pathlib import Path
+
+import scipy.stats
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
@@ -447,6 +453,21 @@ def _ratio(x: float, base: float) -> float:
     return x / base if base > 0 else math.inf
 
 
+def excess_p(count: int, n: int, base_count: int, base_n: int, ratio: float = RATIO_MAX) -> float:
+    """How likely ``count`` or more long periods of ``n`` are when the wire's true rate is just
+    ``ratio`` x the baseline's (``base_count`` of ``base_n``): the one-sided exact test of two Poisson
+    rates, conditional on the sum (count | count + base_count ~ Binomial(sum, p0), p0 = ratio n /
+    (ratio n + base_n)). Small (< 0.05): the wire's excess over the target is not chance. Near 1:
+    the counts say nothing against the target -- with a handful of long periods in a walk, one
+    period more or fewer flips the ratio's verdict, and this says how much that verdict weighs."""
+    total = count + base_count
+    if count == 0 or total == 0 or n <= 0:
+        return 1.0
+    if base_n <= 0:
+        return 0.0
+    return float(scipy.stats.binom.sf(count - 1, total, ratio * n / (ratio * n + base_n)))
+
+
 def judge(r: dict) -> list[dict]:
     """[{target, channel, value, baseline, ratio, limit, ok}] for one scenario."""
     w, base = r["wire"], r["baseline"]["periods"]
@@ -458,7 +479,8 @@ def judge(r: dict) -> list[dict]:
             ratio = _ratio(s[k + "_frac"], base[k + "_frac"])
             out.append({"target": f"SYNC periods {label}", "channel": ch, "value": s[k + "_frac"],
                         "count": s[k], "baseline": base[k + "_frac"], "baseline_count": base[k],
-                        "ratio": ratio, "limit": f"<= {RATIO_MAX:g} x baseline", "ok": ratio <= RATIO_MAX})
+                        "ratio": ratio, "limit": f"<= {RATIO_MAX:g} x baseline", "ok": ratio <= RATIO_MAX,
+                        "excess_p": excess_p(s[k], s["n"], base[k], base["n"])})
     if r["freeze"]:
         return out
     for ch, o in w["order"].items():
@@ -526,6 +548,10 @@ def table(results: list[dict]) -> str:
                 vs, bs = _f(val, "{:.4g}"), _f(t.get("baseline"), "{:.4g}")
             L.append(f"   {t['target']:34s}{t['channel']:>10s}{vs:>18s}{bs:>16s}{_f(t.get('ratio'), '{:.2f}'):>8s}  "
                      f"{t['limit']:22s}{'PASS' if t['ok'] else 'FAIL'}")
+        ev = [f"{t['target'][13:]} [{t['channel']}] p = {t['excess_p']:.2g}" for t in r["targets"] if "excess_p" in t]
+        if ev:
+            L.append(f"   against the ratio target, p (the wire's rate just {RATIO_MAX:g} x the baseline's, "
+                     f"excess_p): {'; '.join(ev)}")
         for ch, s in w["sync"].items():
             L.append(f"   SYNC period p50/p99/max ms [{ch}]: {s['p50_ms']:.3f} / {s['p99_ms']:.3f} / {s['max_ms']:.2f}"
                      f" ({s['n']} periods); baseline {bp['p50_ms']:.3f} / {bp['p99_ms']:.3f} / {bp['max_ms']:.2f}"
