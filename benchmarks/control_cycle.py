@@ -459,12 +459,13 @@ def excess_p(count: int, n: int, base_count: int, base_n: int, ratio: float = RA
     rates, conditional on the sum (count | count + base_count ~ Binomial(sum, p0), p0 = ratio n /
     (ratio n + base_n)). Small (< 0.05): the wire's excess over the target is not chance. Near 1:
     the counts say nothing against the target -- with a handful of long periods in a walk, one
-    period more or fewer flips the ratio's verdict, and this says how much that verdict weighs."""
+    period more or fewer flips the ratio's verdict, and this says how much that verdict weighs.
+    NaN when either side has no period measured."""
+    if base_n <= 0 or n <= 0:
+        return math.nan   # nothing measured to weigh
     total = count + base_count
-    if count == 0 or total == 0 or n <= 0:
+    if count == 0:
         return 1.0
-    if base_n <= 0:
-        return 0.0
     return float(scipy.stats.binom.sf(count - 1, total, ratio * n / (ratio * n + base_n)))
 
 

@@ -1,6 +1,7 @@
 """benchmarks/control_cycle.py's weight of a ratio verdict (``excess_p``): how likely the wire's long
 periods are if its true rate is just at the target (2 x the baseline's). Checked against closed
 forms and against simulated walks of two Poisson processes, not against its own formula."""
+import math
 import sys
 from pathlib import Path
 
@@ -20,6 +21,8 @@ def test_closed_forms():
     assert control_cycle.excess_p(0, 1000, 9, 1000) == 1.0
     # a baseline twice as long halves its weight: 1 against 0 with base_n = 2 n gives p0 = 1/2
     assert abs(control_cycle.excess_p(1, 1000, 0, 2000) - 0.5) < 1e-12
+    # no baseline measured: no weight at all, not a verdict
+    assert math.isnan(control_cycle.excess_p(3, 1000, 0, 0))
 
 
 def test_a_wire_at_the_target_is_seldom_called_over_it_and_one_far_over_it_is():
@@ -34,4 +37,4 @@ def test_a_wire_at_the_target_is_seldom_called_over_it_and_one_far_over_it_is():
 
     assert rejected(2.0) <= 0.05     # the exact conditional test keeps its size
     assert rejected(1.0) <= 0.01     # a wire as good as the baseline almost never
-    assert rejected(8.0) >= 0.9      # 1000 Hz today: 0.23 % against 0.03 %
+    assert rejected(8.0) >= 0.9      # as far over it as 1000 Hz on two buses has been (6-8 x)
