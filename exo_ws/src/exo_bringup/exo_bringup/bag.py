@@ -98,6 +98,7 @@ class BagWriter:
         self._topics: dict[str, tuple[str, list[Qos]]] = {}
         self.written: dict[str, int] = {}
         self.flushed: dict[str, int] = {}   # of ``written``, how many reached the disk (the last flush's)
+        self._removed = False               # the directory was removed while open (folder_removed)
         self.files: list[Path] = []   # closed storage files
         self._infos: list[dict] = []  # their rosbag2 metadata
         self._lock = threading.Lock()
@@ -168,12 +169,20 @@ class BagWriter:
         storage.bio.flush()
         os.fsync(storage.bio.fileno())
         self._last_flush = time.monotonic()
-        self.flushed = dict(self.written)
+        self.flushed = {} if self._removed else dict(self.written)
 
     def close(self) -> None:
         with self._lock:
             self._close_split()
-            self.flushed = dict(self.written)
+            self.flushed = {} if self._removed else dict(self.written)
+
+    def folder_removed(self) -> None:
+        """The bag's directory was removed while the bag was open (its files stay writable, unlinked):
+        nothing of it is on the disk. ``flushed`` is empty from now on, after a flush that another
+        thread has under way as after any later one."""
+        with self._lock:
+            self._removed = True
+            self.flushed = {}
 
 
 def _move_up(split_dir: Path) -> Path:

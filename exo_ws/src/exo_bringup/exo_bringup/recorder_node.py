@@ -242,8 +242,9 @@ class RecorderNode(Node):
         waiting = self._queue.qsize()
         rec, last = self.rec, self.last
         if rec is not None and not self.write_error and not rec.bag.path.is_dir():
-            # the files stay writable while open (unlinked), so nothing else would notice
-            rec.bag.flushed = {}
+            # the files stay writable while open (unlinked), so nothing else would notice; under the
+            # bag's lock, so that a flush of the writer thread under way cannot count them on the disk again
+            rec.bag.folder_removed()
             self._failed(FileNotFoundError(f"{rec.bag.path} was removed while recording: nothing of this bag "
                                            "is left"))
         missing = [t for t in self.required if t not in self.known]

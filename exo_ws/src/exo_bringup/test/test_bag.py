@@ -149,3 +149,20 @@ def test_the_bag_tools_say_what_is_there_instead_of_a_bag(tmp_path, capsys):
             err = capsys.readouterr().err.strip().splitlines()
             assert len(err) == 1 and says in err[0] and "Traceback" not in err[0], (path, err)
     assert closed_bag_problem(tmp_path / "open").startswith(f"{tmp_path / 'open'} is not closed")
+
+
+def test_a_removed_folder_counts_nothing_on_the_disk_whatever_flushes_after(tmp_path):
+    import shutil
+    w = BagWriter(tmp_path / "gone", flush_period_s=60.0)
+    w.add_topic("/a", "std_msgs/msg/Float64")
+    for i in range(20):
+        w.write("/a", 10**18 + i * 10_000_000, cdr(i))
+    w.flush()
+    assert w.flushed == {"/a": 20}
+    shutil.rmtree(tmp_path / "gone")
+    w.folder_removed()
+    assert w.flushed == {}
+    # the recorder's writer thread, which does not know yet, writes and flushes into the unlinked files
+    w.write("/a", 10**18 + 20 * 10_000_000, cdr(20))
+    w.flush()
+    assert w.flushed == {}, "a flush after the removal counted messages on a disk that has none of them"
