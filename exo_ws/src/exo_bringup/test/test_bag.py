@@ -1,6 +1,7 @@
 """exo_bringup.bag without ROS: splits by size and duration, metadata.yaml that a second reader
 (rosbags' Reader, which follows metadata.yaml's file list) accepts, and recovery of a bag whose
 writer process was SIGKILLed, read back with mcap's reader."""
+import shutil
 import signal
 import subprocess
 import sys
@@ -18,6 +19,15 @@ Float64 = TS.types["std_msgs/msg/Float64"]
 
 def cdr(x: float) -> bytes:
     return bytes(TS.serialize_cdr(Float64(data=x), "std_msgs/msg/Float64"))
+
+
+def bag_of(path, n: int, **kw) -> BagWriter:
+    """A BagWriter on ``path`` (``kw`` its splits) with messages 0 .. n-1 on /a at 100 Hz, open."""
+    w = BagWriter(path, **kw)
+    w.add_topic("/a", "std_msgs/msg/Float64")
+    for i in range(n):
+        w.write("/a", 10**18 + i * 10_000_000, cdr(i))
+    return w
 
 
 def read_all(bag):
@@ -97,17 +107,10 @@ def test_recover_after_sigkill(tmp_path):
 
 
 def test_kill_between_split_close_and_metadata_rewrite(tmp_path):
-    w = BagWriter(tmp_path / "k", max_duration_s=1.0)
-    w.add_topic("/a", "std_msgs/msg/Float64")
-    for i in range(300):
-        w.write("/a", 10**18 + i * 10_000_000, cdr(i))
-    w.close()
+    bag_of(tmp_path / "k", 300, max_duration_s=1.0).close()
     full = (tmp_path / "k" / "metadata.yaml").read_text()
     # what a kill right after k_2.mcap was moved up, before metadata.yaml was rewritten, leaves
-    w2 = BagWriter(tmp_path / "k2", max_duration_s=1.0)
-    w2.add_topic("/a", "std_msgs/msg/Float64")
-    for i in range(201):
-        w2.write("/a", 10**18 + i * 10_000_000, cdr(i))   # message 200 opened k2_2
+    w2 = bag_of(tmp_path / "k2", 201, max_duration_s=1.0)   # message 200 opened k2_2; left open
     (tmp_path / "k" / "metadata.yaml").write_text((tmp_path / "k2" / "metadata.yaml").read_text()
                                                   .replace("k2_", "k_"))
     assert [p.name for p in unclosed(tmp_path / "k")] == ["k_2.mcap"]
@@ -152,11 +155,7 @@ def test_the_bag_tools_say_what_is_there_instead_of_a_bag(tmp_path, capsys):
 
 
 def test_a_removed_folder_counts_nothing_on_the_disk_whatever_flushes_after(tmp_path):
-    import shutil
-    w = BagWriter(tmp_path / "gone", flush_period_s=60.0)
-    w.add_topic("/a", "std_msgs/msg/Float64")
-    for i in range(20):
-        w.write("/a", 10**18 + i * 10_000_000, cdr(i))
+    w = bag_of(tmp_path / "gone", 20, flush_period_s=60.0)
     w.flush()
     assert w.flushed == {"/a": 20}
     shutil.rmtree(tmp_path / "gone")
