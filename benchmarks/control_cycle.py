@@ -549,7 +549,8 @@ def table(results: list[dict]) -> str:
                 vs, bs = _f(val, "{:.4g}"), _f(t.get("baseline"), "{:.4g}")
             L.append(f"   {t['target']:34s}{t['channel']:>10s}{vs:>18s}{bs:>16s}{_f(t.get('ratio'), '{:.2f}'):>8s}  "
                      f"{t['limit']:22s}{'PASS' if t['ok'] else 'FAIL'}")
-        ev = [f"{t['target'][13:]} [{t['channel']}] p = {t['excess_p']:.2g}" for t in r["targets"] if "excess_p" in t]
+        ev = [f"{t['target'].removeprefix('SYNC periods ')} [{t['channel']}] p = {t['excess_p']:.2g}"
+              for t in r["targets"] if "excess_p" in t]
         if ev:
             L.append(f"   against the ratio target, p (the wire's rate just {RATIO_MAX:g} x the baseline's, "
                      f"excess_p): {'; '.join(ev)}")
