@@ -19,6 +19,7 @@ latencies and lags are in ms (keys ``*_ms``), loads are fractions of the bit rat
 """
 from __future__ import annotations
 
+import bisect
 import math
 from collections import Counter, namedtuple
 from pathlib import Path
@@ -263,7 +264,7 @@ def tpdo_to_rpdo(frames, nodes: dict[str, list[int]], span=None) -> dict[str, di
             if any(n not in tp for n in nodes[c]):
                 continue
             last = max(max(v) for v in tp.values())
-            k = int(np.searchsorted(rpdo_idx, last, side="right"))
+            k = bisect.bisect_right(rpdo_idx, last)   # np.searchsorted would copy the list each cycle
             if k == len(rpdo_idx):
                 none += 1
                 continue
