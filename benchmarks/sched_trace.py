@@ -16,9 +16,12 @@ kernel) was doing:
 - ``asleep, own process idle``: blocked with nothing of its process running (a wait of its own:
   frames, or the next deadline after a skipped cycle).
 
-The threads that ran on the CPUs in the late spans are summed per process:thread, and the
-cycle thread's CPU time in a long period is compared with its median over all periods (a
-cycle that is slow on its own). The tracing costs the kernel a few us per switch; its ring buffer
+The threads that ran in the late spans are summed per process:thread (while it was runnable,
+those on the CPU it was queued on), and the cycle thread's CPU time in a long period is compared
+with its median over all periods (a cycle that is slow on its own). Over the whole trace, every
+wait of the cycle thread for a CPU is measured, and for the long ones what held that CPU: a
+thread of the walk, another process or a kernel thread (``other:`` and its name), or nothing (the
+CPU idle: the virtual CPU itself was late to run). The tracing costs the kernel a few us per switch; its ring buffer
 is allocated before the demo and read after it, because both stall the machine (done at the walk's
 start and end they held SYNC 18-350 ms).
 """
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import bisect
 import collections
+import math
 import os
 import re
 import statistics
@@ -38,7 +42,7 @@ CYCLE_THREAD = "can-cycle"
 EVENTS = ("sched/sched_switch", "sched/sched_wakeup")
 _SWITCH = re.compile(r"prev_comm=(.*) prev_pid=(\d+) prev_prio=(\d+) prev_state=(\S+) ==> "
                      r"next_comm=(.*) next_pid=(\d+) next_prio=(\d+)")
-_WAKEUP = re.compile(r"comm=(.*) pid=(\d+) prio=(\d+)")
+_WAKEUP = re.compile(r"comm=(.*) pid=(\d+) prio=(\d+)(?: target_cpu=(\d+))?")
 _LINE = re.compile(r"\[(\d+)\]\s+\S+\s+([\d.]+): (sched_switch|sched_wakeup): (.*)")
 
 
@@ -127,7 +131,8 @@ class SchedTrace:
 
 
 def parse(text: str) -> list[tuple]:
-    """(mono s, cpu, "sw", prev tid, prev state, next tid, next comm) and (mono s, cpu, "wk", tid)."""
+    """(mono s, cpu, "sw", prev tid, prev state, next tid, next comm, prev comm) and
+    (mono s, cpu, "wk", tid, the CPU it is woken on)."""
     ev = []
     for line in text.splitlines():
         m = _LINE.search(line)
@@ -137,18 +142,21 @@ def parse(text: str) -> list[tuple]:
         if kind == "sched_switch":
             s = _SWITCH.search(rest)
             if s:
-                ev.append((ts, cpu, "sw", int(s[2]), s[4], int(s[6]), s[5]))
+                ev.append((ts, cpu, "sw", int(s[2]), s[4], int(s[6]), s[5], s[1]))
         else:
             w = _WAKEUP.search(rest)
             if w:
-                ev.append((ts, cpu, "wk", int(w[2])))
+                ev.append((ts, cpu, "wk", int(w[2]), int(w[4]) if w[4] else cpu))
     ev.sort(key=lambda e: e[0])
     return ev
 
 
-def analyse(trace: SchedTrace, text: str, syncs_epoch: list[float], nominal_s: float, factor: float = 1.5) -> dict:
+def analyse(trace: SchedTrace, text: str, syncs_epoch: list[float], nominal_s: float, factor: float = 1.5,
+            wait_s: float = 250e-6) -> dict:
     """The attribution above, from the trace's text and the SYNC send times (epoch s) of one
-    channel; of ``trace`` only its ``names``, ``pids`` and ``offset`` are read."""
+    channel; of ``trace`` only its ``names``, ``pids`` and ``offset`` are read. ``waits``: every
+    wait of the cycle thread for a CPU over the whole trace (from its wake-up or preemption to its
+    run), and of those over ``wait_s`` what held the CPU it waited for."""
     ev = parse(text)
     if not ev:
         return {"error": "the trace holds no scheduler event"}
@@ -160,32 +168,45 @@ def analyse(trace: SchedTrace, text: str, syncs_epoch: list[float], nominal_s: f
     t0, t1 = ev[0][0], ev[-1][0]
     syncs = [t - trace.offset for t in syncs_epoch]
     syncs = [t for t in syncs if t0 < t < t1]
-    # per CPU who ran from when to when (in time order: the ends too); the cycle thread's states
+    # per CPU who ran from when to when (in time order: the ends too); the cycle thread's states,
+    # each with the CPU it runs on or waits for: a wake-up names the CPU the task is queued on, and
+    # on this 2-CPU machine a SCHED_FIFO task woken on a CPU that runs a normal task waits there
+    # for it (the scheduler expects to preempt it at once), whatever the other CPU does
     segs: dict[int, list[tuple[float, float, int]]] = collections.defaultdict(list)
     running: dict[int, tuple[int, float]] = {}
-    state: list[tuple[float, str]] = []   # (from, "running" | "runnable" | "asleep"), in time order
+    comm: dict[int, str] = {}
+    state: list[tuple[float, str, int]] = []   # (from, "running" | "runnable" | "asleep", cpu)
+    on_cpu = False
     for e in ev:
         ts, cpu = e[0], e[1]
         if e[2] == "sw":
             prev, prev_state, nxt = e[3], e[4], e[5]
+            comm[nxt], comm[prev] = e[6], e[7]
             if cpu in running:
                 segs[cpu].append((running[cpu][1], ts, running[cpu][0]))
             running[cpu] = (nxt, ts)
             if prev == cyc:
-                state.append((ts, "runnable" if prev_state.startswith("R") else "asleep"))
+                on_cpu = False
+                state.append((ts, "runnable" if prev_state.startswith("R") else "asleep", cpu))
             if nxt == cyc:
-                state.append((ts, "running"))
-        elif e[3] == cyc:
-            state.append((ts, "runnable"))
+                on_cpu = True
+                state.append((ts, "running", cpu))
+        elif e[3] == cyc and not on_cpu:
+            # a wake-up of a thread still on its CPU (woken between its futex call and the switch
+            # away) changes nothing: it runs on
+            state.append((ts, "runnable", e[4]))
     for cpu, (tid, since) in running.items():
         segs[cpu].append((since, t1, tid))
     ends = {cpu: [u for _, u, _ in v] for cpu, v in segs.items()}
-    state_t = [ts for ts, _ in state]
+    state_t = [ts for ts, _, _ in state]
 
-    def ran(a: float, b: float) -> list[tuple[int, float, float, int]]:
-        """(cpu, from, to, tid) of what ran in [a, b], clipped to it (idle left out)."""
+    def ran(a: float, b: float, only: int | None = None) -> list[tuple[int, float, float, int]]:
+        """(cpu, from, to, tid) of what ran in [a, b] (on CPU ``only``, None: every CPU), clipped
+        to it (idle left out)."""
         out = []
         for cpu, v in segs.items():
+            if only is not None and cpu != only:
+                continue
             i = bisect.bisect_right(ends[cpu], a)
             while i < len(v) and v[i][0] < b:
                 s0, u0, tid = v[i]
@@ -194,22 +215,40 @@ def analyse(trace: SchedTrace, text: str, syncs_epoch: list[float], nominal_s: f
                 i += 1
         return out
 
-    def cycle_states(a: float, b: float) -> list[tuple[float, float, str]]:
-        """(from, to, state) of the cycle thread in [a, b]."""
+    def cycle_states(a: float, b: float) -> list[tuple[float, float, str, int]]:
+        """(from, to, state, cpu) of the cycle thread in [a, b]."""
         i = max(0, bisect.bisect_right(state_t, a) - 1)
         out = []
         for k in range(i, len(state)):
-            ts, st = state[k]
+            ts, st, cpu = state[k]
             if ts >= b:
                 break
             end = state_t[k + 1] if k + 1 < len(state) else b
             lo, hi = max(ts, a), min(end, b)
             if hi > lo:
-                out.append((lo, hi, st))
+                out.append((lo, hi, st, cpu))
         return out
 
+    def name(tid: int) -> str:
+        return trace.names.get(tid) or f"other:{comm.get(tid, tid)}"
+
     def cpu_of_cycle(a: float, b: float) -> float:
-        return sum(u - s for s, u, st in cycle_states(a, b) if st == "running")
+        return sum(u - s for s, u, st, _ in cycle_states(a, b) if st == "running")
+
+    # every wait for a CPU of the whole trace: how long, and what held the CPU meanwhile
+    waits, held_long, held_long_s = [], collections.Counter(), collections.Counter()
+    for k, (ts, st, cpu) in enumerate(state):
+        if st != "runnable" or k + 1 == len(state) or state[k + 1][1] != "running":
+            continue
+        end = state[k + 1][0]
+        waits.append(end - ts)
+        if end - ts > wait_s:
+            by = collections.Counter()
+            for _, x, y, tid in ran(ts, end, cpu):
+                by[tid] += y - x
+            holder = name(by.most_common(1)[0][0]) if by else "nothing (the CPU idle: the VM's)"
+            held_long[holder] += 1
+            held_long_s[holder] += end - ts
 
     per_period = [cpu_of_cycle(a, b) for a, b in zip(syncs, syncs[1:])]
     median_cpu = statistics.median(per_period) if per_period else float("nan")
@@ -222,7 +261,7 @@ def analyse(trace: SchedTrace, text: str, syncs_epoch: list[float], nominal_s: f
             continue
         lo = a + nominal_s   # the missed deadline
         here = collections.Counter()
-        for s, u, st in cycle_states(lo, b):
+        for s, u, st, cpu in cycle_states(lo, b):
             if st == "asleep":
                 mine = [(c, x, y, tid) for c, x, y, tid in ran(s, u) if trace.pids.get(tid) == own and tid != cyc]
                 busy = sum(y - x for _, x, y, _ in mine)
@@ -235,13 +274,13 @@ def analyse(trace: SchedTrace, text: str, syncs_epoch: list[float], nominal_s: f
             else:
                 here[st] += u - s
             if st == "runnable":
-                for _, x, y, tid in ran(s, u):
-                    if tid != cyc:
-                        others[trace.names.get(tid, f"other:{tid}")] += y - x
+                for _, x, y, tid in ran(s, u, cpu):
+                    others[name(tid)] += y - x
         split.update(here)
         long.append({"at_mono_s": a, "period_ms": 1e3 * (b - a), "cycle_cpu_ms": 1e3 * per_period[k],
                      **{key: 1e3 * v for key, v in here.items()}})
     late = sum(split.values())
+    w = sorted(waits)
     return {
         "traced_s": t1 - t0, "syncs": len(syncs), "long_periods": len(long),
         "cycle_thread": trace.names.get(cyc), "median_cycle_cpu_ms": 1e3 * median_cpu,
@@ -249,6 +288,11 @@ def analyse(trace: SchedTrace, text: str, syncs_epoch: list[float], nominal_s: f
         "cpu_held_by_ms": {k: 1e3 * v for k, v in others.most_common(8)},
         "gil_held_by_ms": {k: 1e3 * v for k, v in blockers.most_common(8)},
         "periods": long,
+        "waits": {"n": len(w), "p50_us": 1e6 * w[len(w) // 2] if w else math.nan,
+                  "p99_us": 1e6 * w[min(len(w) - 1, int(0.99 * len(w)))] if w else math.nan,
+                  "max_us": 1e6 * w[-1] if w else math.nan, "over_us": 1e6 * wait_s,
+                  "over": sum(held_long.values()),
+                  "held_by": {k: {"n": n, "ms": 1e3 * held_long_s[k]} for k, n in held_long.most_common(8)}},
     }
 
 
@@ -259,7 +303,7 @@ def report(r: dict) -> str:
     lines = [f"  scheduler trace: {r['traced_s']:.1f} s, {r['syncs']} SYNCs, {r['long_periods']} periods over "
              f"150 %; the cycle thread's CPU a period: median {r['median_cycle_cpu_ms']:.3f} ms"]
     if not r["long_periods"]:
-        return lines[0]
+        return lines[0] + "\n" + report_waits(r)
     heavy = sum(1 for p in r["periods"] if p["cycle_cpu_ms"] > 1.5 * r["median_cycle_cpu_ms"])
     lines.append(f"    past the missed deadlines, {r['late_ms']:.1f} ms in all: " + ", ".join(
         f"{k} {v:.1f} ms ({100 * v / r['late_ms']:.0f} %)" for k, v in r["split_ms"].items()))
@@ -270,4 +314,18 @@ def report(r: dict) -> str:
     if r["gil_held_by_ms"]:
         lines.append("    ran while the cycle slept (its own process: the GIL): " + ", ".join(
             f"{k} {v:.2f} ms" for k, v in r["gil_held_by_ms"].items()))
-    return "\n".join(lines)
+    return "\n".join(lines + [report_waits(r)])
+
+
+def report_waits(r: dict) -> str:
+    """The cycle thread's waits for a CPU over the whole trace, in two lines."""
+    w = r.get("waits")
+    if not w or not w["n"]:
+        return "  waits for a CPU: none traced"
+    line = (f"  the cycle thread's waits for a CPU (wake-up or preemption to run), {w['n']} in the trace: "
+            f"p50 {w['p50_us']:.0f} us, p99 {w['p99_us']:.0f} us, max {w['max_us']:.0f} us; over "
+            f"{w['over_us']:.0f} us: {w['over']}")
+    if w["held_by"]:
+        line += "\n    the CPU it waited for held by: " + ", ".join(
+            f"{k} {v['n']} x ({v['ms']:.2f} ms)" for k, v in w["held_by"].items())
+    return line

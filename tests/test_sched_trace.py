@@ -59,3 +59,41 @@ def test_a_cycle_thread_that_is_not_named_is_said_so():
     r = sched_trace.analyse(SimpleNamespace(offset=OFFSET, names=names, pids=TASKS.pids), TRACE,
                             [OFFSET + 5.0, OFFSET + 5.007], 0.002)
     assert "no thread named can-cycle" in r["error"]
+
+
+KDAMOND = 350   # a kernel thread: not among the walk's threads
+WAITS = "\n".join([
+    "# tracer: nop",
+    switch(4.999, 0, 0, "swapper/0", "R", CYCLE, "can-cycle"),
+    switch(4.999, 1, 0, "swapper/1", "R", RECORDER, "recorder"),   # runs on CPU 1 throughout
+    wakeup(5.0005, 0, CYCLE, "can-cycle"),   # woken on its CPU before it switched away: runs on
+    switch(5.001, 0, CYCLE, "can-cycle", "S", 0, "swapper/0"),
+    wakeup(5.003, 0, CYCLE, "can-cycle"),    # CPU 0 idle, yet it runs 0.4 ms later
+    switch(5.0034, 0, 0, "swapper/0", "R", CYCLE, "can-cycle"),
+    switch(5.004, 0, CYCLE, "can-cycle", "S", KDAMOND, "kdamond.0"),
+    wakeup(5.005, 0, CYCLE, "can-cycle"),    # queued behind kdamond.0 for 0.5 ms
+    switch(5.0055, 0, KDAMOND, "kdamond.0", "R", CYCLE, "can-cycle"),
+    switch(5.0058, 0, CYCLE, "can-cycle", "S", 0, "swapper/0"),
+    wakeup(5.006, 0, CYCLE, "can-cycle"),
+    switch(5.00605, 0, 0, "swapper/0", "R", CYCLE, "can-cycle"),   # 50 us: a short wait
+    switch(5.010, 1, RECORDER, "recorder", "S", 0, "swapper/1"),
+])
+
+
+def test_a_wait_for_a_cpu_is_charged_to_what_held_that_cpu_and_a_wakeup_while_running_is_none():
+    syncs = [OFFSET + t for t in (5.000, 5.002, 5.007)]   # the second period 5 ms of 2: deadline 5.004
+    r = sched_trace.analyse(TASKS, WAITS, syncs, 0.002)
+    # it ran 5.000-5.001 in the first period (the wake-up at 5.0005 found it on its CPU), then
+    # 0.6 + 0.3 + 0.95 ms in the second
+    assert r["median_cycle_cpu_ms"] == pytest.approx((1.0 + 1.85) / 2)
+    # late span 5.004-5.007: asleep 1.0 + 0.2, runnable 0.5 + 0.05, running 0.3 + 0.95
+    assert r["split_ms"] == pytest.approx({"asleep, own process idle": 1.2, "runnable": 0.55, "running": 1.25})
+    # the recorder ran on the other CPU all along; the cycle waited on CPU 0 for kdamond.0 only
+    assert r["cpu_held_by_ms"] == pytest.approx({"other:kdamond.0": 0.5})
+    w = r["waits"]
+    assert w["n"] == 3 and w["over"] == 2
+    assert (w["p50_us"], w["max_us"]) == pytest.approx((400.0, 500.0))
+    held = {k: (v["n"], pytest.approx(v["ms"])) for k, v in w["held_by"].items()}
+    assert held == {"other:kdamond.0": (1, 0.5), "nothing (the CPU idle: the VM's)": (1, 0.4)}
+    text = sched_trace.report(r)
+    assert "3 in the trace" in text and "other:kdamond.0 1 x (0.50 ms)" in text
