@@ -21,14 +21,16 @@ those on the CPU it was queued on), and the cycle thread's CPU time in a long pe
 with its median over all periods (a cycle that is slow on its own). Over the whole trace, every
 wait of the cycle thread for a CPU is measured, and for the long ones what held that CPU: a
 thread of the walk, another process or a kernel thread (``other:`` and its name), or nothing (the
-CPU idle: the virtual CPU itself was late to run). The tracing costs the kernel a few us per switch; its ring buffer
-is allocated before the demo and read after it, because both stall the machine (done at the walk's
-start and end they held SYNC 18-350 ms).
+CPU idle: the virtual CPU itself was late to run). The tracing costs the kernel a few us per
+switch; its ring buffer is allocated before the demo and read after it, because both stall the
+machine (done at the walk's start and end they held SYNC 18-350 ms). The trace is kept in the
+scenario's folder (sched_trace.txt, with sched_tasks.json: ``SchedTrace.load_tasks``).
 """
 from __future__ import annotations
 
 import bisect
 import collections
+import json
 import math
 import os
 import re
@@ -36,6 +38,7 @@ import statistics
 import subprocess
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 TRACEFS = Path("/sys/kernel/tracing")
 CYCLE_THREAD = "can-cycle"
@@ -120,9 +123,23 @@ class SchedTrace:
         _write("trace", "")
         _write("buffer_size_kb", "1408")   # the kernel's default: the memory back
         if text:
-            self.out.mkdir(parents=True, exist_ok=True)
-            (self.out / "sched_trace.txt").write_text(text)
+            self.keep(text)
         return text
+
+    def keep(self, text: str) -> None:
+        """The trace's text in the scenario's folder, with what analyse reads of this object
+        besides it, so that a kept trace can be read again later (``load_tasks``)."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "sched_trace.txt").write_text(text)
+        (self.out / "sched_tasks.json").write_text(json.dumps(
+            {"offset": self.offset, "names": self.names, "pids": self.pids}))
+
+    @staticmethod
+    def load_tasks(out: Path) -> SimpleNamespace:
+        """The ``names``, ``pids`` and ``offset`` ``collect`` kept in ``out``, for ``analyse``."""
+        d = json.loads((Path(out) / "sched_tasks.json").read_text())
+        return SimpleNamespace(offset=d["offset"], names={int(k): v for k, v in d["names"].items()},
+                               pids={int(k): v for k, v in d["pids"].items()})
 
     @property
     def offset(self) -> float:

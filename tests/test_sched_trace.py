@@ -97,3 +97,15 @@ def test_a_wait_for_a_cpu_is_charged_to_what_held_that_cpu_and_a_wakeup_while_ru
     assert held == {"other:kdamond.0": (1, 0.5), "nothing (the CPU idle: the VM's)": (1, 0.4)}
     text = sched_trace.report(r)
     assert "3 in the trace" in text and "other:kdamond.0 1 x (0.50 ms)" in text
+
+
+def test_a_kept_trace_is_read_again_with_its_tasks(tmp_path):
+    trace = object.__new__(sched_trace.SchedTrace)   # no tracefs: only what keep writes
+    trace.out, trace.offsets = tmp_path, [OFFSET - 0.5, OFFSET + 0.5]
+    trace.names, trace.pids = dict(TASKS.names), dict(TASKS.pids)
+    trace.keep(TRACE)
+    again = sched_trace.SchedTrace.load_tasks(tmp_path)
+    assert (again.offset, again.names, again.pids) == (OFFSET, TASKS.names, TASKS.pids)
+    syncs = [OFFSET + t for t in (5.000, 5.002, 5.007)]
+    text = (tmp_path / "sched_trace.txt").read_text()
+    assert sched_trace.analyse(again, text, syncs, 0.002) == sched_trace.analyse(TASKS, TRACE, syncs, 0.002)
