@@ -26,6 +26,9 @@ With each ratio the table prints what the counts weigh (``excess_p``): how likel
 periods as the wire's are if its true rate were just twice the baseline's. A walk has a handful of
 them, and against a baseline with none a single one fails the ratio; p near 1 says such a FAIL (or
 PASS) is chance, p < 0.05 that the excess is real (``--strides`` longer gives the counts weight).
+``--repeat N`` runs the scenarios N times in turn (each with its own baseline, so that the hour's
+changes fall on every scenario alike) and pools each scenario's long periods over its runs, walks
+against baselines: that pooled ratio is the ratio target's verdict, and its p the weight.
 
 ``--alongside`` (a diagnostic, not a target): during each demo one stall monitor per CPU
 (tests/machine_stall.py, SCHED_FIFO 99 above the cycle's priority, pinned to its CPU, waking at the
@@ -40,7 +43,8 @@ missed deadline: ran (its own work), waited for a CPU (and who held it), or slep
 thread of its process ran (the GIL: priority inversion no priority helps).
 
     benchmarks/control_cycle.py --scenarios 500,load,freeze --strides 8 --json out/control_cycle.json \\
-        [--demo .venv/bin/exo-demo] [--priority 50] [--out out/control_cycle] [--alongside] [--sched-trace]
+        [--repeat 1] [--demo .venv/bin/exo-demo] [--priority 50] [--out out/control_cycle] [--alongside] \\
+        [--sched-trace]
 """
 from __future__ import annotations
 
@@ -335,8 +339,10 @@ def _follow(proc, out: Path, strides: int, freeze, monitor, res: dict) -> None:
                     res["freezer"].halt.set()
 
 
-def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
+def scenario(name: str, a, env: dict, has_buses: bool, folder: str | None = None) -> dict:
+    """One scenario's walk and baseline; its files in ``a.out / folder`` (default: its name)."""
     rate, buses, load, freeze = SCENARIOS[name]
+    out = a.out / (folder or name)
     if buses > 1 and not has_buses:
         return {"name": name, "skipped": "this demo has no --buses option"}
     loads = busy_loops(2) if load else []
@@ -346,15 +352,16 @@ def scenario(name: str, a, env: dict, has_buses: bool) -> dict:
         if a.alongside:
             monitors = {cpu: MachineStalls(threshold_s=1.5 / rate, period_s=1.0 / rate, cpu=cpu)
                         for cpu in sorted(os.sched_getaffinity(0))}
-        trace = sched_trace.SchedTrace(a.out / name) if a.sched_trace else None
+        trace = sched_trace.SchedTrace(out) if a.sched_trace else None
         if trace is not None:
             trace.prepare()   # before the demo: the buffer's allocation stalls the machine
-        d = run_demo(a.demo, rate, buses, a.freeze_strides if freeze else a.strides, a.out / name, env,
+        d = run_demo(a.demo, rate, buses, a.freeze_strides if freeze else a.strides, out, env,
                      (a.freezes, a.freeze_s, a.freeze_every) if freeze else None, trace)
         for m in monitors.values():
             m.close()
-        r = {"name": name, "rate_hz": rate, "buses": buses, "load": load, "freeze": freeze, "demo": d}
-        log = a.out / name / "can.log"
+        r = {"name": name, "folder": folder or name, "rate_hz": rate, "buses": buses, "load": load,
+             "freeze": freeze, "demo": d}
+        log = out / "can.log"
         try:
             r["wire"] = can_wire.analyse(log, nominal_s=1.0 / rate)
         except ValueError as exc:
@@ -479,7 +486,8 @@ def judge(r: dict) -> list[dict]:
         for k, label in (("over_150", "> 150 %"), ("over_300", "> 300 %")):
             ratio = _ratio(s[k + "_frac"], base[k + "_frac"])
             out.append({"target": f"SYNC periods {label}", "channel": ch, "value": s[k + "_frac"],
-                        "count": s[k], "baseline": base[k + "_frac"], "baseline_count": base[k],
+                        "count": s[k], "n": s["n"], "baseline": base[k + "_frac"], "baseline_count": base[k],
+                        "baseline_n": base["n"],
                         "ratio": ratio, "limit": f"<= {RATIO_MAX:g} x baseline", "ok": ratio <= RATIO_MAX,
                         "excess_p": excess_p(s[k], s["n"], base[k], base["n"])})
     if r["freeze"]:
@@ -499,6 +507,50 @@ def judge(r: dict) -> list[dict]:
                 "value": max(rms.values()) if rms else None, "limit": f"< {TRACKING_RMS_MAX_DEG:g} every joint",
                 "ok": bool(rms) and all(v < TRACKING_RMS_MAX_DEG for v in rms.values())})
     return out
+
+
+def pooled(results: list[dict]) -> list[dict]:
+    """The ratio targets of each scenario run more than once, over its runs: long periods and
+    periods summed, walks against their baselines; ratio, verdict and excess_p of the sums."""
+    sums: dict[tuple, dict] = {}
+    for r in results:
+        for t in r.get("targets", []):
+            if "excess_p" not in t:
+                continue
+            p = sums.setdefault((r["name"], t["target"], t["channel"]), {
+                "scenario": r["name"], "target": t["target"], "channel": t["channel"], "runs": 0,
+                "count": 0, "n": 0, "baseline_count": 0, "baseline_n": 0})
+            p["runs"] += 1
+            for k in ("count", "n", "baseline_count", "baseline_n"):
+                p[k] += t[k]
+    out = []
+    for p in sums.values():
+        if p["runs"] < 2:
+            continue
+        ratio = _ratio(p["count"] / p["n"] if p["n"] else math.nan,
+                       p["baseline_count"] / p["baseline_n"] if p["baseline_n"] else math.nan)
+        out.append({**p, "ratio": ratio, "ok": ratio <= RATIO_MAX,
+                    "excess_p": excess_p(p["count"], p["n"], p["baseline_count"], p["baseline_n"])})
+    return out
+
+
+def verdict(results: list[dict], pools: list[dict]) -> bool:
+    """Every target met: each run's, but for a scenario run more than once its pooled ratios
+    instead of each run's (a run's handful of long periods weighs little: excess_p)."""
+    pooled_keys = {(p["scenario"], p["target"], p["channel"]) for p in pools}
+    judged = [t["ok"] for r in results for t in r.get("targets", [])
+              if (r["name"], t["target"], t["channel"]) not in pooled_keys] + [p["ok"] for p in pools]
+    return bool(judged) and all(judged)
+
+
+def pooled_table(pools: list[dict]) -> str:
+    L = []
+    for p in pools:
+        L.append(f"   {p['scenario']:>8s} {p['target']:22s}{p['channel']:>6s}: {p['count']} of {p['n']} against "
+                 f"{p['baseline_count']} of {p['baseline_n']} over {p['runs']} runs, ratio {_f(p['ratio'], '{:.2f}')}"
+                 f", p {p['excess_p']:.2g}: {'PASS' if p['ok'] else 'FAIL'}")
+    return "\n".join(["", f"== pooled over the runs (the ratio targets' verdict; <= {RATIO_MAX:g} x baseline)"] + L) \
+        if L else ""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -524,7 +576,7 @@ def table(results: list[dict]) -> str:
             L.append(f"== {r['name']}: skipped ({r['skipped']})")
             continue
         d = r["demo"]
-        L.append(f"== {r['name']}: {r['rate_hz']:g} Hz, {r['buses']} bus(es)"
+        L.append(f"== {r.get('folder', r['name'])}: {r['rate_hz']:g} Hz, {r['buses']} bus(es)"
                  + (", 2 busy loops" if r["load"] else "") + (", freezes" if r["freeze"] else "")
                  + f"; demo exit {d['returncode']}, {d['duration_s']:.0f} s")
         if r.get("left_behind"):
@@ -614,6 +666,8 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", default="500,1000x2,load,freeze",
                     help=f"comma-separated, of {', '.join(SCENARIOS)}")
     ap.add_argument("--strides", type=int, default=8)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run the scenarios this many times in turn; the ratio targets pooled over the runs")
     ap.add_argument("--freeze-strides", type=int, default=None,
                     help="strides of the freeze scenario (default: enough for the freezes at ~1.2 s a stride)")
     ap.add_argument("--freezes", type=int, default=50, help="stops of each frozen process")
@@ -656,9 +710,11 @@ def main(argv=None) -> int:
         raise SystemExit("control_cycle: other processes would share the machine with the walks: "
                          + "; ".join(stray) + ". End them (one stuck in the kernel at SCHED_FIFO: "
                          "`chrt -i -p 0 TID` for each of its threads) and run again")
+    if a.repeat < 1:
+        ap.error("--repeat must be at least 1")
     results = []
-    for n in names:
-        results.append(scenario(n, a, env, has_buses))
+    for k, n in enumerate(names * a.repeat):
+        results.append(scenario(n, a, env, has_buses, f"{n}.{k // len(names) + 1}" if a.repeat > 1 else n))
         left, end = stray_processes(os.getpid()), time.monotonic() + 10.0
         while left and time.monotonic() < end:   # the graph's processes end after the demo's own
             time.sleep(0.5)
@@ -666,13 +722,14 @@ def main(argv=None) -> int:
         if left:   # the demo left them behind: the next scenarios' figures would be theirs too
             results[-1]["left_behind"] = left
             print(f"[control_cycle] {n}: the demo left processes behind: {'; '.join(left)}", flush=True)
-    print(table(results))
+    pools = pooled(results)
+    print(table(results) + pooled_table(pools))
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(results, indent=1, default=str))
+        a.json.write_text(json.dumps({"runs": results, "pooled": pools} if a.repeat > 1 else results,
+                                     indent=1, default=str))
         print(f"[control_cycle] figures in {a.json}")
-    judged = [t for r in results for t in r.get("targets", [])]
-    return 0 if judged and all(t["ok"] for t in judged) else 1
+    return 0 if verdict(results, pools) else 1
 
 
 if __name__ == "__main__":

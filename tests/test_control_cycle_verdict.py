@@ -38,3 +38,38 @@ def test_a_wire_at_the_target_is_seldom_called_over_it_and_one_far_over_it_is():
     assert rejected(2.0) <= 0.05     # the exact conditional test keeps its size
     assert rejected(1.0) <= 0.01     # a wire as good as the baseline almost never
     assert rejected(8.0) >= 0.9      # as far over it as 1000 Hz on two buses has been (6-8 x)
+
+
+def walk(name, count, base_count, n=30000):
+    """A judged run of scenario ``name`` (the freeze kind: only its SYNC targets) with ``count``
+    periods over 150 % of ``n`` against its baseline's ``base_count`` of ``n``; none over 300 %."""
+    periods = lambda c: {"under_80": 0, "over_150": c, "over_150_frac": c / n, "over_300": 0,
+                         "over_300_frac": 0.0, "n": n}
+    r = {"name": name, "freeze": True, "wire": {"sync": {"exo": periods(count)}},
+         "baseline": {"periods": periods(base_count)}}
+    r["targets"] = control_cycle.judge(r)
+    return r
+
+
+def test_runs_of_a_scenario_are_judged_on_their_sums_and_a_single_run_on_its_own():
+    # 1 against 0 fails the first run, 1 against 3 passes the second: together 2 against 3 pass
+    runs = [walk("500", 1, 0), walk("500", 1, 3)]
+    assert [t["ok"] for t in runs[0]["targets"]][1] is False
+    (p150, p300) = control_cycle.pooled(runs)
+    assert (p150["target"], p150["runs"], p150["count"], p150["n"], p150["baseline_count"]) == \
+        ("SYNC periods > 150 %", 2, 2, 60000, 3)
+    assert abs(p150["ratio"] - 2 / 3) < 1e-12 and p150["ok"] and p300["ok"]
+    # the sums' weight is the same test on the sums: 2 against 3, equal lengths
+    assert p150["excess_p"] == control_cycle.excess_p(2, 60000, 3, 60000)
+    assert control_cycle.verdict(runs, control_cycle.pooled(runs))
+    # 4 against 0 in one run and 0 against 0 in the other: the sums fail, with (2/3)^4's weight
+    runs = [walk("500", 4, 0), walk("500", 0, 0)]
+    pools = control_cycle.pooled(runs)
+    assert not pools[0]["ok"] and abs(pools[0]["excess_p"] - (2 / 3) ** 4) < 1e-12
+    assert not control_cycle.verdict(runs, pools)
+    # a scenario run once keeps its own verdict beside pooled ones
+    runs = [walk("500", 1, 0), walk("500", 1, 3), walk("load", 2, 0)]
+    pools = control_cycle.pooled(runs)
+    assert {p["scenario"] for p in pools} == {"500"}
+    assert not control_cycle.verdict(runs, pools)
+    assert "2 of 60000 against 3 of 60000 over 2 runs" in control_cycle.pooled_table(pools)
