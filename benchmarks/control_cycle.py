@@ -549,8 +549,7 @@ def pooled_table(pools: list[dict]) -> str:
         L.append(f"   {p['scenario']:>8s} {p['target']:22s}{p['channel']:>6s}: {p['count']} of {p['n']} against "
                  f"{p['baseline_count']} of {p['baseline_n']} over {p['runs']} runs, ratio {_f(p['ratio'], '{:.2f}')}"
                  f", p {p['excess_p']:.2g}: {'PASS' if p['ok'] else 'FAIL'}")
-    return "\n".join(["", f"== pooled over the runs (the ratio targets' verdict; <= {RATIO_MAX:g} x baseline)"] + L) \
-        if L else ""
+    return "\n".join(["", f"== pooled over the runs (the ratio targets' verdict; <= {RATIO_MAX:g} x baseline)"] + L)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -723,11 +722,12 @@ def main(argv=None) -> int:
             results[-1]["left_behind"] = left
             print(f"[control_cycle] {n}: the demo left processes behind: {'; '.join(left)}", flush=True)
     pools = pooled(results)
-    print(table(results) + pooled_table(pools))
+    print(table(results))
+    if pools:
+        print(pooled_table(pools))
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps({"runs": results, "pooled": pools} if a.repeat > 1 else results,
-                                     indent=1, default=str))
+        a.json.write_text(json.dumps({"runs": results, "pooled": pools}, indent=1, default=str))
         print(f"[control_cycle] figures in {a.json}")
     return 0 if verdict(results, pools) else 1
 
