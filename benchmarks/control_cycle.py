@@ -687,6 +687,8 @@ def main(argv=None) -> int:
     bad = [n for n in names if n not in SCENARIOS]
     if bad:
         ap.error(f"unknown scenario(s) {', '.join(bad)}; known: {', '.join(SCENARIOS)}")
+    if a.repeat < 1:
+        ap.error("--repeat must be at least 1")
     a.demo = shlex.split(a.demo)
     if not Path(a.demo[0]).exists():
         ap.error(f"no demo at {a.demo[0]} (give --demo)")
@@ -709,8 +711,6 @@ def main(argv=None) -> int:
         raise SystemExit("control_cycle: other processes would share the machine with the walks: "
                          + "; ".join(stray) + ". End them (one stuck in the kernel at SCHED_FIFO: "
                          "`chrt -i -p 0 TID` for each of its threads) and run again")
-    if a.repeat < 1:
-        ap.error("--repeat must be at least 1")
     results = []
     for k, n in enumerate(names * a.repeat):
         results.append(scenario(n, a, env, has_buses, f"{n}.{k // len(names) + 1}" if a.repeat > 1 else n))
