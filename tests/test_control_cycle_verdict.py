@@ -54,7 +54,7 @@ def walk(name, count, base_count, n=30000):
 def test_runs_of_a_scenario_are_judged_on_their_sums_and_a_single_run_on_its_own():
     # 1 against 0 fails the first run, 1 against 3 passes the second: together 2 against 3 pass
     runs = [walk("500", 1, 0), walk("500", 1, 3)]
-    assert [t["ok"] for t in runs[0]["targets"]][1] is False
+    assert {t["target"]: t["ok"] for t in runs[0]["targets"]}["SYNC periods > 150 %"] is False
     (p150, p300) = control_cycle.pooled(runs)
     assert (p150["target"], p150["runs"], p150["count"], p150["n"], p150["baseline_count"]) == \
         ("SYNC periods > 150 %", 2, 2, 60000, 3)
