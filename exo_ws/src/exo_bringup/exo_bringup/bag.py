@@ -97,7 +97,7 @@ class BagWriter:
         self.flush_period_s = flush_period_s
         self._topics: dict[str, tuple[str, list[Qos]]] = {}
         self.written: dict[str, int] = {}
-        self.flushed: dict[str, int] = {}   # of ``written``, how many reached the disk (the last flush's)
+        self._flushed: dict[str, int] = {}  # ``written`` at the last flush
         self._removed = False               # the directory was removed while open (folder_removed)
         self.files: list[Path] = []   # closed storage files
         self._infos: list[dict] = []  # their rosbag2 metadata
@@ -169,20 +169,23 @@ class BagWriter:
         storage.bio.flush()
         os.fsync(storage.bio.fileno())
         self._last_flush = time.monotonic()
-        self.flushed = {} if self._removed else dict(self.written)
+        self._flushed = dict(self.written)
 
     def close(self) -> None:
         with self._lock:
             self._close_split()
-            self.flushed = {} if self._removed else dict(self.written)
+            self._flushed = dict(self.written)
+
+    @property
+    def flushed(self) -> dict[str, int]:
+        """Of ``written``, how many reached the disk (the last flush's); none once the folder is gone."""
+        return {} if self._removed else self._flushed
 
     def folder_removed(self) -> None:
         """The bag's directory was removed while the bag was open (its files stay writable, unlinked):
-        nothing of it is on the disk. ``flushed`` is empty from now on, after a flush that another
-        thread has under way as after any later one."""
-        with self._lock:
-            self._removed = True
-            self.flushed = {}
+        nothing of it is on the disk. ``flushed`` is empty from now on, whatever flush another thread
+        has under way or makes later."""
+        self._removed = True
 
 
 def _move_up(split_dir: Path) -> Path:

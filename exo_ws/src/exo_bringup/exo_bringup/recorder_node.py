@@ -242,8 +242,8 @@ class RecorderNode(Node):
         waiting = self._queue.qsize()
         rec, last = self.rec, self.last
         if rec is not None and not self.write_error and not rec.bag.path.is_dir():
-            # the files stay writable while open (unlinked), so nothing else would notice; under the
-            # bag's lock, so that a flush of the writer thread under way cannot count them on the disk again
+            # the files stay writable while open (unlinked), so nothing else would notice; from now on
+            # the bag counts nothing on the disk, whatever the writer thread flushes
             rec.bag.folder_removed()
             self._failed(FileNotFoundError(f"{rec.bag.path} was removed while recording: nothing of this bag "
                                            "is left"))
