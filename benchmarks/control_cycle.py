@@ -342,7 +342,8 @@ def _follow(proc, out: Path, strides: int, freeze, monitor, res: dict) -> None:
 def scenario(name: str, a, env: dict, has_buses: bool, folder: str | None = None) -> dict:
     """One scenario's walk and baseline; its files in ``a.out / folder`` (default: its name)."""
     rate, buses, load, freeze = SCENARIOS[name]
-    out = a.out / (folder or name)
+    folder = folder or name
+    out = a.out / folder
     if buses > 1 and not has_buses:
         return {"name": name, "skipped": "this demo has no --buses option"}
     loads = busy_loops(2) if load else []
@@ -359,7 +360,7 @@ def scenario(name: str, a, env: dict, has_buses: bool, folder: str | None = None
                      (a.freezes, a.freeze_s, a.freeze_every) if freeze else None, trace)
         for m in monitors.values():
             m.close()
-        r = {"name": name, "folder": folder or name, "rate_hz": rate, "buses": buses, "load": load,
+        r = {"name": name, "folder": folder, "rate_hz": rate, "buses": buses, "load": load,
              "freeze": freeze, "demo": d}
         log = out / "can.log"
         try:
@@ -484,12 +485,9 @@ def judge(r: dict) -> list[dict]:
         out.append({"target": "SYNC periods < 80 %", "channel": ch, "value": s["under_80"], "limit": "0",
                     "baseline": base["under_80"], "ok": s["under_80"] == 0})
         for k, label in (("over_150", "> 150 %"), ("over_300", "> 300 %")):
-            ratio = _ratio(s[k + "_frac"], base[k + "_frac"])
             out.append({"target": f"SYNC periods {label}", "channel": ch, "value": s[k + "_frac"],
-                        "count": s[k], "n": s["n"], "baseline": base[k + "_frac"], "baseline_count": base[k],
-                        "baseline_n": base["n"],
-                        "ratio": ratio, "limit": f"<= {RATIO_MAX:g} x baseline", "ok": ratio <= RATIO_MAX,
-                        "excess_p": excess_p(s[k], s["n"], base[k], base["n"])})
+                        "baseline": base[k + "_frac"], "limit": f"<= {RATIO_MAX:g} x baseline",
+                        **ratio_target(s[k], s["n"], base[k], base["n"])})
     if r["freeze"]:
         return out
     for ch, o in w["order"].items():
@@ -509,6 +507,15 @@ def judge(r: dict) -> list[dict]:
     return out
 
 
+def ratio_target(count: int, n: int, base_count: int, base_n: int) -> dict:
+    """A ratio target from its counts: ``count`` long periods of ``n`` against the baseline's
+    ``base_count`` of ``base_n``; the ratio of the fractions (NaN where nothing was measured), the
+    verdict and its weight (excess_p)."""
+    ratio = _ratio(count / n if n else math.nan, base_count / base_n if base_n else math.nan)
+    return {"count": count, "n": n, "baseline_count": base_count, "baseline_n": base_n, "ratio": ratio,
+            "ok": ratio <= RATIO_MAX, "excess_p": excess_p(count, n, base_count, base_n)}
+
+
 def pooled(results: list[dict]) -> list[dict]:
     """The ratio targets of each scenario run more than once, over its runs: long periods and
     periods summed, walks against their baselines; ratio, verdict and excess_p of the sums."""
@@ -523,15 +530,8 @@ def pooled(results: list[dict]) -> list[dict]:
             p["runs"] += 1
             for k in ("count", "n", "baseline_count", "baseline_n"):
                 p[k] += t[k]
-    out = []
-    for p in sums.values():
-        if p["runs"] < 2:
-            continue
-        ratio = _ratio(p["count"] / p["n"] if p["n"] else math.nan,
-                       p["baseline_count"] / p["baseline_n"] if p["baseline_n"] else math.nan)
-        out.append({**p, "ratio": ratio, "ok": ratio <= RATIO_MAX,
-                    "excess_p": excess_p(p["count"], p["n"], p["baseline_count"], p["baseline_n"])})
-    return out
+    return [{**p, **ratio_target(p["count"], p["n"], p["baseline_count"], p["baseline_n"])}
+            for p in sums.values() if p["runs"] >= 2]
 
 
 def verdict(results: list[dict], pools: list[dict]) -> bool:
