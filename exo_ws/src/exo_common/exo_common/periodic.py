@@ -85,15 +85,16 @@ class SampleWindow:
         return min(self._n, self.size)
 
     def last(self, n: int | None = None) -> np.ndarray:
-        """The newest ``n`` (all: None) samples, oldest first (a copy)."""
-        while True:   # the array is copied whole in one C call, and again if the writer appended meanwhile
+        """The newest ``n`` (all: None) samples, oldest first (a copy). Only those are copied (the
+        caller may be a worker of the cycle process, whose copy holds the GIL the cycle thread
+        waits for), and again if the writer appended so many meanwhile that it overwrote them."""
+        while True:
             count = self._n
-            a = self._a.copy()
-            if count == self._n:
-                break
-        k = min(count, self.size) if n is None else max(0, min(n, count, self.size))
-        i = count % self.size
-        return a[i - k:i] if k <= i else np.concatenate((a[self.size - (k - i):], a[:i]))
+            k = min(count, self.size) if n is None else max(0, min(n, count, self.size))
+            i = count % self.size
+            out = self._a[i - k:i].copy() if k <= i else np.concatenate((self._a[self.size - (k - i):], self._a[:i]))
+            if self._n - count <= self.size - k:   # the appends since wrote only slots outside these k
+                return out
 
     def __iter__(self):
         return iter(self.last().tolist())

@@ -32,15 +32,17 @@ def test_a_window_taken_while_the_writer_appends_is_in_order():
         def __setitem__(self, i, x):
             real[i] = x
 
-        def copy(self):
+        def __getitem__(self, key):   # the reader's copy of the newest samples begins
             if not self.appended:
                 self.appended = 1
                 w.append(20.0)
-            return real.copy()
+            return real[key]
 
     w._a = WriterInTheCopy()
     assert w.last(8).tolist() == [float(k) for k in range(13, 21)]
     assert w.last().tolist() == [float(k) for k in range(13, 21)]
+    w._a = real
+    assert w.last(3).tolist() == [18.0, 19.0, 20.0]   # an append that overwrote none of them: one copy
 
 
 def test_a_window_needs_a_size():
