@@ -36,6 +36,7 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import SetBool, Trigger
 
+from exo_can_driver.sync_cycle import SKIP_CAUSES
 from exo_common import contract
 from exo_common import profile as graph_profile
 from exo_panel import access
@@ -89,6 +90,9 @@ def summarize(c: Collector, t_from: float, t_to: float, strides: int, bus: str) 
     for key in ("commands_rejected", "expired_command_cycles", "missed", "feedback_late", "monitor_dropped"):
         out[key] = max((int(c.value(n, key) or 0) for n in bus_diag), default=0)
     out["cycles_skipped"] = out.pop("missed")   # the bus cycle's: late cycles skipped (sync_cycle)
+    # of those, the skips of a late start by what made it late (sync_cycle.late_start_cause)
+    out["skipped_by"] = {cause: max((int(c.value(n, f"skipped_by_{cause}") or 0) for n in bus_diag), default=0)
+                         for cause in SKIP_CAUSES}
     # where a cycle's time goes: wake-up after the deadline, waiting for the TPDO1s, update, write
     out["cycle_phases_ms"] = {ph: {k: max((float(c.value(n, f"{ph}_{k}_ms") or "nan") for n in bus_diag),
                                          default=float("nan")) for k in ("p50", "p99", "max")}
@@ -239,6 +243,15 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
     return summary
 
 
+def skipped_by(s: dict) -> str:
+    """What made the skipped cycles' starts late, for the summary line ("" when none was)."""
+    by = s.get("skipped_by", {})
+    if not any(by.values()):
+        return ""
+    words = {"cycle": "the cycle before ran long", "serving": "serving ran long", "wakeup": "slept past it"}
+    return " (late starts: " + ", ".join(f"{words[c]} {by[c]}" for c in SKIP_CAUSES) + ")"
+
+
 def format_table(s: dict) -> str:
     lines = [f"{'joint':12s}{'RMS err deg':>12s}{'max err deg':>12s}{'peak joint Nm':>15s}{'peak motor Nm':>15s}"]
     for j in s["tracking_rms_deg"]:
@@ -246,7 +259,7 @@ def format_table(s: dict) -> str:
                      f"{s['peak_joint_torque_Nm'][j]:15.1f}{s['peak_motor_torque_Nm'][j]:15.1f}")
     p = s["sync_period_ms"]
     lines.append(f"bus cycle: SYNC period p50 {p['p50']:.2f} ms, p99 {p['p99']:.2f} ms, max {p['max']:.1f} ms; "
-                 f"cycles skipped {s['cycles_skipped']}; TPDO1s past the read window {s['feedback_late']}; "
+                 f"cycles skipped {s['cycles_skipped']}{skipped_by(s)}; TPDO1s past the read window {s['feedback_late']}; "
                  f"bus {s['bus']} x {s.get('buses', 1)}\n"
                  f"measurement -> command (SYNC -> RPDO1) p50 {s['command_age_ms']['p50']:.2f} ms, p99 "
                  f"{s['command_age_ms']['p99']:.2f} ms, max {s['command_age_ms']['max']:.1f} ms; "

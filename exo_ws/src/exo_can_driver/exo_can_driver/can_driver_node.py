@@ -65,6 +65,7 @@ from . import cia402, commands, lifecycle, realtime
 from .cycle import Cycle
 from .driver import CanDriver, DriverError, cycle_timing_of
 from .ros_shell import bus_config, declare_bus_parameters
+from .sync_cycle import SKIP_CAUSES
 
 AUTOSTART_TRIES = 3
 
@@ -532,6 +533,7 @@ class CanDriverNode(LifecycleNode):
                     ("cycle_p50_ms", f"{timing['p50_ms']:.3f}"), ("cycle_p99_ms", f"{timing['p99_ms']:.3f}"),
                     ("cycle_max_ms", f"{timing['max_ms']:.3f}"), ("overruns", timing["overruns"]),
                     ("missed", timing["missed"]),
+                    *((f"skipped_by_{c}", timing[f"skipped_by_{c}"]) for c in SKIP_CAUSES),
                     *((k, f"{v:.3f}") for k, v in timing.items() if k.startswith(("wake_", "read_", "update_", "write_"))),
                     *((f"realtime_{k}", v) for k, v in s.realtime.items()),
                     *((f"realtime_ros_side_{k}", v) for k, v in self.ros_realtime.items()),

@@ -55,7 +55,7 @@ from .config import BusConfig, ModuleConfig, check_rate
 from .can_log import CanLog
 from .drive_setup import DriverError, SdoTrail, configure, refused
 from .network import GuardedNetwork, worth_reporting
-from .sync_cycle import SyncSchedule
+from .sync_cycle import SKIP_CAUSES, SyncSchedule, late_start_cause
 
 log = logging.getLogger(__name__)
 # BaseNode402 warns that the mode objects are not in a PDO: by design here, the mode is set by SDO
@@ -160,13 +160,16 @@ def cycle_timing_of(samples: dict) -> dict:
     SYNC -> last RPDO1 (``sync_to_rpdo_*_ms``), the phases (``wake_*``: after the deadline,
     ``read_*``: waiting for the TPDO1s, ``update_*``, ``write_*``: the RPDO1s; ms), and totals:
     ``missed``, the cycles skipped (periods without SYNC), ``overruns`` (write after the next
-    deadline), ``feedback_late`` (module-cycles whose TPDO1 missed the read window)."""
+    deadline), ``feedback_late`` (module-cycles whose TPDO1 missed the read window), and
+    ``skipped_by_<cause>`` (sync_cycle.SKIP_CAUSES): the cycles skipped because their start was
+    late, by what made it late (each such skip once, whatever number of periods it lost)."""
     times = samples["sync_times"]
     out = {**spread_ms(np.diff(times) if len(times) > 1 else ()),
            **{f"sync_to_rpdo_{k}": v for k, v in spread_ms(samples["sync_to_rpdo"]).items()}}
     for k in PHASES:
         out.update({f"{k}_{q}": x for q, x in spread_ms(samples[k]).items()})
     out.update({k: samples[k] for k in ("missed", "overruns", "feedback_late")})
+    out.update({f"skipped_by_{c}": samples["late_starts"][c] for c in SKIP_CAUSES})
     return out
 
 
@@ -260,6 +263,7 @@ class CanDriver:
         self.phases = {k: SampleWindow(5000) for k in PHASES}   # s, per PHASES
         self.feedback_late = 0    # module-cycles whose TPDO1 missed the window
         self.overruns = 0         # cycles whose write ended after the next deadline
+        self.late_starts = dict.fromkeys(SKIP_CAUSES, 0)   # late starts skipped, by cause (late_start_cause)
         # update(feedback) -> (positions, torques) in ``names`` order (rad, N m) or None (zero torque):
         # the controller, called in the cycle thread between read and write. None: set_command's.
         self.update = None
@@ -415,6 +419,7 @@ class CanDriver:
         if self.on_thread_start is not None:
             self.on_thread_start()
         self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
+        cycle_end = -math.inf   # when the last cycle's work ended (monotonic s)
         try:
             while not self._stop.is_set():
                 if self.idle is not None:   # the idle part of the period, up to SERVE_END before the hold
@@ -425,11 +430,13 @@ class CanDriver:
                         if worth_reporting(self.cycle_errors):
                             log.exception("serving the cycle process's requests failed (%d so far)",
                                           self.cycle_errors)
+                idle_end = time.monotonic()
                 # not Event.wait: no lock shared with another thread here
                 realtime.sleep_until(sched.wake_at(), self.gil_hold_s)
                 now = time.monotonic()
                 self.phases["wake"].append(now - sched.wake_at())
                 if sched.late(now):
+                    self.late_starts[late_start_cause(cycle_end, idle_end, sched.wake_at())] += 1
                     sched.skip(now)
                     continue
                 try:
@@ -440,7 +447,8 @@ class CanDriver:
                         log.exception("bus cycle failed (%d so far)", self.cycle_errors)
                     if sched.wake_at() <= now:   # it failed before its SYNC: that period is lost
                         sched.skip(now)
-                if time.monotonic() > sched.wake_at():   # the schedule already holds the next cycle's start
+                cycle_end = time.monotonic()
+                if cycle_end > sched.wake_at():   # the schedule already holds the next cycle's start
                     self.overruns += 1
         finally:
             if self.idle is not None:
@@ -935,7 +943,7 @@ class CanDriver:
         return {"sync_times": self.sync_times.last(last), "sync_to_rpdo": self.write_delays.last(last),
                 **{k: w.last(last) for k, w in self.phases.items()},
                 "missed": self.schedule.skipped if self.schedule else 0, "overruns": self.overruns,
-                "feedback_late": self.feedback_late}
+                "feedback_late": self.feedback_late, "late_starts": dict(self.late_starts)}
 
     def cycle_timing(self, last: int = 1000) -> dict:
         """``cycle_timing_of`` the last ``last`` cycles (in this process)."""

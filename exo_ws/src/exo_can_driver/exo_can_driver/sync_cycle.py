@@ -25,6 +25,20 @@ import math
 # 500 Hz on this 2-core VM with 0.2: a quarter of the periods were 2 P or more)
 LATE_TOLERANCE = 0.5
 MIN_SPACING = 0.8      # of the period: SYNC to SYNC, never less
+# what made a skipped cycle's start late (``late_start_cause``), as /diagnostics and the demo count them
+SKIP_CAUSES = ("cycle", "serving", "wakeup")
+
+
+def late_start_cause(cycle_end: float, idle_end: float, due: float) -> str:
+    """Why a cycle due at ``due`` started too late, from when the cycle before it ended its work
+    (``cycle_end``) and when the idle part of the period after it ended (``idle_end``: the cycle
+    thread answering its process's requests, and taking the GIL back after them); monotonic s.
+    "cycle": the work of the cycle before ran past ``due``; "serving": the idle part did; "wakeup":
+    neither, the sleep to ``due`` ended late (woken late by the OS or the machine under it, or the
+    GIL taken back late at its end)."""
+    if cycle_end >= due:
+        return "cycle"
+    return "serving" if idle_end >= due else "wakeup"
 
 
 class SyncSchedule:

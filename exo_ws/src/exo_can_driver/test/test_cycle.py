@@ -260,3 +260,57 @@ def test_the_cycle_thread_serves_its_process_between_cycles_and_releases_it_when
     assert drv.syncs > n + 20 and drv.cycle_errors > errors + 20
     drv.stop_cycle()
     assert drv.idle.released == 1
+
+
+class SlowIdle(IdleRecorder):
+    """Serving that runs 0.8 of a period past its end every ``every``-th time (a request answered
+    late, the GIL taken back late after it)."""
+
+    def __init__(self, period, every=25, times=8):
+        super().__init__()
+        self.period, self.every, self.times = period, every, times
+
+    def serve_until(self, until):
+        super().serve_until(until)
+        if len(self.calls) % self.every == 0 and self.times > 0:
+            self.times -= 1
+            time.sleep(max(0.0, until - time.monotonic()) + 0.8 * self.period)
+
+
+@pytest.mark.parametrize("cause", ["cycle", "serving", "wakeup"])
+def test_a_skipped_cycle_is_counted_by_what_made_its_start_late(rig, monkeypatch, cause):
+    """Eight times a cycle's start is made 0.8 of a period late, by the work of the cycle before it
+    (a slow update), by the idle part of the period (serving) or by the sleep to it (a late
+    wake-up): each is skipped, and /diagnostics's skipped_by_<cause> counts them under that cause
+    (this VM's own stalls may add a few under any cause)."""
+    drv, _ = rig
+    period = drv.cfg.sync_period_s
+    left = {"n": 8}
+    if cause == "cycle":
+        def update(fb):
+            if fb.cycle % 25 == 0 and left["n"] > 0:
+                left["n"] -= 1
+                time.sleep(1.8 * period)   # past the next cycle's start by 0.8 P or more
+            return np.zeros(4), np.zeros(4)
+        drv.update = update
+    elif cause == "serving":
+        drv.idle = SlowIdle(period)
+    else:
+        sleep_until = driver.realtime.sleep_until
+        calls = {"n": 0}
+
+        def late_sleep(deadline, hold_s=0.0):
+            sleep_until(deadline, hold_s)
+            calls["n"] += 1
+            if calls["n"] % 25 == 0 and left["n"] > 0:
+                left["n"] -= 1
+                time.sleep(0.8 * period)
+        monkeypatch.setattr(driver.realtime, "sleep_until", late_sleep)
+    enabled(drv)
+    time.sleep(1.5)
+    drv.stop_cycle()
+    t = drv.cycle_timing()
+    by = {c: t[f"skipped_by_{c}"] for c in ("cycle", "serving", "wakeup")}
+    assert by[cause] >= 8, by
+    assert by[cause] > sum(by.values()) / 2, by
+    assert t["missed"] >= sum(by.values()), (t["missed"], by)

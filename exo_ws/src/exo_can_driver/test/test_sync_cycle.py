@@ -3,7 +3,7 @@ burst -- simulated against random host lateness, judged on the resulting send ti
 import numpy as np
 import pytest
 
-from exo_can_driver.sync_cycle import LATE_TOLERANCE, MIN_SPACING, SyncSchedule
+from exo_can_driver.sync_cycle import LATE_TOLERANCE, MIN_SPACING, SKIP_CAUSES, SyncSchedule, late_start_cause
 
 P = 0.002
 
@@ -55,3 +55,12 @@ def test_late_within_tolerance_delays_the_next_instead_of_skipping_it():
     lateness[3] = 0.15 * P          # within the tolerance: sent, the next one still on its grid point
     t, sched = run(lateness)
     assert sched.skipped == 0 and np.diff(t).min() >= MIN_SPACING * P - 1e-12
+
+
+def test_a_late_start_is_put_down_to_what_ran_past_its_due_time():
+    due = 10.0
+    assert late_start_cause(cycle_end=10.2, idle_end=10.3, due=due) == "cycle"     # the work ran past it
+    assert late_start_cause(cycle_end=9.6, idle_end=10.1, due=due) == "serving"    # then the idle part
+    assert late_start_cause(cycle_end=9.6, idle_end=9.7, due=due) == "wakeup"      # neither: the sleep
+    assert late_start_cause(cycle_end=float("-inf"), idle_end=9.0, due=due) == "wakeup"   # the first cycle
+    assert set(SKIP_CAUSES) == {"cycle", "serving", "wakeup"}
