@@ -259,7 +259,8 @@ def format_table(s: dict) -> str:
                      f"{s['peak_joint_torque_Nm'][j]:15.1f}{s['peak_motor_torque_Nm'][j]:15.1f}")
     p = s["sync_period_ms"]
     lines.append(f"bus cycle: SYNC period p50 {p['p50']:.2f} ms, p99 {p['p99']:.2f} ms, max {p['max']:.1f} ms; "
-                 f"cycles skipped {s['cycles_skipped']}{skipped_by(s)}; TPDO1s past the read window {s['feedback_late']}; "
+                 f"cycles skipped {s['cycles_skipped']}{skipped_by(s)}; "
+                 f"TPDO1s past the read window {s['feedback_late']}; "
                  f"bus {s['bus']} x {s.get('buses', 1)}\n"
                  f"measurement -> command (SYNC -> RPDO1) p50 {s['command_age_ms']['p50']:.2f} ms, p99 "
                  f"{s['command_age_ms']['p99']:.2f} ms, max {s['command_age_ms']['max']:.1f} ms; "
