@@ -244,12 +244,14 @@ def run(strides: int, speed: float, out: Path, bus: str | None = None, rate_hz: 
 
 
 def skipped_by(s: dict) -> str:
-    """What made the skipped cycles' starts late, for the summary line ("" when none was)."""
+    """What made the skipped cycles' starts late, for the summary line ("" when none was). A late
+    start counts once, however many periods it lost, so they add up to at most the skipped cycles."""
     by = s.get("skipped_by", {})
     if not any(by.values()):
         return ""
     words = {"cycle": "the cycle before ran long", "serving": "serving ran long", "wakeup": "slept past it"}
-    return " (late starts: " + ", ".join(f"{words[c]} {by[c]}" for c in SKIP_CAUSES) + ")"
+    return (f" ({sum(by.values())} late starts: " + ", ".join(f"{words[c]} {by[c]}" for c in SKIP_CAUSES)
+            + ")")
 
 
 def format_table(s: dict) -> str:

@@ -263,7 +263,7 @@ class CanDriver:
         self.phases = {k: SampleWindow(5000) for k in PHASES}   # s, per PHASES
         self.feedback_late = 0    # module-cycles whose TPDO1 missed the window
         self.overruns = 0         # cycles whose write ended after the next deadline
-        self.late_starts = dict.fromkeys(SKIP_CAUSES, 0)   # late starts skipped, by cause (late_start_cause)
+        self.late_starts = dict.fromkeys(SKIP_CAUSES, 0)   # late starts skipped, by cause (late_start_cause), this run
         # update(feedback) -> (positions, torques) in ``names`` order (rad, N m) or None (zero torque):
         # the controller, called in the cycle thread between read and write. None: set_command's.
         self.update = None
@@ -419,6 +419,7 @@ class CanDriver:
         if self.on_thread_start is not None:
             self.on_thread_start()
         self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
+        self.late_starts = dict.fromkeys(SKIP_CAUSES, 0)   # from this start on, as the schedule's skipped
         cycle_end = -math.inf   # when the last cycle's work ended (monotonic s)
         try:
             while not self._stop.is_set():

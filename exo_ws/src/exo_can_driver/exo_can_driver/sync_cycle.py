@@ -33,6 +33,8 @@ def late_start_cause(cycle_end: float, idle_end: float, due: float) -> str:
     """Why a cycle due at ``due`` started too late, from when the cycle before it ended its work
     (``cycle_end``) and when the idle part of the period after it ended (``idle_end``: the cycle
     thread answering its process's requests, and taking the GIL back after them); monotonic s.
+    ``due`` is when it was to start (``SyncSchedule.wake_at``): its deadline, or up to the tolerance
+    later when the SYNC before it was late -- that part of the lateness is not put down to a cause.
     "cycle": the work of the cycle before ran past ``due``; "serving": the idle part did; "wakeup":
     neither, the sleep to ``due`` ended late (woken late by the OS or the machine under it, or the
     GIL taken back late at its end)."""

@@ -263,29 +263,29 @@ def test_the_cycle_thread_serves_its_process_between_cycles_and_releases_it_when
 
 
 class SlowIdle(IdleRecorder):
-    """Serving that runs 0.8 of a period past its end every ``every``-th time (a request answered
-    late, the GIL taken back late after it)."""
+    """Serving that runs ``past`` s beyond its end (a request answered late, the GIL taken back
+    late after it) every ``every``-th time, ``times`` times."""
 
-    def __init__(self, period, every=25, times=8):
+    def __init__(self, past, every=25, times=12):
         super().__init__()
-        self.period, self.every, self.times = period, every, times
+        self.past, self.every, self.times = past, every, times
 
     def serve_until(self, until):
         super().serve_until(until)
         if len(self.calls) % self.every == 0 and self.times > 0:
             self.times -= 1
-            time.sleep(max(0.0, until - time.monotonic()) + 0.8 * self.period)
+            time.sleep(max(0.0, until - time.monotonic()) + self.past)
 
 
 @pytest.mark.parametrize("cause", ["cycle", "serving", "wakeup"])
 def test_a_skipped_cycle_is_counted_by_what_made_its_start_late(rig, monkeypatch, cause):
-    """Eight times a cycle's start is made 0.8 of a period late, by the work of the cycle before it
+    """Twelve times a cycle's start is made 0.8 of a period late, by the work of the cycle before it
     (a slow update), by the idle part of the period (serving) or by the sleep to it (a late
     wake-up): each is skipped, and /diagnostics's skipped_by_<cause> counts them under that cause
     (this VM's own stalls may add a few under any cause)."""
     drv, _ = rig
     period = drv.cfg.sync_period_s
-    left = {"n": 8}
+    left = {"n": 12}
     if cause == "cycle":
         def update(fb):
             if fb.cycle % 25 == 0 and left["n"] > 0:
@@ -293,8 +293,8 @@ def test_a_skipped_cycle_is_counted_by_what_made_its_start_late(rig, monkeypatch
                 time.sleep(1.8 * period)   # past the next cycle's start by 0.8 P or more
             return np.zeros(4), np.zeros(4)
         drv.update = update
-    elif cause == "serving":
-        drv.idle = SlowIdle(period)
+    elif cause == "serving":   # the serving ends SERVE_END and the GIL's hold before the start: past it by 0.8 P
+        drv.idle = SlowIdle(drv._serve_end_s + drv.gil_hold_s + 0.8 * period)
     else:
         sleep_until = driver.realtime.sleep_until
         calls = {"n": 0}
@@ -311,6 +311,6 @@ def test_a_skipped_cycle_is_counted_by_what_made_its_start_late(rig, monkeypatch
     drv.stop_cycle()
     t = drv.cycle_timing()
     by = {c: t[f"skipped_by_{c}"] for c in ("cycle", "serving", "wakeup")}
-    assert by[cause] >= 8, by
+    assert by[cause] >= 12, by
     assert by[cause] > sum(by.values()) / 2, by
     assert t["missed"] >= sum(by.values()), (t["missed"], by)

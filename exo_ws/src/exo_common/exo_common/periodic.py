@@ -87,7 +87,10 @@ class SampleWindow:
     def last(self, n: int | None = None) -> np.ndarray:
         """The newest ``n`` (all: None) samples, oldest first (a copy). Only those are copied (the
         caller may be a worker of the cycle process, whose copy holds the GIL the cycle thread
-        waits for), and again if the writer appended so many meanwhile that it overwrote them."""
+        waits for), and again if the writer appended so many meanwhile that it overwrote them.
+        ``append`` writes its slot and counts it with no thread switch between (CPython switches
+        threads at calls and loop jumps, not between those two statements); a switch there would
+        hide one overwrite of a whole window's oldest sample, as the whole-window copy did before."""
         while True:
             count = self._n
             k = min(count, self.size) if n is None else max(0, min(n, count, self.size))

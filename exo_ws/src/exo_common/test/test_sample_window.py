@@ -18,31 +18,42 @@ def test_the_window_is_the_newest_samples_in_order(count):
         assert w.last(n).tolist() == list(ref)[len(ref) - min(n, len(ref)):]
 
 
-def test_a_window_taken_while_the_writer_appends_is_in_order():
-    """The writer (the cycle thread) may append between a reader's look at the count and its copy:
-    that copy holds the newest sample where the window's oldest was; the reader must take another."""
-    w = SampleWindow(8)
-    for k in range(20):
+class WriterInTheCopy:
+    """Stands in for a window's array: the writer appends ``appends`` samples when the reader's copy
+    begins (the reader's first look at the array)."""
+
+    def __init__(self, window, appends):
+        self.w, self.real, self.appends = window, window._a, appends
+
+    def __setitem__(self, i, x):
+        self.real[i] = x
+
+    def __getitem__(self, key):
+        while self.appends:
+            self.appends -= 1
+            self.w.append(float(self.w._n))
+        return self.real[key]
+
+
+def window(size, count):
+    w = SampleWindow(size)
+    for k in range(count):
         w.append(float(k))
-    real = w._a
+    return w
 
-    class WriterInTheCopy:
-        appended = 0
 
-        def __setitem__(self, i, x):
-            real[i] = x
-
-        def __getitem__(self, key):   # the reader's copy of the newest samples begins
-            if not self.appended:
-                self.appended = 1
-                w.append(20.0)
-            return real[key]
-
-    w._a = WriterInTheCopy()
-    assert w.last(8).tolist() == [float(k) for k in range(13, 21)]
-    assert w.last().tolist() == [float(k) for k in range(13, 21)]
-    w._a = real
-    assert w.last(3).tolist() == [18.0, 19.0, 20.0]   # an append that overwrote none of them: one copy
+@pytest.mark.parametrize("n, appends, newest", [
+    (8, 1, range(13, 21)),   # one append overwrote the oldest of the eight: copied again
+    (None, 1, range(13, 21)),
+    (3, 5, range(17, 20)),   # five appends left the newest three of the look untouched: as they were then
+    (3, 6, range(23, 26)),   # six overwrote the oldest of them: copied again, the newest three now
+])
+def test_a_window_taken_while_the_writer_appends_is_in_order(n, appends, newest):
+    """The writer (the cycle thread) may append between a reader's look at the count and its copy;
+    a copy that holds a sample newer than its look where one of the window's was must be taken again."""
+    w = window(8, 20)
+    w._a = WriterInTheCopy(w, appends)
+    assert w.last(n).tolist() == [float(k) for k in newest]
 
 
 def test_a_window_needs_a_size():
