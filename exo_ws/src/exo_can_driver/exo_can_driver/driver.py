@@ -263,7 +263,6 @@ class CanDriver:
         self.phases = {k: SampleWindow(5000) for k in PHASES}   # s, per PHASES
         self.feedback_late = 0    # module-cycles whose TPDO1 missed the window
         self.overruns = 0         # cycles whose write ended after the next deadline
-        self.late_starts = dict.fromkeys(SKIP_CAUSES, 0)   # late starts skipped, by cause (late_start_cause), this run
         # update(feedback) -> (positions, torques) in ``names`` order (rad, N m) or None (zero torque):
         # the controller, called in the cycle thread between read and write. None: set_command's.
         self.update = None
@@ -419,7 +418,6 @@ class CanDriver:
         if self.on_thread_start is not None:
             self.on_thread_start()
         self.schedule = sched = SyncSchedule(self.cfg.sync_period_s, time.monotonic())
-        self.late_starts = dict.fromkeys(SKIP_CAUSES, 0)   # from this start on, as the schedule's skipped
         cycle_end = -math.inf   # when the last cycle's work ended (monotonic s)
         try:
             while not self._stop.is_set():
@@ -437,8 +435,7 @@ class CanDriver:
                 now = time.monotonic()
                 self.phases["wake"].append(now - sched.wake_at())
                 if sched.late(now):
-                    self.late_starts[late_start_cause(cycle_end, idle_end, sched.wake_at())] += 1
-                    sched.skip(now)
+                    sched.skip(now, late_start_cause(cycle_end, idle_end, sched.wake_at()))
                     continue
                 try:
                     self._cycle(now)
@@ -944,7 +941,8 @@ class CanDriver:
         return {"sync_times": self.sync_times.last(last), "sync_to_rpdo": self.write_delays.last(last),
                 **{k: w.last(last) for k, w in self.phases.items()},
                 "missed": self.schedule.skipped if self.schedule else 0, "overruns": self.overruns,
-                "feedback_late": self.feedback_late, "late_starts": dict(self.late_starts)}
+                "feedback_late": self.feedback_late,
+                "late_starts": dict(self.schedule.late_starts if self.schedule else dict.fromkeys(SKIP_CAUSES, 0))}
 
     def cycle_timing(self, last: int = 1000) -> dict:
         """``cycle_timing_of`` the last ``last`` cycles (in this process)."""

@@ -51,6 +51,7 @@ class SyncSchedule:
         self.deadline = float(start_s)   # of the next cycle on the grid, s (monotonic)
         self.earliest = -math.inf        # the next SYNC not before this (MIN_SPACING after the last)
         self.skipped = 0                 # cycles skipped since start (each a period without SYNC)
+        self.late_starts = dict.fromkeys(SKIP_CAUSES, 0)   # skips of a late start, by cause (``skip``)
 
     def wake_at(self) -> float:
         """When the next cycle is to start (monotonic s)."""
@@ -60,8 +61,11 @@ class SyncSchedule:
         """True if a cycle starting at ``now`` is too late for its deadline (skip it)."""
         return now - self.deadline > LATE_TOLERANCE * self.period
 
-    def skip(self, now: float) -> int:
-        """Move the deadline to the first grid point after ``now``; returns the cycles skipped."""
+    def skip(self, now: float, cause: str | None = None) -> int:
+        """Move the deadline to the first grid point after ``now``; returns the cycles skipped.
+        ``cause``: what made this start late (SKIP_CAUSES), counted once in ``late_starts``."""
+        if cause is not None:
+            self.late_starts[cause] += 1
         n = math.floor((now - self.deadline) / self.period) + 1
         self.deadline += n * self.period
         self.skipped += n

@@ -9,7 +9,7 @@ the driver's cycle does (composed: the cycle process).
 """
 from __future__ import annotations
 
-from .emulator import Fault, ModuleEmulator
+from .emulator import ModuleEmulator
 from .inline_bus import DriverVirtualBus, FastVirtualBus, attach_inline
 
 
@@ -34,11 +34,12 @@ class EmulatedModules:
         """The fault now; ValueError (the reason) when there is no such module or nothing is emulated."""
         if not self.emulators:
             raise ValueError("no emulated modules running (the driver is not configured)")
-        Fault(module, kind, 0.0)   # the kind checked (ValueError) before any module is asked
         for _, emu in self.emulators:   # one emulator per bus: the one that has the module
-            if any(m.cfg.name == module for m in emu.modules.values()):
-                emu.inject(module, kind)
+            try:
+                emu.inject(module, kind)   # an unknown kind: its ValueError, from the first
                 return
+            except KeyError:   # not on this bus
+                continue
         raise ValueError(f"module {module!r} is not emulated here")
 
     def close(self) -> None:
