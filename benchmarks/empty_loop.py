@@ -8,7 +8,15 @@ long period, not as a burst of short ones. Prints (or with --json writes) the pe
 of tests/can_wire.py's period_stats of the wake-up times, the scheduling policy obtained and, when
 SCHED_FIFO was refused, why.
 
-    .venv/bin/python benchmarks/empty_loop.py --rate 500 --seconds 30 --priority 50
+``--work-rounds N`` (a diagnostic, not the baseline): after each wake-up the loop does the same
+pure-Python arithmetic, N rounds of it (about 17 rounds a us on this VM), and a wake-up later than
+``--late-tolerance`` of a period (the driver's rule: exo_can_driver.sync_cycle) is skipped, not
+worked: what this machine gives a cycle of that cost that shares nothing (no other thread, no
+GIL, no I/O). Then also printed: the fixed work's wall and thread-CPU time a period. (The rounds
+are given, not calibrated: calibrated at start, the same 450 us came out 430-830 us in the loop.)
+
+    .venv/bin/python benchmarks/empty_loop.py --rate 500 --seconds 30 --priority 50 \\
+        [--work-rounds 7500 --late-tolerance 0.5]
 """
 from __future__ import annotations
 
@@ -16,6 +24,7 @@ import argparse
 import ctypes
 import ctypes.util
 import json
+import math
 import os
 import sys
 import time
@@ -57,15 +66,35 @@ def set_priority(priority: int) -> tuple[str, str | None]:
     return f"SCHED_FIFO {priority}", None
 
 
-def run(rate_hz: float, seconds: float, priority: int, cpu_latency_us: int = -1) -> dict:
-    """The empty loop; returns {"rate_hz", "seconds", "policy", "refused", "cpu_latency",
-    "skipped_deadlines", "periods": period_stats of the wake-up times (s)}."""
-    if rate_hz <= 0 or seconds <= 0:
-        raise ValueError("rate and seconds must be positive")
+def fixed_work(n: int) -> float:
+    """``n`` rounds of plain float arithmetic in the interpreter (the same work at every call)."""
+    x = 0.0
+    for i in range(n):
+        x = x * 0.999 + i
+    return x
+
+
+def _spread_us(values) -> dict:
+    v = sorted(values)
+    if not v:
+        return {}
+    return {k: v[min(len(v) - 1, int(q * len(v)))] * 1e6 for k, q in (("p50_us", 0.5), ("p99_us", 0.99),
+                                                                     ("p999_us", 0.999))} | {"max_us": v[-1] * 1e6}
+
+
+def run(rate_hz: float, seconds: float, priority: int, cpu_latency_us: int = -1, rounds: int = 0,
+        late_tolerance: float | None = None) -> dict:
+    """The empty loop (``rounds`` 0) or the fixed-work loop; returns {"rate_hz", "seconds", "policy",
+    "refused", "cpu_latency", "skipped_deadlines", "periods": period_stats of the wake-up times (s)
+    (with a late tolerance: of the wake-ups not skipped), and with work "work": its rounds and the
+    spread of its wall and thread-CPU time a period}."""
+    if rate_hz <= 0 or seconds <= 0 or rounds < 0:
+        raise ValueError("rate and seconds must be positive, the work not negative")
     policy, refused = set_priority(priority)
     cpu_latency = realtime.hold_cpu_latency(cpu_latency_us)
     period_ns = int(round(1e9 / rate_hz))
-    wakes = array("d")
+    late_ns = math.inf if late_tolerance is None else late_tolerance * period_ns
+    wakes, walls, cpus = array("d"), array("d"), array("d")
     skipped = 0
     start = time.monotonic_ns() + period_ns
     end = start + int(seconds * 1e9)
@@ -73,15 +102,27 @@ def run(rate_hz: float, seconds: float, priority: int, cpu_latency_us: int = -1)
     while deadline < end:
         sleep_until_ns(deadline)
         now = time.monotonic_ns()
+        if now - deadline > late_ns:   # woken too late: skipped, not worked (the driver's rule)
+            skipped += 1
+            deadline += period_ns
+            continue
         wakes.append(now * 1e-9)
+        if rounds:
+            c = time.thread_time_ns()
+            fixed_work(rounds)
+            walls.append((time.monotonic_ns() - now) * 1e-9)
+            cpus.append((time.thread_time_ns() - c) * 1e-9)
         deadline += period_ns
-        if now >= deadline:   # overran past the next deadline(s): skip to the first one ahead
+        if late_tolerance is None and now >= deadline:   # overran past the next deadline(s): skip to the next ahead
             missed = (now - deadline) // period_ns + 1
             skipped += missed
             deadline += missed * period_ns
-    return {"rate_hz": rate_hz, "seconds": seconds, "policy": policy, "refused": refused,
-            "cpu_latency": cpu_latency, "skipped_deadlines": int(skipped),
-            "periods": period_stats(wakes, 1.0 / rate_hz)}
+    out = {"rate_hz": rate_hz, "seconds": seconds, "policy": policy, "refused": refused,
+           "cpu_latency": cpu_latency, "skipped_deadlines": int(skipped),
+           "periods": period_stats(wakes, 1.0 / rate_hz)}
+    if rounds:
+        out["work"] = {"rounds": rounds, "wall": _spread_us(walls), "thread_cpu": _spread_us(cpus)}
+    return out
 
 
 def main(argv=None) -> int:
@@ -90,10 +131,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority (0: SCHED_OTHER)")
     ap.add_argument("--cpu-latency-us", type=int, default=-1, help="CPU latency QoS request held (-1: none)")
+    ap.add_argument("--work-rounds", type=int, default=0, help="fixed work after each wake-up (rounds; 0: none)")
+    ap.add_argument("--late-tolerance", type=float, default=None,
+                    help="of a period: a later wake-up is skipped (default: none is)")
     ap.add_argument("--json", type=Path, default=None, help="write the result here")
     a = ap.parse_args(argv)
     try:
-        r = run(a.rate, a.seconds, a.priority, a.cpu_latency_us)
+        r = run(a.rate, a.seconds, a.priority, a.cpu_latency_us, a.work_rounds, a.late_tolerance)
     except ValueError as exc:
         ap.error(str(exc))
     if r["refused"]:
@@ -101,11 +145,17 @@ def main(argv=None) -> int:
     if a.json:
         a.json.write_text(json.dumps(r, indent=1))
     p = r["periods"]
-    print(f"empty loop {a.rate:g} Hz {r['policy']} cpu latency {r['cpu_latency']} {a.seconds:g} s: "
+    kind = "fixed-work" if a.work_rounds else "empty"
+    print(f"{kind} loop {a.rate:g} Hz {r['policy']} cpu latency {r['cpu_latency']} {a.seconds:g} s: "
           f"{p['n']} periods, p50 {p['p50_ms']:.3f} ms, "
           f"p99 {p['p99_ms']:.3f} ms, max {p['max_ms']:.2f} ms; < 80 %: {p['under_80']}, "
           f"> 150 %: {p['over_150']} ({100 * p['over_150_frac']:.3f} %), > 300 %: {p['over_300']} "
           f"({100 * p['over_300_frac']:.3f} %); deadlines skipped {r['skipped_deadlines']}")
+    if "work" in r:
+        w = r["work"]
+        print(f"fixed work {w['rounds']} rounds: wall " +
+              " / ".join(f"{v:.0f}" for v in w["wall"].values()) + " us, thread CPU " +
+              " / ".join(f"{v:.0f}" for v in w["thread_cpu"].values()) + " us (p50 / p99 / p99.9 / max)")
     return 0
 
 
