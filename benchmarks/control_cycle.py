@@ -37,6 +37,13 @@ many of the wire's SYNC periods over 150 % overlap such a stall of the machine o
 machine held every thread there, whatever our code did), and how many had none (the cycle was
 late on its own: its work, the GIL, its place in the scheduler).
 
+``--beside S`` (a diagnostic, not a target): from the walk's start an empty loop
+(benchmarks/empty_loop.py, the driver's late rule) runs S seconds beside the walk at the demo's
+rate, at SCHED_FIFO ``--priority`` + 10, above every thread of the walk, so that none of them can
+delay it: what this machine gives a periodic thread while the graph runs on it (the kernel's
+non-preemptible work, the VM), which the baseline after the walk does not see. Printed beside the
+wire's figures with the wire's ratio to it. S must be shorter than the walk (~1.4 s a stride).
+
 ``--sched-trace`` (a diagnostic, root): the kernel's scheduler trace over each walk
 (benchmarks/sched_trace.py) says of each SYNC period over 150 % what the cycle thread did past its
 missed deadline: ran (its own work), waited for a CPU (and who held it), or slept while another
@@ -44,7 +51,7 @@ thread of its process ran (the GIL: priority inversion no priority helps).
 
     benchmarks/control_cycle.py --scenarios 500,load,freeze --strides 8 --json out/control_cycle.json \\
         [--repeat 1] [--demo .venv/bin/exo-demo] [--priority 50] [--out out/control_cycle] [--alongside] \\
-        [--sched-trace]
+        [--sched-trace] [--beside 30]
 """
 from __future__ import annotations
 
@@ -265,11 +272,12 @@ def demo_has_buses(demo: list[str], env: dict) -> bool:
 
 
 def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, env: dict,
-             freeze: dict | None, trace: sched_trace.SchedTrace | None = None) -> dict:
+             freeze: dict | None, trace: sched_trace.SchedTrace | None = None, beside: list | None = None) -> dict:
     """The demo as a child (stdout to out/demo.out); CPU snapshots at the walk's start and at its
     last stride; with ``freeze`` (times, hold_s, every_s) the Freezer runs from the walk's start;
     ``trace`` records from the walk's start to its last stride (its text in res["sched_trace"],
-    read after the demo)."""
+    read after the demo); ``beside`` (empty_loop.py's arguments) runs from the walk's start (its
+    result in res["beside"])."""
     out.mkdir(parents=True, exist_ok=True)
     argv = demo + ["--rate", f"{rate:g}", "--strides", str(strides), "--out", str(out)]
     if buses > 1:
@@ -282,7 +290,7 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
           flush=True)
     t_start = time.time()
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
-    res = {"argv": argv, "walk": None, "cpu": None, "freezes": None, "trace": trace}
+    res = {"argv": argv, "walk": None, "cpu": None, "freezes": None, "trace": trace, "beside_args": beside}
     try:
         _follow(proc, out, strides, freeze, monitor, res)
     finally:   # also on Ctrl-C: nothing left stopped, no demo left running
@@ -296,8 +304,11 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
             stop([monitor])
         if trace is not None:
             res["sched_trace"] = trace.collect()
+        if res.get("beside_proc"):
+            res["beside"] = _loop_result(*res.pop("beside_proc"))
     freezer = res.pop("freezer", None)
     res.pop("trace")
+    res.pop("beside_args")
     res["duration_s"] = time.time() - t_start
     if freezer:
         res["freezes"] = {n: {"count": len(v), "mean_s": sum(v) / len(v) if v else math.nan}
@@ -318,6 +329,8 @@ def _follow(proc, out: Path, strides: int, freeze, monitor, res: dict) -> None:
             log.write(text)
             if "walking" in text and snap0 is None:
                 snap0 = (time.time(), time.monotonic(), cpu_snapshot(proc.pid))
+                if res["beside_args"]:
+                    res["beside_proc"] = _start_loop(res["beside_args"])
                 if res["trace"] is not None:
                     res["trace"].tasks({p: n for p, (n, _) in snap0[2].items()})
                     res["trace"].start()
@@ -356,8 +369,10 @@ def scenario(name: str, a, env: dict, has_buses: bool, folder: str | None = None
         trace = sched_trace.SchedTrace(out) if a.sched_trace else None
         if trace is not None:
             trace.prepare()   # before the demo: the buffer's allocation stalls the machine
+        beside = loop_args(rate, a.beside, a.priority + BESIDE_ABOVE, a.cpu_latency_us) + ["--late-tolerance", "0.5"] \
+            if a.beside else None
         d = run_demo(a.demo, rate, buses, a.freeze_strides if freeze else a.strides, out, env,
-                     (a.freezes, a.freeze_s, a.freeze_every) if freeze else None, trace)
+                     (a.freezes, a.freeze_s, a.freeze_every) if freeze else None, trace, beside)
         for m in monitors.values():
             m.close()
         r = {"name": name, "folder": folder, "rate_hz": rate, "buses": buses, "load": load,
@@ -390,6 +405,9 @@ def scenario(name: str, a, env: dict, has_buses: bool, folder: str | None = None
             m.close()
     r["targets"] = judge(r)
     return r
+
+
+BESIDE_ABOVE = 10   # --beside's loop: this much above the baseline's (the cycle's) SCHED_FIFO priority
 
 
 def alongside(long: dict, span, monitors: dict) -> dict:
@@ -441,15 +459,29 @@ def demo_cpu_latency_us() -> int:
         key, config.raw()["realtime"]["cpu_latency_us"]))
 
 
-def run_baseline(rate: float, seconds: float, priority: int, cpu_latency_us: int) -> dict:
-    """The empty loop in its own process (its scheduling policy stays its own)."""
-    out = Path(os.environ.get("TMPDIR", "/tmp")) / f"empty_loop_{os.getpid()}.json"
-    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "empty_loop.py"), "--rate", f"{rate:g}",
-                    "--seconds", f"{seconds:.3f}", "--priority", str(priority),
-                    "--cpu-latency-us", str(cpu_latency_us), "--json", str(out)], check=True)
+def loop_args(rate: float, seconds: float, priority: int, cpu_latency_us: int) -> list[str]:
+    return ["--rate", f"{rate:g}", "--seconds", f"{seconds:.3f}", "--priority", str(priority),
+            "--cpu-latency-us", str(cpu_latency_us)]
+
+
+def _start_loop(args: list[str]) -> tuple[subprocess.Popen, Path]:
+    """benchmarks/empty_loop.py in its own process (its scheduling policy stays its own)."""
+    out = Path(os.environ.get("TMPDIR", "/tmp")) / f"empty_loop_{os.getpid()}_{time.monotonic_ns()}.json"
+    script = ROOT / "benchmarks" / "empty_loop.py"
+    return subprocess.Popen([sys.executable, str(script), *args, "--json", str(out)]), out
+
+
+def _loop_result(proc: subprocess.Popen, out: Path) -> dict:
+    if proc.wait() != 0 or not out.exists():
+        raise RuntimeError(f"benchmarks/empty_loop.py failed (exit {proc.returncode})")
     r = json.loads(out.read_text())
     out.unlink()
     return r
+
+
+def run_baseline(rate: float, seconds: float, priority: int, cpu_latency_us: int) -> dict:
+    """The empty loop in its own process, to its end."""
+    return _loop_result(*_start_loop(loop_args(rate, seconds, priority, cpu_latency_us)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -532,6 +564,35 @@ def pooled(results: list[dict]) -> list[dict]:
                 p[k] += t[k]
     return [{**p, **ratio_target(p["count"], p["n"], p["baseline_count"], p["baseline_n"])}
             for p in sums.values() if p["runs"] >= 2]
+
+
+def pooled_beside(results: list[dict]) -> list[str]:
+    """``--beside`` over the runs of each scenario run more than once: the wire's periods over
+    150 % and over 300 % summed per channel against the loop's beside the walks (a diagnostic)."""
+    sums: dict[str, dict] = {}
+    for r in results:
+        b = (r.get("demo") or {}).get("beside")
+        if not b or "wire" not in r:
+            continue
+        p = sums.setdefault(r["name"], {"runs": 0, "beside": {"n": 0, "over_150": 0, "over_300": 0}, "wire": {}})
+        p["runs"] += 1
+        for k in p["beside"]:
+            p["beside"][k] += b["periods"][k]
+        for ch, st in r["wire"]["sync"].items():
+            w = p["wire"].setdefault(ch, {"n": 0, "over_150": 0, "over_300": 0})
+            for k in w:
+                w[k] += st[k]
+    L = []
+    for name, p in sums.items():
+        if p["runs"] < 2:
+            continue
+        b = p["beside"]
+        for ch, w in p["wire"].items():
+            L.append(f"   {name:>8s} beside the walks [{ch}]: " + "; ".join(
+                f"> {lim} % {w[k]} of {w['n']} against {b[k]} of {b['n']}, ratio "
+                + _f(_ratio(w[k] / w["n"], b[k] / b["n"]) if w["n"] and b["n"] else None, "{:.2f}")
+                for lim, k in (("150", "over_150"), ("300", "over_300"))) + f" over {p['runs']} runs (a diagnostic)")
+    return L
 
 
 def verdict(results: list[dict], pools: list[dict]) -> bool:
@@ -642,6 +703,8 @@ def table(results: list[dict]) -> str:
         else:
             L.append(f"   CPU from summary.json: graph {sc['graph']:.2f} cores; "
                      + ", ".join(f"{k} {v:.2f}" for k, v in sc["per_process"].items()))
+        if d.get("beside"):
+            L.append(beside_line(d["beside"], w["sync"]))
         if r.get("alongside"):
             al = r["alongside"]
             cpus = ", ".join(f"cpu{c} {v['n']} (max {v['max_ms']:.1f} ms)" for c, v in al["cpu_stalls"].items())
@@ -658,6 +721,16 @@ def table(results: list[dict]) -> str:
         if d.get("freezes"):
             L.append("   freezes: " + ", ".join(f"{n} {v['count']} x {v['mean_s']:.3f} s" for n, v in d["freezes"].items()))
     return "\n".join(L)
+
+
+def beside_line(b: dict, sync: dict) -> str:
+    """``--beside``'s figures, and the wire's fraction of periods over 150 % against its."""
+    p = b["periods"]
+    ratios = ", ".join(f"[{ch}] {_f(_ratio(s['over_150_frac'], p['over_150_frac']), '{:.2f}')}"
+                       for ch, s in sync.items())
+    return (f"   beside the walk (a diagnostic): empty loop {b['rate_hz']:g} Hz {b['policy']}, {b['seconds']:.0f} s "
+            f"from the walk's start: > 150 % {p['over_150']} ({100 * p['over_150_frac']:.3f} %), > 300 % {p['over_300']} "
+            f"({100 * p['over_300_frac']:.3f} %), max {p['max_ms']:.2f} ms; the wire's > 150 % over it: {ratios}")
 
 
 def main(argv=None) -> int:
@@ -680,6 +753,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, default=None, help="write every figure here")
     ap.add_argument("--alongside", action="store_true",
                     help="per-CPU stall monitors during each demo (a diagnostic: which long periods the machine made)")
+    ap.add_argument("--beside", type=float, default=0.0, metavar="S",
+                    help="an empty loop above the walk's priority for S s from its start (a diagnostic)")
     ap.add_argument("--sched-trace", action="store_true",
                     help="the kernel's scheduler trace of each walk (root): why each long SYNC period was long")
     a = ap.parse_args(argv)
@@ -725,6 +800,7 @@ def main(argv=None) -> int:
     print(table(results))
     if pools:
         print(pooled_table(pools))
+        print("\n".join(pooled_beside(results)))
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
         a.json.write_text(json.dumps({"runs": results, "pooled": pools}, indent=1, default=str))

@@ -1,0 +1,37 @@
+"""benchmarks/control_cycle.py's ``--beside`` figures pooled over runs: the wire's long periods
+summed per channel against the loop's beside the walks, as fractions of their own periods."""
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import control_cycle  # noqa: E402
+
+
+def _run(wire: tuple[int, int, int], beside: tuple[int, int, int], name: str = "1000x2") -> dict:
+    n, o150, o300 = wire
+    bn, b150, b300 = beside
+    return {"name": name, "wire": {"sync": {"exo0": {"n": n, "over_150": o150, "over_300": o300}}},
+            "demo": {"beside": {"periods": {"n": bn, "over_150": b150, "over_300": b300}}}}
+
+
+def test_the_runs_are_summed_before_the_ratio_is_taken():
+    # 30 of 60,000 and 10 of 60,000 on the wire (40 of 120,000) against 5 and 15 of 40,000 each (20 of
+    # 80,000): (40 / 120,000) / (20 / 80,000) = 1.33; the mean of the two runs' ratios would be 2.0
+    lines = control_cycle.pooled_beside([_run((60000, 30, 3), (40000, 5, 0)), _run((60000, 10, 0), (40000, 15, 2))])
+    assert len(lines) == 1
+    assert "> 150 % 40 of 120000 against 20 of 80000, ratio 1.33" in lines[0]
+    assert "> 300 % 3 of 120000 against 2 of 80000, ratio 1.00" in lines[0]
+    assert "over 2 runs" in lines[0]
+
+
+def test_a_scenario_run_once_or_without_the_loop_is_not_pooled():
+    once = _run((60000, 30, 3), (40000, 5, 0), name="500")
+    without = _run((60000, 30, 3), (40000, 5, 0))
+    without["demo"] = {"beside": None}
+    assert control_cycle.pooled_beside([once, without, {"name": "1000x2", "wire_error": "no log"}]) == []
+
+
+def test_a_loop_without_long_periods_gives_an_infinite_ratio_not_an_error():
+    lines = control_cycle.pooled_beside([_run((60000, 4, 0), (40000, 0, 0)), _run((60000, 2, 0), (40000, 0, 0))])
+    assert "> 150 % 6 of 120000 against 0 of 80000, ratio inf" in lines[0]
+    assert "> 300 % 0 of 120000 against 0 of 80000, ratio 0.00" in lines[0]
