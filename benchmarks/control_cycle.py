@@ -37,12 +37,12 @@ many of the wire's SYNC periods over 150 % overlap such a stall of the machine o
 machine held every thread there, whatever our code did), and how many had none (the cycle was
 late on its own: its work, the GIL, its place in the scheduler).
 
-``--beside S`` (a diagnostic, not a target): from the walk's start an empty loop
-(benchmarks/empty_loop.py, the driver's late rule) runs S seconds beside the walk at the demo's
-rate, at SCHED_FIFO ``--priority`` + 10, above every thread of the walk, so that none of them can
-delay it: what this machine gives a periodic thread while the graph runs on it (the kernel's
-non-preemptible work, the VM), which the baseline after the walk does not see. Printed beside the
-wire's figures with the wire's ratio to it. S must be shorter than the walk (~1.4 s a stride).
+``--beside S`` (a diagnostic, not a target): from the walk's start the baseline's empty loop runs
+S seconds beside the walk, at SCHED_FIFO ``--priority`` + 10, above every thread of the walk, so
+that none of them can delay it: what this machine gives a periodic thread while the graph runs on
+it (the kernel's non-preemptible work, the VM), which the baseline after the walk does not see.
+Printed beside the wire's figures with the wire's ratio to it, and pooled over ``--repeat``'s
+runs. S must be shorter than the walk (~1.4 s a stride); the table says when it was not.
 
 ``--sched-trace`` (a diagnostic, root): the kernel's scheduler trace over each walk
 (benchmarks/sched_trace.py) says of each SYNC period over 150 % what the cycle thread did past its
@@ -305,7 +305,13 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
         if trace is not None:
             res["sched_trace"] = trace.collect()
         if res.get("beside_proc"):
-            res["beside"] = _loop_result(*res.pop("beside_proc"))
+            try:
+                res["beside"] = _loop_result(*res.pop("beside_proc"))
+            except RuntimeError as exc:   # e.g. Ctrl-C reached the loop too
+                res["beside_error"] = str(exc)
+            else:
+                walk_s = res["walk"][1] - res["walk"][0] if res["walk"] else 0.0
+                res["beside"]["outlasted_walk_s"] = max(0.0, res["beside"]["seconds"] - walk_s)
     freezer = res.pop("freezer", None)
     res.pop("trace")
     res.pop("beside_args")
@@ -369,8 +375,7 @@ def scenario(name: str, a, env: dict, has_buses: bool, folder: str | None = None
         trace = sched_trace.SchedTrace(out) if a.sched_trace else None
         if trace is not None:
             trace.prepare()   # before the demo: the buffer's allocation stalls the machine
-        beside = loop_args(rate, a.beside, a.priority + BESIDE_ABOVE, a.cpu_latency_us) + ["--late-tolerance", "0.5"] \
-            if a.beside else None
+        beside = loop_args(rate, a.beside, a.priority + BESIDE_ABOVE, a.cpu_latency_us) if a.beside else None
         d = run_demo(a.demo, rate, buses, a.freeze_strides if freeze else a.strides, out, env,
                      (a.freezes, a.freeze_s, a.freeze_every) if freeze else None, trace, beside)
         for m in monitors.values():
@@ -705,6 +710,8 @@ def table(results: list[dict]) -> str:
                      + ", ".join(f"{k} {v:.2f}" for k, v in sc["per_process"].items()))
         if d.get("beside"):
             L.append(beside_line(d["beside"], w["sync"]))
+        elif d.get("beside_error"):
+            L.append(f"   beside the walk: no figures ({d['beside_error']})")
         if r.get("alongside"):
             al = r["alongside"]
             cpus = ", ".join(f"cpu{c} {v['n']} (max {v['max_ms']:.1f} ms)" for c, v in al["cpu_stalls"].items())
@@ -728,9 +735,11 @@ def beside_line(b: dict, sync: dict) -> str:
     p = b["periods"]
     ratios = ", ".join(f"[{ch}] {_f(_ratio(s['over_150_frac'], p['over_150_frac']), '{:.2f}')}"
                        for ch, s in sync.items())
+    late = b.get("outlasted_walk_s", 0.0)
     return (f"   beside the walk (a diagnostic): empty loop {b['rate_hz']:g} Hz {b['policy']}, {b['seconds']:.0f} s "
             f"from the walk's start: > 150 % {p['over_150']} ({100 * p['over_150_frac']:.3f} %), > 300 % {p['over_300']} "
-            f"({100 * p['over_300_frac']:.3f} %), max {p['max_ms']:.2f} ms; the wire's > 150 % over it: {ratios}")
+            f"({100 * p['over_300_frac']:.3f} %), max {p['max_ms']:.2f} ms; the wire's > 150 % over it: {ratios}"
+            + (f"; ran {late:.1f} s past the walk's last stride (give a shorter --beside)" if late > 0 else ""))
 
 
 def main(argv=None) -> int:
