@@ -38,11 +38,12 @@ machine held every thread there, whatever our code did), and how many had none (
 late on its own: its work, the GIL, its place in the scheduler).
 
 ``--beside S`` (a diagnostic, not a target): from the walk's start the baseline's empty loop runs
-S seconds beside the walk, at SCHED_FIFO ``--priority`` + 10, above every thread of the walk, so
-that none of them can delay it: what this machine gives a periodic thread while the graph runs on
-it (the kernel's non-preemptible work, the VM), which the baseline after the walk does not see.
-Printed beside the wire's figures with the wire's ratio to it, and pooled over ``--repeat``'s
-runs. S must be shorter than the walk (~1.4 s a stride); the table says when it was not.
+S seconds beside the walk, at SCHED_FIFO 10 above the demo's cycle thread (its realtime.priority),
+above every thread of the walk, so that none of them can delay it: what this machine gives a
+periodic thread while the graph runs on it (the kernel's non-preemptible work, the VM), which the
+baseline after the walk does not see. Printed with the wire's long periods over the loop's span
+and their ratio to the loop's, and pooled over ``--repeat``'s runs. S must be shorter than the walk
+(40 strides walk about a minute); the table says when it was not.
 
 ``--sched-trace`` (a diagnostic, root): the kernel's scheduler trace over each walk
 (benchmarks/sched_trace.py) says of each SYNC period over 150 % what the cycle thread did past its
@@ -88,6 +89,7 @@ TRACKING_RMS_MAX_DEG = 2.0
 ORDER_MIN = 0.999
 LATENCY_P99_MAX_MS = 1.0
 RATIO_MAX = 2.0
+BESIDE_ABOVE = 10   # --beside's loop: this much above the cycle thread's SCHED_FIFO priority (realtime.priority)
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
@@ -302,16 +304,16 @@ def run_demo(demo: list[str], rate: float, buses: int, strides: int, out: Path, 
         res["returncode"] = proc.wait()
         if monitor:
             stop([monitor])
-        if trace is not None:
-            res["sched_trace"] = trace.collect()
         if res.get("beside_proc"):
             try:
                 res["beside"] = _loop_result(*res.pop("beside_proc"))
             except RuntimeError as exc:   # e.g. Ctrl-C reached the loop too
                 res["beside_error"] = str(exc)
-            else:
-                walk_s = res["walk"][1] - res["walk"][0] if res["walk"] else 0.0
-                res["beside"]["outlasted_walk_s"] = max(0.0, res["beside"]["seconds"] - walk_s)
+            else:   # how long it ran past the walk's last stride (None: the walk did not finish)
+                end = res["beside"]["span_epoch"][1] if res["beside"]["span_epoch"] else math.inf
+                res["beside"]["outlasted_walk_s"] = max(0.0, end - res["walk"][1]) if res["walk"] else None
+        if trace is not None:
+            res["sched_trace"] = trace.collect()
     freezer = res.pop("freezer", None)
     res.pop("trace")
     res.pop("beside_args")
@@ -375,7 +377,7 @@ def scenario(name: str, a, env: dict, has_buses: bool, folder: str | None = None
         trace = sched_trace.SchedTrace(out) if a.sched_trace else None
         if trace is not None:
             trace.prepare()   # before the demo: the buffer's allocation stalls the machine
-        beside = loop_args(rate, a.beside, a.priority + BESIDE_ABOVE, a.cpu_latency_us) if a.beside else None
+        beside = loop_args(rate, a.beside, a.beside_priority, a.cpu_latency_us) if a.beside else None
         d = run_demo(a.demo, rate, buses, a.freeze_strides if freeze else a.strides, out, env,
                      (a.freezes, a.freeze_s, a.freeze_every) if freeze else None, trace, beside)
         for m in monitors.values():
@@ -389,8 +391,11 @@ def scenario(name: str, a, env: dict, has_buses: bool, folder: str | None = None
             r["wire_error"] = str(exc)
             return r
         text = d.pop("sched_trace", None)
-        if text or monitors or d.get("freeze_events"):   # the log's SYNCs, read once (a long log: seconds)
+        beside_span = (d.get("beside") or {}).get("span_epoch")
+        if text or monitors or d.get("freeze_events") or beside_span:   # the log's SYNCs, read once (long: seconds)
             syncs = can_wire.read_log(log, keep=lambda f: f.can_id == can_wire.SYNC)
+        if beside_span:   # the wire's periods while the loop ran, to set against the loop's
+            r["beside_wire"] = can_wire.sync_periods(syncs, 1.0 / rate, beside_span)
         if text:
             first = min(f.channel for f in syncs)   # one cycle thread sends SYNC on every bus
             r["sched"] = sched_trace.analyse(trace, text, [f.t for f in syncs if f.channel == first], 1.0 / rate)
@@ -410,9 +415,6 @@ def scenario(name: str, a, env: dict, has_buses: bool, folder: str | None = None
             m.close()
     r["targets"] = judge(r)
     return r
-
-
-BESIDE_ABOVE = 10   # --beside's loop: this much above the baseline's (the cycle's) SCHED_FIFO priority
 
 
 def alongside(long: dict, span, monitors: dict) -> dict:
@@ -454,14 +456,15 @@ def freeze_timing(long: dict, events) -> dict:
     return out
 
 
-def demo_cpu_latency_us() -> int:
-    """The CPU latency request the demo's cycle process holds (realtime.cpu_latency_us of the
-    simulation profile over the driver's file)."""
+def demo_realtime(name: str) -> int:
+    """A ``realtime.*`` setting of the demo's cycle process (the simulation profile's over the
+    driver's file): ``cpu_latency_us``, the CPU latency request it holds; ``priority``, the cycle
+    thread's SCHED_FIFO priority."""
     from exo_can_driver import config
     from exo_common import profile
-    key = "realtime.cpu_latency_us"
+    key = f"realtime.{name}"
     return int(profile.load("simulation").parameters("control_process", only=[key]).get(
-        key, config.raw()["realtime"]["cpu_latency_us"]))
+        key, config.raw()["realtime"][name]))
 
 
 def loop_args(rate: float, seconds: float, priority: int, cpu_latency_us: int) -> list[str]:
@@ -477,10 +480,11 @@ def _start_loop(args: list[str]) -> tuple[subprocess.Popen, Path]:
 
 
 def _loop_result(proc: subprocess.Popen, out: Path) -> dict:
-    if proc.wait() != 0 or not out.exists():
+    ok = proc.wait() == 0 and out.exists()
+    r = json.loads(out.read_text()) if ok else None
+    out.unlink(missing_ok=True)
+    if r is None:
         raise RuntimeError(f"benchmarks/empty_loop.py failed (exit {proc.returncode})")
-    r = json.loads(out.read_text())
-    out.unlink()
     return r
 
 
@@ -577,13 +581,13 @@ def pooled_beside(results: list[dict]) -> list[str]:
     sums: dict[str, dict] = {}
     for r in results:
         b = (r.get("demo") or {}).get("beside")
-        if not b or "wire" not in r:
+        if not b or not r.get("beside_wire"):
             continue
         p = sums.setdefault(r["name"], {"runs": 0, "beside": {"n": 0, "over_150": 0, "over_300": 0}, "wire": {}})
         p["runs"] += 1
         for k in p["beside"]:
             p["beside"][k] += b["periods"][k]
-        for ch, st in r["wire"]["sync"].items():
+        for ch, st in r["beside_wire"].items():
             w = p["wire"].setdefault(ch, {"n": 0, "over_150": 0, "over_300": 0})
             for k in w:
                 w[k] += st[k]
@@ -709,7 +713,7 @@ def table(results: list[dict]) -> str:
             L.append(f"   CPU from summary.json: graph {sc['graph']:.2f} cores; "
                      + ", ".join(f"{k} {v:.2f}" for k, v in sc["per_process"].items()))
         if d.get("beside"):
-            L.append(beside_line(d["beside"], w["sync"]))
+            L.append(beside_line(d["beside"], r.get("beside_wire") or {}))
         elif d.get("beside_error"):
             L.append(f"   beside the walk: no figures ({d['beside_error']})")
         if r.get("alongside"):
@@ -731,15 +735,18 @@ def table(results: list[dict]) -> str:
 
 
 def beside_line(b: dict, sync: dict) -> str:
-    """``--beside``'s figures, and the wire's fraction of periods over 150 % against its."""
+    """``--beside``'s figures, and the wire's fractions of periods over 150 % and 300 % while the
+    loop ran (``sync``: can_wire.sync_periods over the loop's span) against its."""
     p = b["periods"]
-    ratios = ", ".join(f"[{ch}] {_f(_ratio(s['over_150_frac'], p['over_150_frac']), '{:.2f}')}"
-                       for ch, s in sync.items())
-    late = b.get("outlasted_walk_s", 0.0)
+    ratios = "; ".join(f"[{ch}] {s['over_150']} / {s['over_300']} of {s['n']}, ratio "
+                       f"{_f(_ratio(s['over_150_frac'], p['over_150_frac']), '{:.2f}')} / "
+                       f"{_f(_ratio(s['over_300_frac'], p['over_300_frac']), '{:.2f}')}" for ch, s in sync.items())
+    late = b.get("outlasted_walk_s")
     return (f"   beside the walk (a diagnostic): empty loop {b['rate_hz']:g} Hz {b['policy']}, {b['seconds']:.0f} s "
-            f"from the walk's start: > 150 % {p['over_150']} ({100 * p['over_150_frac']:.3f} %), > 300 % {p['over_300']} "
-            f"({100 * p['over_300_frac']:.3f} %), max {p['max_ms']:.2f} ms; the wire's > 150 % over it: {ratios}"
-            + (f"; ran {late:.1f} s past the walk's last stride (give a shorter --beside)" if late > 0 else ""))
+            f"from the walk's start: > 150 % / 300 % {p['over_150']} / {p['over_300']} of {p['n']}, max "
+            f"{p['max_ms']:.2f} ms; the wire meanwhile: {ratios or 'no SYNC'}"
+            + ("; the walk did not finish" if late is None else
+               f"; ran {late:.1f} s past the walk's last stride (give a shorter --beside)" if late > 0 else ""))
 
 
 def main(argv=None) -> int:
@@ -773,6 +780,8 @@ def main(argv=None) -> int:
         ap.error(f"unknown scenario(s) {', '.join(bad)}; known: {', '.join(SCENARIOS)}")
     if a.repeat < 1:
         ap.error("--repeat must be at least 1")
+    if a.beside < 0:
+        ap.error("--beside must be 0 (off) or a number of seconds")
     a.demo = shlex.split(a.demo)
     if not Path(a.demo[0]).exists():
         ap.error(f"no demo at {a.demo[0]} (give --demo)")
@@ -782,7 +791,8 @@ def main(argv=None) -> int:
         except sched_trace.TraceError as exc:
             ap.error(str(exc))
     if a.cpu_latency_us is None:
-        a.cpu_latency_us = demo_cpu_latency_us()
+        a.cpu_latency_us = demo_realtime("cpu_latency_us")
+    a.beside_priority = min(99, demo_realtime("priority") + BESIDE_ABOVE)
     if a.freeze_strides is None:
         a.freeze_strides = max(a.strides, math.ceil(a.freezes * a.freeze_every / 1.2) + 3)
     env = dict(os.environ)
@@ -807,12 +817,15 @@ def main(argv=None) -> int:
             print(f"[control_cycle] {n}: the demo left processes behind: {'; '.join(left)}", flush=True)
     pools = pooled(results)
     print(table(results))
+    beside_pooled = pooled_beside(results)
     if pools:
         print(pooled_table(pools))
-        print("\n".join(pooled_beside(results)))
+    if beside_pooled:
+        print("\n".join(beside_pooled))
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps({"runs": results, "pooled": pools}, indent=1, default=str))
+        a.json.write_text(json.dumps({"runs": results, "pooled": pools, "pooled_beside": beside_pooled}, indent=1,
+                                     default=str))
         print(f"[control_cycle] figures in {a.json}")
     return 0 if verdict(results, pools) else 1
 

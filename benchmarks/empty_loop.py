@@ -8,15 +8,17 @@ long period, not as a burst of short ones. Prints (or with --json writes) the pe
 of tests/can_wire.py's period_stats of the wake-up times, the scheduling policy obtained and, when
 SCHED_FIFO was refused, why.
 
-``--work-rounds N`` (a diagnostic, not the baseline): after each wake-up the loop does the same
-pure-Python arithmetic, N rounds of it (about 17 rounds a us on this VM), and a wake-up later than
-``--late-tolerance`` of a period (the driver's rule: exo_can_driver.sync_cycle) is skipped, not
-worked: what this machine gives a cycle of that cost that shares nothing (no other thread, no
-GIL, no I/O). Then also printed: the fixed work's wall and thread-CPU time a period. (The rounds
-are given, not calibrated: calibrated at start, the same 450 us came out 430-830 us in the loop.)
+Diagnostics, not the baseline: ``--driver-clock`` wakes on the driver's own SYNC schedule
+(exo_can_driver.sync_cycle.SyncSchedule: a wake-up later than half a period is skipped to the next
+grid point, never two wake-ups closer than 0.8 of a period) instead of the grid above;
+``--work-rounds N`` does the same pure-Python arithmetic after each wake-up, N rounds of it (about
+17 rounds a us on this VM). Together: what this machine gives a cycle of that cost on the driver's
+clock that shares nothing (no other thread, no GIL, no I/O); then also printed: the fixed work's
+wall and thread-CPU time a period. (The rounds are given, not calibrated: calibrated at start,
+the same 450 us came out 430-830 us in the loop.)
 
     .venv/bin/python benchmarks/empty_loop.py --rate 500 --seconds 30 --priority 50 \\
-        [--work-rounds 7500 --late-tolerance 0.5]
+        [--driver-clock] [--work-rounds 7500]
 """
 from __future__ import annotations
 
@@ -24,7 +26,6 @@ import argparse
 import ctypes
 import ctypes.util
 import json
-import math
 import os
 import sys
 import time
@@ -34,6 +35,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from can_wire import period_stats  # noqa: E402  (one definition of the period statistics)
 from exo_can_driver import realtime  # noqa: E402
+from exo_can_driver.sync_cycle import SyncSchedule  # noqa: E402  (the driver's SYNC clock itself)
 
 CLOCK_MONOTONIC = 1
 TIMER_ABSTIME = 1
@@ -83,42 +85,59 @@ def _spread_us(values) -> dict:
 
 
 def run(rate_hz: float, seconds: float, priority: int, cpu_latency_us: int = -1, rounds: int = 0,
-        late_tolerance: float | None = None) -> dict:
-    """The empty loop (``rounds`` 0) or the fixed-work loop; returns {"rate_hz", "seconds", "policy",
-    "refused", "cpu_latency", "skipped_deadlines", "periods": period_stats of the wake-up times (s)
-    (with a late tolerance: of the wake-ups not skipped), and with work "work": its rounds and the
-    spread of its wall and thread-CPU time a period}."""
+        driver_clock: bool = False) -> dict:
+    """The empty loop (``rounds`` 0) or the fixed-work loop, on the grid or the driver's clock;
+    returns {"rate_hz", "seconds", "policy", "refused", "cpu_latency", "skipped_deadlines",
+    "periods": period_stats of the wake-up times (s) (on the driver's clock: of the wake-ups not
+    skipped), "span_epoch": the first and last wake-up (s since the epoch), and with work "work":
+    its rounds and the spread of its wall and thread-CPU time a period}."""
     if rate_hz <= 0 or seconds <= 0 or rounds < 0:
         raise ValueError("rate and seconds must be positive, the work not negative")
     policy, refused = set_priority(priority)
     cpu_latency = realtime.hold_cpu_latency(cpu_latency_us)
     period_ns = int(round(1e9 / rate_hz))
-    late_ns = math.inf if late_tolerance is None else late_tolerance * period_ns
     wakes, walls, cpus = array("d"), array("d"), array("d")
-    skipped = 0
-    start = time.monotonic_ns() + period_ns
-    end = start + int(seconds * 1e9)
-    deadline = start
-    while deadline < end:
-        sleep_until_ns(deadline)
-        now = time.monotonic_ns()
-        if now - deadline > late_ns:   # woken too late: skipped, not worked (the driver's rule)
-            skipped += 1
-            deadline += period_ns
-            continue
-        wakes.append(now * 1e-9)
+    epoch_offset = time.time() - time.monotonic()
+
+    def work(now_ns: int) -> int:
         if rounds:
             c = time.thread_time_ns()
             fixed_work(rounds)
-            walls.append((time.monotonic_ns() - now) * 1e-9)
+            walls.append((time.monotonic_ns() - now_ns) * 1e-9)
             cpus.append((time.thread_time_ns() - c) * 1e-9)
-        deadline += period_ns
-        if late_tolerance is None and now >= deadline:   # overran past the next deadline(s): skip to the next ahead
-            missed = (now - deadline) // period_ns + 1
-            skipped += missed
-            deadline += missed * period_ns
+            now_ns = time.monotonic_ns()
+        return now_ns
+
+    start = time.monotonic_ns() + period_ns
+    end = start + int(seconds * 1e9)
+    if driver_clock:
+        clock = SyncSchedule(period_ns * 1e-9, start * 1e-9)
+        while clock.wake_at() * 1e9 < end:
+            sleep_until_ns(int(clock.wake_at() * 1e9))
+            now = time.monotonic_ns()
+            if clock.late(now * 1e-9):
+                clock.skip(now * 1e-9)
+                continue
+            wakes.append(now * 1e-9)
+            work(now)
+            clock.sent(now * 1e-9)
+        skipped = clock.skipped
+    else:
+        skipped = 0
+        deadline = start
+        while deadline < end:
+            sleep_until_ns(deadline)
+            now = time.monotonic_ns()
+            wakes.append(now * 1e-9)
+            now = work(now)
+            deadline += period_ns
+            if now >= deadline:   # overran past the next deadline(s): skip to the first one ahead
+                missed = (now - deadline) // period_ns + 1
+                skipped += missed
+                deadline += missed * period_ns
     out = {"rate_hz": rate_hz, "seconds": seconds, "policy": policy, "refused": refused,
            "cpu_latency": cpu_latency, "skipped_deadlines": int(skipped),
+           "span_epoch": [wakes[0] + epoch_offset, wakes[-1] + epoch_offset] if wakes else None,
            "periods": period_stats(wakes, 1.0 / rate_hz)}
     if rounds:
         out["work"] = {"rounds": rounds, "wall": _spread_us(walls), "thread_cpu": _spread_us(cpus)}
@@ -132,12 +151,12 @@ def main(argv=None) -> int:
     ap.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority (0: SCHED_OTHER)")
     ap.add_argument("--cpu-latency-us", type=int, default=-1, help="CPU latency QoS request held (-1: none)")
     ap.add_argument("--work-rounds", type=int, default=0, help="fixed work after each wake-up (rounds; 0: none)")
-    ap.add_argument("--late-tolerance", type=float, default=None,
-                    help="of a period: a later wake-up is skipped (default: none is)")
+    ap.add_argument("--driver-clock", action="store_true",
+                    help="wake on the driver's SYNC schedule (late wake-ups skipped, 0.8 P spacing)")
     ap.add_argument("--json", type=Path, default=None, help="write the result here")
     a = ap.parse_args(argv)
     try:
-        r = run(a.rate, a.seconds, a.priority, a.cpu_latency_us, a.work_rounds, a.late_tolerance)
+        r = run(a.rate, a.seconds, a.priority, a.cpu_latency_us, a.work_rounds, a.driver_clock)
     except ValueError as exc:
         ap.error(str(exc))
     if r["refused"]:

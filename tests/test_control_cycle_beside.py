@@ -1,5 +1,5 @@
-"""benchmarks/control_cycle.py's ``--beside`` figures pooled over runs: the wire's long periods
-summed per channel against the loop's beside the walks, as fractions of their own periods."""
+"""benchmarks/control_cycle.py's ``--beside`` figures: the wire's long periods while the loop ran
+against the loop's, as fractions of their own periods, in a run and summed over runs."""
 import sys
 from pathlib import Path
 
@@ -10,7 +10,7 @@ import control_cycle  # noqa: E402
 def _run(wire: tuple[int, int, int], beside: tuple[int, int, int], name: str = "1000x2") -> dict:
     n, o150, o300 = wire
     bn, b150, b300 = beside
-    return {"name": name, "wire": {"sync": {"exo0": {"n": n, "over_150": o150, "over_300": o300}}},
+    return {"name": name, "beside_wire": {"exo0": {"n": n, "over_150": o150, "over_300": o300}},
             "demo": {"beside": {"periods": {"n": bn, "over_150": b150, "over_300": b300}}}}
 
 
@@ -28,10 +28,30 @@ def test_a_scenario_run_once_or_without_the_loop_is_not_pooled():
     once = _run((60000, 30, 3), (40000, 5, 0), name="500")
     without = _run((60000, 30, 3), (40000, 5, 0))
     without["demo"] = {"beside": None}
-    assert control_cycle.pooled_beside([once, without, {"name": "1000x2", "wire_error": "no log"}]) == []
+    no_log = _run((60000, 30, 3), (40000, 5, 0))
+    del no_log["beside_wire"]   # the demo wrote no CAN log
+    assert control_cycle.pooled_beside([once, without, no_log]) == []
 
 
 def test_a_loop_without_long_periods_gives_an_infinite_ratio_not_an_error():
     lines = control_cycle.pooled_beside([_run((60000, 4, 0), (40000, 0, 0)), _run((60000, 2, 0), (40000, 0, 0))])
     assert "> 150 % 6 of 120000 against 0 of 80000, ratio inf" in lines[0]
     assert "> 300 % 0 of 120000 against 0 of 80000, ratio 0.00" in lines[0]
+
+
+def _loop(n: int, o150: int, o300: int, outlasted) -> dict:
+    return {"rate_hz": 1000.0, "policy": "SCHED_FIFO 60", "seconds": 45.0, "outlasted_walk_s": outlasted,
+            "periods": {"n": n, "over_150": o150, "over_150_frac": o150 / n, "over_300": o300,
+                        "over_300_frac": o300 / n, "max_ms": 3.2}}
+
+
+def test_a_run_sets_the_wire_meanwhile_against_the_loop():
+    wire = {"exo0": {"n": 45000, "over_150": 90, "over_150_frac": 0.002, "over_300": 9, "over_300_frac": 0.0002}}
+    line = control_cycle.beside_line(_loop(45000, 60, 0, 0.0), wire)
+    assert "[exo0] 90 / 9 of 45000, ratio 1.50 / inf" in line
+    assert "past the walk" not in line and "did not finish" not in line
+
+
+def test_a_loop_that_outlasted_the_walk_or_a_walk_that_did_not_finish_is_said():
+    assert "ran 8.3 s past the walk's last stride" in control_cycle.beside_line(_loop(45000, 6, 0, 8.3), {})
+    assert "the walk did not finish" in control_cycle.beside_line(_loop(45000, 6, 0, None), {})
