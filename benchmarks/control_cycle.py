@@ -575,33 +575,42 @@ def pooled(results: list[dict]) -> list[dict]:
             for p in sums.values() if p["runs"] >= 2]
 
 
-def pooled_beside(results: list[dict]) -> list[str]:
-    """``--beside`` over the runs of each scenario run more than once: the wire's periods over
-    150 % and over 300 % summed per channel against the loop's beside the walks (a diagnostic)."""
+def pooled_beside(results: list[dict]) -> list[dict]:
+    """``--beside`` over the runs of each scenario run more than once (a diagnostic): per channel,
+    the wire's periods (``n``) and those over 150 % and over 300 % while the loop ran, summed,
+    against the loop's beside the walks, and the ratios of their fractions."""
+    keys = ("n", "over_150", "over_300")
     sums: dict[str, dict] = {}
     for r in results:
         b = (r.get("demo") or {}).get("beside")
         if not b or not r.get("beside_wire"):
             continue
-        p = sums.setdefault(r["name"], {"runs": 0, "beside": {"n": 0, "over_150": 0, "over_300": 0}, "wire": {}})
+        p = sums.setdefault(r["name"], {"runs": 0, "beside": dict.fromkeys(keys, 0), "wire": {}})
         p["runs"] += 1
-        for k in p["beside"]:
+        for k in keys:
             p["beside"][k] += b["periods"][k]
         for ch, st in r["beside_wire"].items():
-            w = p["wire"].setdefault(ch, {"n": 0, "over_150": 0, "over_300": 0})
-            for k in w:
+            w = p["wire"].setdefault(ch, dict.fromkeys(keys, 0))
+            for k in keys:
                 w[k] += st[k]
-    L = []
+    out = []
     for name, p in sums.items():
         if p["runs"] < 2:
             continue
         b = p["beside"]
         for ch, w in p["wire"].items():
-            L.append(f"   {name:>8s} beside the walks [{ch}]: " + "; ".join(
-                f"> {lim} % {w[k]} of {w['n']} against {b[k]} of {b['n']}, ratio "
-                + _f(_ratio(w[k] / w["n"], b[k] / b["n"]) if w["n"] and b["n"] else None, "{:.2f}")
-                for lim, k in (("150", "over_150"), ("300", "over_300"))) + f" over {p['runs']} runs (a diagnostic)")
-    return L
+            out.append({"scenario": name, "channel": ch, "runs": p["runs"], "wire": w, "beside": b, **{
+                f"ratio_{k}": _ratio(w[k] / w["n"], b[k] / b["n"]) if w["n"] and b["n"] else None
+                for k in ("over_150", "over_300")}})
+    return out
+
+
+def pooled_beside_table(pools: list[dict]) -> str:
+    return "\n".join(
+        f"   {p['scenario']:>8s} beside the walks [{p['channel']}]: " + "; ".join(
+            f"> {lim} % {p['wire'][k]} of {p['wire']['n']} against {p['beside'][k]} of {p['beside']['n']}, ratio "
+            + _f(p[f"ratio_{k}"], "{:.2f}") for lim, k in (("150", "over_150"), ("300", "over_300")))
+        + f" over {p['runs']} runs (a diagnostic)" for p in pools)
 
 
 def verdict(results: list[dict], pools: list[dict]) -> bool:
@@ -821,7 +830,7 @@ def main(argv=None) -> int:
     if pools:
         print(pooled_table(pools))
     if beside_pooled:
-        print("\n".join(beside_pooled))
+        print(pooled_beside_table(beside_pooled))
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
         a.json.write_text(json.dumps({"runs": results, "pooled": pools, "pooled_beside": beside_pooled}, indent=1,

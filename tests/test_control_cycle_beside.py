@@ -14,10 +14,15 @@ def _run(wire: tuple[int, int, int], beside: tuple[int, int, int], name: str = "
             "demo": {"beside": {"periods": {"n": bn, "over_150": b150, "over_300": b300}}}}
 
 
+def lines_of(results: list[dict]) -> list[str]:
+    pools = control_cycle.pooled_beside(results)
+    return control_cycle.pooled_beside_table(pools).splitlines() if pools else []
+
+
 def test_the_runs_are_summed_before_the_ratio_is_taken():
     # 30 of 60,000 and 10 of 60,000 on the wire (40 of 120,000) against 5 and 15 of 40,000 each (20 of
     # 80,000): (40 / 120,000) / (20 / 80,000) = 1.33; the mean of the two runs' ratios would be 2.0
-    lines = control_cycle.pooled_beside([_run((60000, 30, 3), (40000, 5, 0)), _run((60000, 10, 0), (40000, 15, 2))])
+    lines = lines_of([_run((60000, 30, 3), (40000, 5, 0)), _run((60000, 10, 0), (40000, 15, 2))])
     assert len(lines) == 1
     assert "> 150 % 40 of 120000 against 20 of 80000, ratio 1.33" in lines[0]
     assert "> 300 % 3 of 120000 against 2 of 80000, ratio 1.00" in lines[0]
@@ -34,7 +39,7 @@ def test_a_scenario_run_once_or_without_the_loop_is_not_pooled():
 
 
 def test_a_loop_without_long_periods_gives_an_infinite_ratio_not_an_error():
-    lines = control_cycle.pooled_beside([_run((60000, 4, 0), (40000, 0, 0)), _run((60000, 2, 0), (40000, 0, 0))])
+    lines = lines_of([_run((60000, 4, 0), (40000, 0, 0)), _run((60000, 2, 0), (40000, 0, 0))])
     assert "> 150 % 6 of 120000 against 0 of 80000, ratio inf" in lines[0]
     assert "> 300 % 0 of 120000 against 0 of 80000, ratio 0.00" in lines[0]
 
